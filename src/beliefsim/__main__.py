@@ -1,0 +1,5 @@
+"""`python -m beliefsim` is the `beliefsim` command."""
+
+from beliefsim.cli import main
+
+raise SystemExit(main())

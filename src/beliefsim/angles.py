@@ -1,0 +1,48 @@
+"""Angles: wrapping to [-pi, pi) and differences. Radians throughout."""
+
+from __future__ import annotations
+
+import math
+from typing import overload
+
+import numpy as np
+from numpy.typing import NDArray
+
+_TWO_PI = 2.0 * math.pi
+
+
+@overload
+def wrap(angle: float) -> float: ...
+@overload
+def wrap(angle: NDArray[np.float64]) -> NDArray[np.float64]: ...
+def wrap(angle: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
+    """Wrap ``angle`` (rad, scalar or array) to the half-open interval [-pi, pi).
+
+    wrap(a) = a - 2 pi floor((a + pi) / 2 pi). The result is exactly -pi for
+    a = pi (the interval is closed at -pi) and never NaN for finite input. Angles
+    already in [-pi, pi) come back unchanged, bit for bit.
+    """
+    if isinstance(angle, np.ndarray):
+        out = np.mod(angle + math.pi, _TWO_PI) - math.pi
+        # np.mod can round up to exactly 2 pi for tiny negative inputs.
+        out = np.where(out >= math.pi, out - _TWO_PI, out)
+        inside = (angle >= -math.pi) & (angle < math.pi)
+        return np.where(inside, angle, out)
+    if -math.pi <= angle < math.pi:
+        return angle
+    out_f = math.fmod(angle + math.pi, _TWO_PI)
+    if out_f < 0.0:
+        out_f += _TWO_PI
+    out_f -= math.pi
+    return out_f - _TWO_PI if out_f >= math.pi else out_f
+
+
+@overload
+def diff(a: float, b: float) -> float: ...
+@overload
+def diff(a: NDArray[np.float64], b: NDArray[np.float64] | float) -> NDArray[np.float64]: ...
+def diff(
+    a: float | NDArray[np.float64], b: float | NDArray[np.float64]
+) -> float | NDArray[np.float64]:
+    """The signed smallest angle from b to a, wrap(a - b), in [-pi, pi)."""
+    return wrap(a - b)  # type: ignore[operator, arg-type]

@@ -1,0 +1,169 @@
+"""The `beliefsim` command: parses, calls the library, maps errors to exit codes.
+
+Exit codes: 0 success; 2 bad input (one line on stderr naming the problem, no
+traceback unless --debug); 130 interrupted. No output is left behind on failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+from typing import NoReturn
+
+from beliefsim._version import __version__
+from beliefsim.errors import BeliefsimError
+
+EXAMPLES_RUN = """\
+examples:
+  beliefsim run q1 --seed 7 --out out/q1
+  beliefsim run out/q1/scenario.toml --out out/q1-again      # the same bytes
+  beliefsim run q2b --set filter.process_noise_scale=4 --out out/q2b-mistuned
+  beliefsim run q2a --set sensors[0].every=4 --set steps=2000 --out out/q2a-fast
+  beliefsim run q2b --filter ekf --seed 3
+"""
+
+EXAMPLES_TOP = """\
+examples:
+  beliefsim presets
+  beliefsim run q1 --seed 7 --out out/q1
+  beliefsim validate my-scenario.toml
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with usage errors on one line and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    p = _Parser(
+        prog="beliefsim",
+        description="Simulate 2D mobile robots and estimate their state with Bayesian filters.",
+        epilog=EXAMPLES_TOP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--version", action="version", version=f"beliefsim {__version__}")
+    p.add_argument("--debug", action="store_true", help="show tracebacks and debug logging")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    r = sub.add_parser(
+        "run",
+        help="simulate a scenario, run its filter, write a run record",
+        description="Simulate a scenario (a preset name or a .toml file), run its filter and "
+        "write the run record: scenario.toml, steps.csv, summary.json.",
+        epilog=EXAMPLES_RUN,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    r.add_argument("scenario", help="preset name (see `beliefsim presets`) or path to a .toml")
+    r.add_argument("--seed", type=int, help="the run's seed (default: the scenario's)")
+    r.add_argument("--out", help="output directory (default: out/<scenario name>)")
+    r.add_argument("--filter", help="the filter to run (sets filter.type)")
+    r.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario entry, value in TOML syntax (repeatable)",
+    )
+
+    v = sub.add_parser(
+        "validate",
+        help="check a scenario file and print what it describes",
+        description="Validate a scenario (file or preset) without running it.",
+    )
+    v.add_argument("scenario")
+    v.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+
+    sub.add_parser("presets", help="list the shipped scenarios", description="List the presets.")
+    return p
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from beliefsim.record.writer import write_run
+    from beliefsim.scenarios import load
+    from beliefsim.sim.runner import run
+
+    overrides = list(args.overrides)
+    if args.filter:
+        overrides.append(f"filter.type={args.filter}")
+    scenario = load(args.scenario, overrides, seed=args.seed)
+    out = args.out or f"out/{scenario.name}"
+    record = run(scenario)
+    path = write_run(record, out)
+    from beliefsim.record.summary import summarize
+
+    s = summarize(record)
+    parts = [f"rmse position {s['rmse_position_m']:.4g} m"]
+    if s["rmse_heading_rad"] is not None:
+        parts.append(f"heading {s['rmse_heading_rad']:.4g} rad")
+    if s["mean_nees"] is not None:
+        parts.append(f"mean NEES {s['mean_nees']:.3f} (n={s['nees_dof']})")
+    if s["mean_nis"] is not None:
+        parts.append(f"mean NIS {s['mean_nis']:.3f}")
+    print(
+        f"{scenario.name} seed {scenario.seed} {scenario.filter.type}: {s['steps']} steps, "
+        f"{s['updates_applied']}/{s['updates']} updates -> {path}"
+    )
+    print("  " + ", ".join(parts))
+    if s["updates_skipped"]:
+        print(f"  {s['updates_skipped']} update(s) skipped: see {path}/summary.json")
+    return 0
+
+
+def _describe(scenario: object) -> str:
+    from beliefsim.scenarios import Scenario
+
+    assert isinstance(scenario, Scenario)
+    sensors = ", ".join(f"{s.type} every {s.every}" for s in scenario.sensors) or "no sensors"
+    return (
+        f"{scenario.motion.type} motion, {sensors}, {scenario.filter.type}, "
+        f"{scenario.steps} steps of {scenario.dt:g} s"
+    )
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from beliefsim.scenarios import load
+
+    scenario = load(args.scenario, args.overrides)
+    print(f"ok: {args.scenario}: {scenario.name}: {_describe(scenario)}")
+    return 0
+
+
+def _cmd_presets(args: argparse.Namespace) -> int:
+    from beliefsim.scenarios import load, preset_names
+
+    names = preset_names()
+    width = max(len(n) for n in names)
+    for name in names:
+        sc = load(name)
+        print(f"{name:<{width}}  {sc.description}")
+    return 0
+
+
+COMMANDS = {"run": _cmd_run, "validate": _cmd_validate, "presets": _cmd_presets}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the `beliefsim` console script; returns the exit code."""
+    parser = _build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.debug else logging.WARNING,
+        format="beliefsim: %(levelname)s: %(message)s",
+    )
+    try:
+        return COMMANDS[args.command](args)
+    except BeliefsimError as e:
+        if args.debug:
+            raise
+        print(str(e).splitlines()[0] if str(e) else type(e).__name__, file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("beliefsim: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,112 @@
+"""The one filter interface: pure predict and update on beliefs.
+
+A filter never advances the truth and never mutates its inputs: predict and
+update take a belief and return a new belief plus an info record. Models travel
+with each call, so one filter instance serves any motion model and any sensor at
+any rate (ARCHITECTURE, "Conventions worth keeping").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beliefsim.angles import wrap
+from beliefsim.models.base import MeasurementModel, MotionModel
+
+Array = NDArray[np.float64]
+
+
+def wrap_angular(x: Array, angular: tuple[bool, ...]) -> Array:
+    """A copy of x with the components flagged in ``angular`` wrapped to [-pi, pi)."""
+    if not any(angular):
+        return x
+    x = np.array(x, dtype=np.float64)
+    for i, a in enumerate(angular):
+        if a:
+            x[..., i] = wrap(x[..., i])
+    return x
+
+
+def _readonly(a: Array) -> Array:
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Belief:
+    """A Gaussian belief: mean (n,) and covariance (n, n), both read-only.
+
+    ``angular`` flags the components that are angles (wrapped to [-pi, pi));
+    filters keep it and wrap those components of every mean they return.
+    """
+
+    mean: Array
+    cov: Array
+    angular: tuple[bool, ...] = ()
+
+    @staticmethod
+    def of(mean: Array, cov: Array, angular: tuple[bool, ...] = ()) -> Belief:
+        """A belief holding read-only copies of ``mean`` and ``cov`` as float64."""
+        return Belief(
+            _readonly(np.array(mean, dtype=np.float64)),
+            _readonly(np.array(cov, dtype=np.float64)),
+            angular,
+        )
+
+    def evolve(self, mean: Array, cov: Array) -> Belief:
+        """A new belief with the same angular flags; angular components of mean wrapped."""
+        return Belief.of(wrap_angular(mean, self.angular), cov, self.angular)
+
+
+@dataclass(frozen=True, eq=False)
+class PredictInfo:
+    """What a predict did: the Jacobian F_x and the process covariance Q it used."""
+
+    F: Array
+    Q: Array
+
+
+@dataclass(frozen=True, eq=False)
+class UpdateInfo:
+    """What an update did (filterpy's per-step diagnostics).
+
+    ``innovation`` nu = z - h(mu-) (angles wrapped), ``S`` its covariance, ``K`` the
+    gain, ``nis`` = nu^T S^-1 nu. When the update was skipped, ``skipped`` says why,
+    the belief is returned unchanged and nu, S, K are None, nis NaN.
+    """
+
+    z: Array
+    z_hat: Array | None
+    innovation: Array | None
+    S: Array | None
+    K: Array | None
+    nis: float
+    skipped: str | None = None
+
+    @staticmethod
+    def skip(z: Array, reason: str) -> UpdateInfo:
+        return UpdateInfo(
+            z=z, z_hat=None, innovation=None, S=None, K=None, nis=math.nan, skipped=reason
+        )
+
+
+class Filter(Protocol):
+    """Every estimator: ``predict`` with a control, ``update`` with a measurement."""
+
+    #: The name it is registered under ("kf", "ekf").
+    name: str
+
+    def predict(self, belief: Belief, u: Array, motion: MotionModel) -> tuple[Belief, PredictInfo]:
+        """The prior after one motion step with control u (wheel rates, rad/s)."""
+        ...
+
+    def update(
+        self, belief: Belief, z: Array, sensor: MeasurementModel
+    ) -> tuple[Belief, UpdateInfo]:
+        """The posterior after measurement z of ``sensor``."""
+        ...

@@ -1,0 +1,54 @@
+"""The extended Kalman filter (SPEC, scenarios q2a and q2b).
+
+predict: mu- = f(mu, u, 0), P- = F_x P F_x^T + F_w Sigma_w F_w^T (Jacobians at mu, w = 0)
+update:  nu = z (-) h(mu-) (bearing wrapped), H = dh/dx at mu-, S = H P- H^T + R,
+         K from a Cholesky solve, mu+ = mu- + K nu (heading wrapped), Joseph-form P+.
+
+An update is skipped, with the reason in its info, when the sensor cannot be
+linearised at the estimate (the robot on the landmark) or S is not positive definite.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from beliefsim.filters.base import Array, Belief, PredictInfo, UpdateInfo
+from beliefsim.gaussian import joseph_update, symmetrize
+from beliefsim.models.base import MeasurementModel, MotionModel
+
+
+class EKF:
+    """Extended Kalman filter over any MotionModel and MeasurementModel."""
+
+    name = "ekf"
+
+    def predict(self, belief: Belief, u: Array, motion: MotionModel) -> tuple[Belief, PredictInfo]:
+        mu = belief.mean
+        F = motion.F_x(mu, u)
+        Q = motion.Q(mu, u)
+        mean = motion.f(mu, u)
+        cov = symmetrize(F @ belief.cov @ F.T + Q)
+        return belief.evolve(mean, cov), PredictInfo(F=F, Q=Q)
+
+    def update(
+        self, belief: Belief, z: Array, sensor: MeasurementModel
+    ) -> tuple[Belief, UpdateInfo]:
+        mu, P = belief.mean, belief.cov
+        reason = sensor.singularity(mu)
+        if reason is not None:
+            return belief, UpdateInfo.skip(z, reason)
+        z_hat = sensor.h(mu)
+        H = sensor.H(mu)
+        R = sensor.noise_cov
+        nu = sensor.residual(z, z_hat)
+        S = symmetrize(H @ P @ H.T + R)
+        try:
+            c = scipy.linalg.cho_factor(S, lower=True, check_finite=False)
+        except np.linalg.LinAlgError:
+            return belief, UpdateInfo.skip(z, "innovation covariance S is not positive definite")
+        K = np.asarray(scipy.linalg.cho_solve(c, H @ P, check_finite=False)).T
+        nis = float(nu @ scipy.linalg.cho_solve(c, nu, check_finite=False))
+        mean = mu + K @ nu
+        cov = joseph_update(P, K, H, R)
+        return belief.evolve(mean, cov), UpdateInfo(z, z_hat, nu, S, K, nis)

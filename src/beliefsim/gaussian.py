@@ -1,0 +1,99 @@
+"""Gaussian kernels shared by the filters: symmetrize, PSD checks, gain, Joseph update.
+
+All matrices are float64 arrays; P is (n, n), H is (m, n), R and S are (m, m).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+def symmetrize(P: Array) -> Array:
+    """(P + P^T) / 2: removes the round-off asymmetry a product leaves behind."""
+    return 0.5 * (P + P.swapaxes(-1, -2))
+
+
+def is_symmetric(P: Array, rtol: float = 1e-9, atol: float = 1e-12) -> bool:
+    """True when P equals its transpose to the given tolerances."""
+    return bool(np.allclose(P, P.swapaxes(-1, -2), rtol=rtol, atol=atol))
+
+
+def min_eigenvalue(P: Array) -> float:
+    """The smallest eigenvalue of the symmetric part of P."""
+    return float(np.linalg.eigvalsh(symmetrize(P)).min())
+
+
+def is_psd(P: Array, tol: float = 1e-10) -> bool:
+    """True when P is symmetric positive semidefinite.
+
+    An eigenvalue counts as non-negative down to -tol * max(1, ||P||), the round-off
+    a PSD matrix built from floating-point products can carry.
+    """
+    if not is_symmetric(P):
+        return False
+    scale = max(1.0, float(np.abs(P).max(initial=0.0)))
+    return min_eigenvalue(P) >= -tol * scale
+
+
+def psd_sqrt(P: Array) -> Array:
+    """A matrix L with L L^T = P for a symmetric PSD P, singular P included.
+
+    Built from the eigen-decomposition (P = V diag(l) V^T, L = V diag(sqrt(l))),
+    with eigenvalues clipped at zero, so P = 0 gives L = 0 instead of the failure
+    a Cholesky factorisation has there.
+    """
+    w, V = np.linalg.eigh(symmetrize(P))
+    return V * np.sqrt(np.clip(w, 0.0, None))
+
+
+def kalman_gain(P: Array, H: Array, S: Array) -> Array:
+    """K = P H^T S^-1, from a Cholesky solve of S K^T = H P (never an explicit inverse).
+
+    Raises ``np.linalg.LinAlgError`` when S is not positive definite.
+    """
+    c = scipy.linalg.cho_factor(S, lower=True, check_finite=False)
+    return np.asarray(scipy.linalg.cho_solve(c, H @ P, check_finite=False).T)
+
+
+def is_positive_definite(S: Array) -> bool:
+    """True when the Cholesky factorisation of S succeeds (S symmetric PD)."""
+    try:
+        np.linalg.cholesky(S)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def joseph_update(P: Array, K: Array, H: Array, R: Array) -> Array:
+    """The Joseph-form posterior, P+ = (I - K H) P (I - K H)^T + K R K^T, symmetrized.
+
+    Unlike (I - K H) P it stays symmetric PSD for any gain K, which is what keeps
+    P+ <= P- in the Loewner order under round-off (SPEC, "What the filters must satisfy").
+    """
+    I_KH = np.eye(P.shape[0]) - K @ H
+    return symmetrize(I_KH @ P @ I_KH.T + K @ R @ K.T)
+
+
+def ellipse_area(P2: Array, c: float) -> float:
+    """Area of the ellipse {p : p^T P2^-1 p = c} for a 2x2 covariance: pi c sqrt(det P2)."""
+    det = float(P2[0, 0] * P2[1, 1] - P2[0, 1] * P2[1, 0])
+    return math.pi * c * math.sqrt(max(det, 0.0))
+
+
+def noise_factor(S: Array) -> Array:
+    """The factor L (L L^T = S) that turns standard normals into N(0, S) draws.
+
+    The lower Cholesky factor when S is positive definite (for a diagonal S that
+    is diag(sqrt(s_ii)), so component i of a draw comes from normal i), the
+    eigen-decomposition square root when S is singular (S = 0 gives L = 0).
+    """
+    try:
+        return np.linalg.cholesky(S)
+    except np.linalg.LinAlgError:
+        return psd_sqrt(S)

@@ -1,0 +1,83 @@
+"""The two model roles, as protocols: a motion model and a measurement model."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+class MotionModel(Protocol):
+    """x_k = f(x_{k-1}, u_k, w_k), w_k ~ N(0, noise_cov), one step of ``dt`` seconds."""
+
+    state_names: tuple[str, ...]
+    #: True for each state component that is an angle (wrapped to [-pi, pi)).
+    angular: tuple[bool, ...]
+    dt: float
+    #: Covariance of the noise input w, shape (nw, nw), in the units of w.
+    noise_cov: Array
+
+    @property
+    def n(self) -> int: ...
+    @property
+    def nw(self) -> int: ...
+    def f(self, x: Array, u: Array, w: Array | None = None) -> Array:
+        """The next state, (..., n), from x (..., n), u (..., 2), w (..., nw) or None (w = 0)."""
+        ...
+
+    def F_x(self, x: Array, u: Array) -> Array:
+        """df/dx at (x, u, w = 0), shape (..., n, n)."""
+        ...
+
+    def F_w(self, x: Array, u: Array) -> Array:
+        """df/dw at (x, u, w = 0), shape (..., n, nw)."""
+        ...
+
+    def Q(self, x: Array, u: Array) -> Array:
+        """The per-step process covariance F_w noise_cov F_w^T, shape (..., n, n)."""
+        ...
+
+    def residual(self, a: Array, b: Array) -> Array:
+        """a - b with angular components wrapped."""
+        ...
+
+    def with_noise_cov(self, noise_cov: Array) -> MotionModel:
+        """The same model with another noise covariance (a filter's own noise model)."""
+        ...
+
+
+class MeasurementModel(Protocol):
+    """z = h(x) + n, n ~ N(0, noise_cov)."""
+
+    names: tuple[str, ...]
+    angular: tuple[bool, ...]
+    noise_cov: Array
+
+    @property
+    def m(self) -> int: ...
+    def h(self, x: Array) -> Array:
+        """The noise-free measurement, (..., m)."""
+        ...
+
+    def H(self, x: Array) -> Array:
+        """dh/dx, shape (..., m, n)."""
+        ...
+
+    def measure(self, x: Array, noise: Array) -> Array:
+        """h(x) + noise with angular components wrapped: what the sensor reports."""
+        ...
+
+    def residual(self, z: Array, z_hat: Array) -> Array:
+        """z - z_hat with angular components wrapped to [-pi, pi)."""
+        ...
+
+    def singularity(self, x: Array) -> str | None:
+        """Why the model cannot be linearised at x (a state (n,)), or None when it can."""
+        ...
+
+    def with_noise_cov(self, noise_cov: Array) -> MeasurementModel:
+        """The same sensor with another noise covariance."""
+        ...

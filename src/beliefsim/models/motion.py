@@ -1,0 +1,172 @@
+"""Motion models (SPEC, scenarios q1 and q2a).
+
+LinearMotion: x_k = A x_{k-1} + B u_k + T w_k, w_k ~ N(0, Sigma_w) held over the
+step (noise on the velocity, m^2/s^2), so the per-step covariance is T^2 Sigma_w.
+
+DiffDrive: explicit Euler with the heading of the previous step,
+    x_k     = x_{k-1}     + T (r u_w + w_v) cos(theta_{k-1})
+    y_k     = y_{k-1}     + T (r u_w + w_v) sin(theta_{k-1})
+    theta_k = theta_{k-1} + T ((r/L) u_psi + w_omega)
+with u_w = (u_r + u_l)/2, u_psi = u_r - u_l, w = [w_v, w_omega] ~ N(0, Sigma_w).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beliefsim.angles import wrap
+from beliefsim.errors import ModelError
+
+Array = NDArray[np.float64]
+
+
+def _frozen(a: Array) -> Array:
+    out = np.array(a, dtype=np.float64)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class LinearMotion:
+    """x_k = A x + B u + dt w; A (n, n), B (n, 2), noise_cov Sigma_w (n, n) on the velocity."""
+
+    A: Array
+    B: Array
+    dt: float
+    noise_cov: Array
+    state_names: tuple[str, ...] = ("x", "y")
+    angular: tuple[bool, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        A = _frozen(self.A)
+        n = A.shape[0]
+        if A.shape != (n, n):
+            raise ModelError(f"LinearMotion.A: expected a square matrix, got shape {A.shape}")
+        B = _frozen(self.B)
+        if B.ndim != 2 or B.shape[0] != n:
+            raise ModelError(f"LinearMotion.B: expected shape ({n}, nu), got {B.shape}")
+        S = _frozen(self.noise_cov)
+        if S.shape != (n, n):
+            raise ModelError(f"LinearMotion.noise_cov: expected shape ({n}, {n}), got {S.shape}")
+        if len(self.state_names) != n:
+            raise ModelError(f"LinearMotion.state_names: expected {n} names")
+        object.__setattr__(self, "A", A)
+        object.__setattr__(self, "B", B)
+        object.__setattr__(self, "noise_cov", S)
+        object.__setattr__(self, "angular", self.angular or (False,) * n)
+        object.__setattr__(self, "_G", _frozen(self.dt * np.eye(n)))
+        object.__setattr__(self, "_Q", _frozen(self.dt * self.dt * S))
+
+    @property
+    def n(self) -> int:
+        return int(self.A.shape[0])
+
+    @property
+    def nw(self) -> int:
+        return self.n
+
+    def f(self, x: Array, u: Array, w: Array | None = None) -> Array:
+        out: Array = x @ self.A.T + u @ self.B.T
+        if w is not None:
+            out = out + self.dt * w
+        return out
+
+    def F_x(self, x: Array, u: Array) -> Array:
+        return np.broadcast_to(self.A, x.shape[:-1] + self.A.shape)
+
+    def F_w(self, x: Array, u: Array) -> Array:
+        G: Array = self._G  # type: ignore[attr-defined]
+        return np.broadcast_to(G, x.shape[:-1] + G.shape)
+
+    def Q(self, x: Array, u: Array) -> Array:
+        Q: Array = self._Q  # type: ignore[attr-defined]
+        return np.broadcast_to(Q, x.shape[:-1] + Q.shape)
+
+    def residual(self, a: Array, b: Array) -> Array:
+        return a - b
+
+    def with_noise_cov(self, noise_cov: Array) -> LinearMotion:
+        return replace(self, noise_cov=noise_cov)
+
+
+@dataclass(frozen=True, eq=False)
+class DiffDrive:
+    """Differential drive, state [x, y, theta]; wheel_radius r, wheelbase L (m)."""
+
+    wheel_radius: float
+    wheelbase: float
+    dt: float
+    noise_cov: Array
+    state_names: tuple[str, ...] = ("x", "y", "theta")
+    angular: tuple[bool, ...] = (False, False, True)
+
+    def __post_init__(self) -> None:
+        S = _frozen(self.noise_cov)
+        if S.shape != (2, 2):
+            raise ModelError(f"DiffDrive.noise_cov: expected shape (2, 2), got {S.shape}")
+        object.__setattr__(self, "noise_cov", S)
+
+    @property
+    def n(self) -> int:
+        return 3
+
+    @property
+    def nw(self) -> int:
+        return 2
+
+    def speeds(self, u: Array) -> tuple[Array, Array]:
+        """Forward speed v = r (u_r + u_l)/2 (m/s) and turn rate omega = (r/L)(u_r - u_l) (rad/s)."""
+        u_r = u[..., 0]
+        u_l = u[..., 1]
+        v = self.wheel_radius * 0.5 * (u_r + u_l)
+        omega = (self.wheel_radius / self.wheelbase) * (u_r - u_l)
+        return v, omega
+
+    def f(self, x: Array, u: Array, w: Array | None = None) -> Array:
+        v, omega = self.speeds(u)
+        if w is not None:
+            v = v + w[..., 0]
+            omega = omega + w[..., 1]
+        th = x[..., 2]
+        T = self.dt
+        return np.stack(
+            [x[..., 0] + T * v * np.cos(th), x[..., 1] + T * v * np.sin(th), wrap(th + T * omega)],
+            axis=-1,
+        )
+
+    def F_x(self, x: Array, u: Array) -> Array:
+        v, _ = self.speeds(u)
+        th = x[..., 2]
+        T = self.dt
+        F = np.zeros(np.broadcast_shapes(x.shape[:-1], np.shape(v)) + (3, 3))
+        F[..., 0, 0] = 1.0
+        F[..., 1, 1] = 1.0
+        F[..., 2, 2] = 1.0
+        F[..., 0, 2] = -T * v * np.sin(th)
+        F[..., 1, 2] = T * v * np.cos(th)
+        return F
+
+    def F_w(self, x: Array, u: Array) -> Array:
+        th = x[..., 2]
+        T = self.dt
+        W = np.zeros(x.shape[:-1] + (3, 2))
+        W[..., 0, 0] = T * np.cos(th)
+        W[..., 1, 0] = T * np.sin(th)
+        W[..., 2, 1] = T
+        return W
+
+    def Q(self, x: Array, u: Array) -> Array:
+        W = self.F_w(x, u)
+        Q: Array = W @ self.noise_cov @ W.swapaxes(-1, -2)
+        return Q
+
+    def residual(self, a: Array, b: Array) -> Array:
+        d = a - b
+        d[..., 2] = wrap(d[..., 2])
+        return d
+
+    def with_noise_cov(self, noise_cov: Array) -> DiffDrive:
+        return replace(self, noise_cov=noise_cov)

@@ -1,0 +1,143 @@
+"""Measurement models (SPEC, scenarios q1/q2a and q2b).
+
+LinearSensor: z = C x + n, n ~ N(0, R).
+RangeBearing: with d = M - p (p the robot position, M the landmark),
+    range   rho  = sqrt(dx^2 + dy^2)          + n_rho
+    bearing beta = atan2(dy, dx) - theta       + n_beta    (wrapped to [-pi, pi))
+    H = [[-dx/sqrt(q), -dy/sqrt(q),  0],
+         [ dy/q,       -dx/q,       -1]],      q = dx^2 + dy^2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beliefsim.angles import wrap
+from beliefsim.errors import ModelError
+
+Array = NDArray[np.float64]
+
+#: Below this range (m) the range/bearing Jacobian is not defined: the update is skipped.
+LANDMARK_EPSILON = 1e-6
+
+
+def _frozen(a: Array) -> Array:
+    out = np.array(a, dtype=np.float64)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class LinearSensor:
+    """z = C x + n; C (m, n), noise_cov R (m, m)."""
+
+    C: Array
+    noise_cov: Array
+    names: tuple[str, ...] = ("x", "y")
+
+    def __post_init__(self) -> None:
+        C = _frozen(self.C)
+        if C.ndim != 2:
+            raise ModelError(f"LinearSensor.C: expected a matrix, got shape {C.shape}")
+        R = _frozen(self.noise_cov)
+        m = C.shape[0]
+        if R.shape != (m, m):
+            raise ModelError(f"LinearSensor.noise_cov: expected shape ({m}, {m}), got {R.shape}")
+        if len(self.names) != m:
+            raise ModelError(f"LinearSensor.names: expected {m} names, got {len(self.names)}")
+        object.__setattr__(self, "C", C)
+        object.__setattr__(self, "noise_cov", R)
+
+    @property
+    def m(self) -> int:
+        return int(self.C.shape[0])
+
+    @property
+    def angular(self) -> tuple[bool, ...]:
+        return (False,) * self.m
+
+    def h(self, x: Array) -> Array:
+        out: Array = x @ self.C.T
+        return out
+
+    def H(self, x: Array) -> Array:
+        return np.broadcast_to(self.C, x.shape[:-1] + self.C.shape)
+
+    def measure(self, x: Array, noise: Array) -> Array:
+        return self.h(x) + noise
+
+    def residual(self, z: Array, z_hat: Array) -> Array:
+        return z - z_hat
+
+    def singularity(self, x: Array) -> str | None:
+        return None
+
+    def with_noise_cov(self, noise_cov: Array) -> LinearSensor:
+        return replace(self, noise_cov=noise_cov)
+
+
+@dataclass(frozen=True, eq=False)
+class RangeBearing:
+    """Range (m) and bearing (rad, relative to the heading) to a landmark M = (mx, my)."""
+
+    landmark: Array
+    noise_cov: Array
+    names: tuple[str, ...] = ("range", "bearing")
+    angular: tuple[bool, ...] = (False, True)
+
+    def __post_init__(self) -> None:
+        M = _frozen(self.landmark)
+        if M.shape != (2,):
+            raise ModelError(f"RangeBearing.landmark: expected 2 numbers, got shape {M.shape}")
+        R = _frozen(self.noise_cov)
+        if R.shape != (2, 2):
+            raise ModelError(f"RangeBearing.noise_cov: expected shape (2, 2), got {R.shape}")
+        object.__setattr__(self, "landmark", M)
+        object.__setattr__(self, "noise_cov", R)
+
+    @property
+    def m(self) -> int:
+        return 2
+
+    def h(self, x: Array) -> Array:
+        dx = self.landmark[0] - x[..., 0]
+        dy = self.landmark[1] - x[..., 1]
+        return np.stack([np.hypot(dx, dy), wrap(np.arctan2(dy, dx) - x[..., 2])], axis=-1)
+
+    def H(self, x: Array) -> Array:
+        dx = self.landmark[0] - x[..., 0]
+        dy = self.landmark[1] - x[..., 1]
+        q = dx * dx + dy * dy
+        rho = np.sqrt(q)
+        J = np.zeros(x.shape[:-1] + (2, 3))
+        J[..., 0, 0] = -dx / rho
+        J[..., 0, 1] = -dy / rho
+        J[..., 1, 0] = dy / q
+        J[..., 1, 1] = -dx / q
+        J[..., 1, 2] = -1.0
+        return J
+
+    def measure(self, x: Array, noise: Array) -> Array:
+        z = self.h(x) + noise
+        z[..., 1] = wrap(z[..., 1])
+        return z
+
+    def residual(self, z: Array, z_hat: Array) -> Array:
+        d = z - z_hat
+        d[..., 1] = wrap(d[..., 1])
+        return d
+
+    def singularity(self, x: Array) -> str | None:
+        rho = float(np.hypot(self.landmark[0] - x[0], self.landmark[1] - x[1]))
+        if rho < LANDMARK_EPSILON:
+            return (
+                f"estimate within {LANDMARK_EPSILON:g} m of the landmark "
+                f"(range {rho:.3g} m): bearing undefined"
+            )
+        return None
+
+    def with_noise_cov(self, noise_cov: Array) -> RangeBearing:
+        return replace(self, noise_cov=noise_cov)

@@ -1,0 +1,76 @@
+"""RunRecord: the arrays of one run, one entry per event (init, predict, update).
+
+E events; n states; M measurement components over all sensors. Cells that do
+not apply (controls on update rows, z/nu/nis on predict rows, NEES where P is
+singular) hold NaN in memory and are empty in steps.csv.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beliefsim.scenarios.schema import Scenario
+
+Array = NDArray[np.float64]
+
+#: Event codes in ``RunRecord.event``, and their names in steps.csv.
+EVENTS = ("init", "predict", "update")
+INIT, PREDICT, UPDATE = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class Skip:
+    """An update that did not happen, and why (a robot on the landmark, a singular S)."""
+
+    k: int
+    sensor: int
+    reason: str
+
+
+@dataclass(frozen=True, eq=False)
+class RunRecord:
+    """One run: the scenario and its event arrays.
+
+    k (E,) step; event (E,) code into EVENTS; sensor (E,) the sensor of an update
+    row, -1 elsewhere; u (E, 2); truth, mean (E, n); cov (E, n, n); z, nu (E, M);
+    nis, nees (E,).
+    """
+
+    scenario: Scenario
+    k: NDArray[np.int64]
+    event: NDArray[np.int8]
+    sensor: NDArray[np.int64]
+    u: Array
+    truth: Array
+    mean: Array
+    cov: Array
+    z: Array
+    nu: Array
+    nis: Array
+    nees: Array
+    skipped: tuple[Skip, ...]
+
+    @property
+    def t(self) -> Array:
+        """Time of each event (s): k dt."""
+        return self.k * self.scenario.dt
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return self.scenario.state_names
+
+    @property
+    def measurement_names(self) -> tuple[str, ...]:
+        return self.scenario.measurement_names
+
+    def step_end(self) -> NDArray[np.intp]:
+        """Indices of the last event of each step k = 0..K: the belief after step k."""
+        last = np.flatnonzero(np.diff(self.k, append=self.k[-1] + 1) != 0)
+        return last
+
+    def updates(self) -> NDArray[np.intp]:
+        """Indices of the update rows."""
+        return np.flatnonzero(self.event == UPDATE)

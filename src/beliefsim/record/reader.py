@@ -1,0 +1,149 @@
+"""Reading a run record back: ``load_run(dir)`` validates the columns and returns arrays.
+
+Every problem is a one-line RecordError that names the file and what is wrong.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from beliefsim.errors import RecordError, ScenarioError
+from beliefsim.record.model import EVENTS, INIT, UPDATE, RunRecord, Skip
+from beliefsim.record.schema import columns, cov_pairs
+from beliefsim.scenarios.schema import from_dict
+
+
+def _float(cell: str, where: str) -> float:
+    if cell == "":
+        return math.nan
+    try:
+        x = float(cell)
+    except ValueError:
+        raise RecordError(f"{where}: expected a number or an empty cell, got {cell!r}") from None
+    if not math.isfinite(x):
+        raise RecordError(f"{where}: expected a finite number, got {cell!r}")
+    return x
+
+
+def load_run(path: Path | str) -> RunRecord:
+    """The RunRecord stored in directory ``path`` (scenario.toml, steps.csv, summary.json)."""
+    root = Path(path)
+    if not root.is_dir():
+        raise RecordError(f"{root}: expected a run record directory, got no such directory")
+    for name in ("scenario.toml", "steps.csv", "summary.json"):
+        if not (root / name).is_file():
+            raise RecordError(f"{root}: not a run record: missing {name}")
+    try:
+        raw = tomllib.loads((root / "scenario.toml").read_text("utf-8"))
+        scenario = from_dict(raw, str(root / "scenario.toml"))
+    except tomllib.TOMLDecodeError as e:
+        raise RecordError(f"{root / 'scenario.toml'}: not valid TOML: {e}") from None
+    except ScenarioError as e:
+        raise RecordError(str(e)) from None
+    try:
+        summary: Any = json.loads((root / "summary.json").read_text("utf-8"))
+    except json.JSONDecodeError as e:
+        raise RecordError(f"{root / 'summary.json'}: not valid JSON: {e.msg}") from None
+    if not isinstance(summary, dict):
+        raise RecordError(f"{root / 'summary.json'}: expected a JSON object")
+
+    csv_path = root / "steps.csv"
+    text = csv_path.read_text("utf-8")
+    rows = list(csv.reader(io.StringIO(text)))
+    want = columns(scenario.state_names, scenario.measurement_names)
+    if not rows:
+        raise RecordError(f"{csv_path}: empty file, expected the header {','.join(want[:3])},...")
+    header = rows[0]
+    for i, name in enumerate(want):
+        got = header[i] if i < len(header) else None
+        if got != name:
+            got_s = "nothing" if got is None else repr(got)
+            raise RecordError(f"{csv_path}: column {i + 1}: expected {name!r}, got {got_s}")
+    if len(header) != len(want):
+        raise RecordError(f"{csv_path}: expected {len(want)} columns, got {len(header)}")
+    if not text.endswith("\n"):
+        raise RecordError(f"{csv_path}: truncated: the last line has no line end")
+    body = rows[1:]
+    E = len(body)
+    n = len(scenario.state_names)
+    M = len(scenario.measurement_names)
+    expected_events = 1 + scenario.steps + sum(
+        scenario.steps // s.every for s in scenario.sensors
+    )
+    if E != expected_events:
+        raise RecordError(
+            f"{csv_path}: truncated or padded: expected {expected_events} rows, got {E}"
+        )
+
+    k = np.empty(E, dtype=np.int64)
+    event = np.empty(E, dtype=np.int8)
+    data = np.empty((E, len(want) - 3))
+    for r, row in enumerate(body):
+        where = f"{csv_path}: line {r + 2}"
+        if len(row) != len(want):
+            raise RecordError(f"{where}: expected {len(want)} fields, got {len(row)}")
+        try:
+            k[r] = int(row[0])
+        except ValueError:
+            raise RecordError(f"{where}: k: expected an integer, got {row[0]!r}") from None
+        try:
+            event[r] = EVENTS.index(row[2])
+        except ValueError:
+            raise RecordError(
+                f"{where}: event: expected one of {', '.join(EVENTS)}, got {row[2]!r}"
+            ) from None
+        data[r] = [_float(c, f"{where}: {want[3 + i]}") for i, c in enumerate(row[3:])]
+    if event[0] != INIT or np.any(np.diff(k) < 0):
+        raise RecordError(f"{csv_path}: expected one init row then events in time order")
+
+    c = 0
+    u = data[:, c : c + 2]
+    c += 2
+    truth = data[:, c : c + n]
+    c += n
+    mean = data[:, c : c + n]
+    c += n
+    pairs = cov_pairs(n)
+    cov = np.empty((E, n, n))
+    for a, b in pairs:
+        cov[:, a, b] = cov[:, b, a] = data[:, c]
+        c += 1
+    z = data[:, c : c + M]
+    c += M
+    nu = data[:, c : c + M]
+    c += M
+    nis = data[:, c].copy()
+    nees = data[:, c + 1].copy()
+
+    sensor = np.full(E, -1, dtype=np.int64)
+    offsets = np.cumsum([0] + [len(s.measurement_names) for s in scenario.sensors])
+    for j in range(len(scenario.sensors)):
+        has = np.all(np.isfinite(z[:, offsets[j] : offsets[j + 1]]), axis=1)
+        sensor[has & (event == UPDATE)] = j
+    skipped = tuple(
+        Skip(k=int(s["k"]), sensor=int(s["sensor"]), reason=str(s["reason"]))
+        for s in summary.get("skipped_updates", [])
+    )
+    return RunRecord(
+        scenario=scenario,
+        k=k,
+        event=event,
+        sensor=sensor,
+        u=np.ascontiguousarray(u),
+        truth=np.ascontiguousarray(truth),
+        mean=np.ascontiguousarray(mean),
+        cov=cov,
+        z=np.ascontiguousarray(z),
+        nu=np.ascontiguousarray(nu),
+        nis=nis,
+        nees=nees,
+        skipped=skipped,
+    )

@@ -1,0 +1,109 @@
+"""summary.json: the numbers of one run, computed from its RunRecord alone.
+
+RMSE and mean NEES are taken over the belief at the end of each step k = 1..K
+(the posterior where an update happened, the prior elsewhere); mean NIS over the
+updates that were applied; covariance change over those updates, from the
+position block of P before (the predict row) and after (the update row).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from beliefsim._version import __version__
+from beliefsim.analysis.metrics import ellipse_scale
+from beliefsim.angles import wrap
+from beliefsim.gaussian import ellipse_area
+from beliefsim.record.model import RunRecord
+
+CONFIDENCE = 0.95
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _mean_last(values: list[float]) -> dict[str, float | None]:
+    if not values:
+        return {"mean": None, "last": None}
+    return {"mean": _finite_or_none(float(np.mean(values))), "last": _finite_or_none(values[-1])}
+
+
+def errors(record: RunRecord) -> np.ndarray:
+    """truth - mean for every event (E, n), angular components wrapped."""
+    err = record.truth - record.mean
+    for i, a in enumerate(record.scenario.truth_motion().angular):
+        if a:
+            err[:, i] = wrap(err[:, i])
+    return err
+
+
+def summarize(record: RunRecord) -> dict[str, Any]:
+    """The summary.json document of ``record``."""
+    sc = record.scenario
+    ends = record.step_end()[1:]  # k = 1..K
+    err = errors(record)[ends]
+    pos_rmse = math.sqrt(float(np.mean(np.sum(err[:, :2] ** 2, axis=1))))
+    heading = "theta" in sc.state_names
+    head_rmse = math.sqrt(float(np.mean(err[:, 2] ** 2))) if heading else None
+    nees_end = record.nees[ends]
+    defined = np.isfinite(nees_end)
+
+    ups = record.updates()
+    applied = [i for i in ups.tolist() if math.isfinite(record.nis[i])]
+    c = ellipse_scale(CONFIDENCE, 2)
+    tr_b, tr_a, ar_b, ar_a = [], [], [], []
+    for i in applied:
+        before = i - 1  # the row before an update is its step's predict row or a prior update
+        Pb, Pa = record.cov[before], record.cov[i]
+        tr_b.append(float(np.trace(Pb)))
+        tr_a.append(float(np.trace(Pa)))
+        ar_b.append(ellipse_area(Pb[:2, :2], c))
+        ar_a.append(ellipse_area(Pa[:2, :2], c))
+
+    nis_by_sensor = []
+    for j, spec in enumerate(sc.sensors):
+        vals = [record.nis[i] for i in applied if record.sensor[i] == j]
+        nis_by_sensor.append(
+            {
+                "sensor": j,
+                "type": spec.type,
+                "dof": len(spec.measurement_names),
+                "updates": len(vals),
+                "mean_nis": _finite_or_none(float(np.mean(vals))) if vals else None,
+            }
+        )
+    return {
+        "scenario": sc.name,
+        "seed": sc.seed,
+        "filter": sc.filter.type,
+        "steps": sc.steps,
+        "dt": sc.dt,
+        "duration_s": sc.steps * sc.dt,
+        "updates": len(ups),
+        "updates_applied": len(applied),
+        "updates_skipped": len(record.skipped),
+        "rmse_position_m": pos_rmse,
+        "rmse_heading_rad": head_rmse,
+        "mean_nees": _finite_or_none(float(np.mean(nees_end[defined]))) if defined.any() else None,
+        "nees_dof": len(sc.state_names),
+        "nees_steps": int(defined.sum()),
+        "mean_nis": _finite_or_none(float(np.mean(record.nis[applied]))) if applied else None,
+        "nis_by_sensor": nis_by_sensor,
+        "covariance_change": {
+            "confidence": CONFIDENCE,
+            "ellipse_scale": c,
+            "trace_before": _mean_last(tr_b),
+            "trace_after": _mean_last(tr_a),
+            "area_before_m2": _mean_last(ar_b),
+            "area_after_m2": _mean_last(ar_a),
+        },
+        "skipped_updates": [
+            {"k": s.k, "t": s.k * sc.dt, "sensor": s.sensor, "reason": s.reason}
+            for s in record.skipped
+        ],
+        "version": __version__,
+    }

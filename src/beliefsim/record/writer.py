@@ -1,0 +1,131 @@
+"""Writing a run record atomically (SPEC, "The run record").
+
+The three files are written into a temporary sibling directory, which is then
+renamed to the final name: a reader never sees a half-written record, and an
+interrupted or rejected run leaves no output directory behind. An existing
+record (or empty directory) at the target is replaced; any other directory is
+refused, so a mistyped --out never deletes a user's files.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from beliefsim.errors import RecordError
+from beliefsim.record.model import EVENTS, RunRecord
+from beliefsim.record.schema import columns, cov_pairs
+from beliefsim.record.summary import summarize
+from beliefsim.scenarios import dumps as scenario_dumps
+
+RECORD_FILES = ("scenario.toml", "steps.csv", "summary.json")
+
+
+def _cell(x: float) -> str:
+    return "" if math.isnan(x) else repr(x)
+
+
+def steps_csv(record: RunRecord) -> str:
+    """The steps.csv text: floats by ``repr`` (exact doubles), empty cells for NaN."""
+    n = len(record.state_names)
+    iu = np.array(cov_pairs(n))
+    header = ",".join(columns(record.state_names, record.measurement_names))
+    # One float block per row: u, truth, mean, P upper triangle, z, nu, nis, nees.
+    block = np.concatenate(
+        [
+            record.u,
+            record.truth,
+            record.mean,
+            record.cov[:, iu[:, 0], iu[:, 1]],
+            record.z,
+            record.nu,
+            record.nis[:, None],
+            record.nees[:, None],
+        ],
+        axis=1,
+    )
+    t = record.t
+    lines = [header]
+    for k, tk, ev, row in zip(
+        record.k.tolist(), t.tolist(), record.event.tolist(), block.tolist(), strict=True
+    ):
+        lines.append(f"{k},{tk!r},{EVENTS[ev]}," + ",".join(map(_cell, row)))
+    return "\n".join(lines) + "\n"
+
+
+def _json_ready(obj: Any) -> Any:
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_ready(v) for v in obj]
+    return obj
+
+
+def summary_json(record: RunRecord) -> str:
+    """The summary.json text (sorted keys are not used: the order is the contract's)."""
+    return json.dumps(_json_ready(summarize(record)), indent=2, allow_nan=False) + "\n"
+
+
+def _is_replaceable(path: Path) -> bool:
+    if not path.is_dir():
+        return False
+    entries = {p.name for p in path.iterdir()}
+    return not entries or "steps.csv" in entries or "summary.json" in entries
+
+
+def write_files(out: Path, files: dict[str, str | bytes]) -> Path:
+    """Atomically make directory ``out`` holding exactly ``files`` (name -> content).
+
+    RecordError (one line, naming --out) when ``out`` cannot be written or holds
+    something other than a run record.
+    """
+    out = Path(out)
+    if out.exists() and not _is_replaceable(out):
+        kind = "a directory with other files" if out.is_dir() else "a file"
+        raise RecordError(f"--out {out}: expected a new directory or a run record, got {kind}")
+    parent = out.parent if str(out.parent) else Path(".")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
+    except OSError as e:
+        raise RecordError(f"--out {out}: cannot write there: {e.strerror or e}") from None
+    try:
+        for name, content in files.items():
+            data = content.encode("utf-8") if isinstance(content, str) else content
+            with open(tmp / name, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        old: Path | None = None
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=parent))
+            os.replace(out, old / "record")
+        os.replace(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except OSError as e:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise RecordError(f"--out {out}: cannot write there: {e.strerror or e}") from None
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def write_run(record: RunRecord, out: Path | str) -> Path:
+    """Write ``record`` to directory ``out`` as scenario.toml, steps.csv and summary.json."""
+    files: dict[str, str | bytes] = {
+        "scenario.toml": scenario_dumps(record.scenario),
+        "steps.csv": steps_csv(record),
+        "summary.json": summary_json(record),
+    }
+    return write_files(Path(out), files)
