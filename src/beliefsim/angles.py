@@ -28,6 +28,7 @@ def wrap(angle: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
         out = np.where(out >= math.pi, out - _TWO_PI, out)
         inside = (angle >= -math.pi) & (angle < math.pi)
         return np.where(inside, angle, out)
+    angle = float(angle)
     if -math.pi <= angle < math.pi:
         return angle
     out_f = math.fmod(angle + math.pi, _TWO_PI)

@@ -8,8 +8,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
+from scipy.linalg.lapack import dposv
 
 Array = NDArray[np.float64]
 
@@ -17,6 +17,13 @@ Array = NDArray[np.float64]
 def symmetrize(P: Array) -> Array:
     """(P + P^T) / 2: removes the round-off asymmetry a product leaves behind."""
     return 0.5 * (P + P.swapaxes(-1, -2))
+
+
+def symmetrize_inplace(P: Array) -> Array:
+    """P <- (P + P^T) / 2 in place (P must be a fresh, writable array); returns P."""
+    P += P.T  # numpy buffers the overlapping operand
+    P *= 0.5
+    return P
 
 
 def is_symmetric(P: Array, rtol: float = 1e-9, atol: float = 1e-12) -> bool:
@@ -52,13 +59,23 @@ def psd_sqrt(P: Array) -> Array:
     return V * np.sqrt(np.clip(w, 0.0, None))
 
 
-def kalman_gain(P: Array, H: Array, S: Array) -> Array:
-    """K = P H^T S^-1, from a Cholesky solve of S K^T = H P (never an explicit inverse).
+def kalman_gain(P: Array, H: Array, S: Array, nu: Array | None = None) -> tuple[Array, float]:
+    """K = P H^T S^-1 and NIS nu^T S^-1 nu, from one Cholesky solve (never an explicit inverse).
 
-    Raises ``np.linalg.LinAlgError`` when S is not positive definite.
+    LAPACK's dposv factors S = L L^T and solves S X = [H P | nu] in one call.
+    Raises ``np.linalg.LinAlgError`` when S is not positive definite. The NIS is
+    NaN when nu is None.
     """
-    c = scipy.linalg.cho_factor(S, lower=True, check_finite=False)
-    return np.asarray(scipy.linalg.cho_solve(c, H @ P, check_finite=False).T)
+    HP = H @ P
+    m = HP.shape[0]
+    rhs = np.empty((m, HP.shape[1] + 1))
+    rhs[:, :-1] = HP
+    rhs[:, -1] = 0.0 if nu is None else nu
+    _, X, info = dposv(S, rhs, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError("innovation covariance S is not positive definite")
+    nis = math.nan if nu is None else float(rhs[:, -1] @ X[:, -1])
+    return X[:, :-1].T, nis
 
 
 def is_positive_definite(S: Array) -> bool:
@@ -77,7 +94,9 @@ def joseph_update(P: Array, K: Array, H: Array, R: Array) -> Array:
     P+ <= P- in the Loewner order under round-off (SPEC, "What the filters must satisfy").
     """
     I_KH = np.eye(P.shape[0]) - K @ H
-    return symmetrize(I_KH @ P @ I_KH.T + K @ R @ K.T)
+    out: Array = I_KH @ P @ I_KH.T
+    out += K @ R @ K.T
+    return symmetrize_inplace(out)
 
 
 def ellipse_area(P2: Array, c: float) -> float:

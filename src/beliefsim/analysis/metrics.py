@@ -24,19 +24,27 @@ def nees(err: Array, P: Array) -> Array:
     flat_e = err.reshape(-1, err.shape[-1])
     flat_P = P.reshape(-1, P.shape[-1], P.shape[-1])
     flat_o = out.reshape(-1)
-    # Cholesky over the stack; rows whose P is not PD are retried one by one.
-    try:
-        L = np.linalg.cholesky(flat_P)
-        y = np.linalg.solve(L, flat_e[..., None])[..., 0]
-        flat_o[:] = np.einsum("...i,...i->...", y, y)
-    except np.linalg.LinAlgError:
-        for i in range(flat_e.shape[0]):
-            try:
-                Li = np.linalg.cholesky(flat_P[i])
-            except np.linalg.LinAlgError:
-                continue
-            yi = np.linalg.solve(Li, flat_e[i])
-            flat_o[i] = yi @ yi
+    if flat_e.shape[0] == 0:
+        return out
+    # Positive definite rows (by their smallest eigenvalue) go through one batched
+    # Cholesky solve; the others (P = 0 at a known start, a rank-deficient prior) stay NaN.
+    lam = np.linalg.eigvalsh(flat_P)
+    scale = np.maximum(np.abs(lam).max(axis=-1), np.finfo(np.float64).tiny)
+    ok = lam.min(axis=-1) > 1e-14 * scale
+    if ok.any():
+        idx = np.flatnonzero(ok)
+        try:
+            L = np.linalg.cholesky(flat_P[idx])
+            y = np.linalg.solve(L, flat_e[idx][..., None])[..., 0]
+            flat_o[idx] = np.einsum("...i,...i->...", y, y)
+        except np.linalg.LinAlgError:
+            for i in idx.tolist():
+                try:
+                    Li = np.linalg.cholesky(flat_P[i])
+                except np.linalg.LinAlgError:
+                    continue
+                yi = np.linalg.solve(Li, flat_e[i])
+                flat_o[i] = yi @ yi
     return out
 
 

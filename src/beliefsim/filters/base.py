@@ -9,8 +9,7 @@ any rate (ARCHITECTURE, "Conventions worth keeping").
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,7 +27,7 @@ def wrap_angular(x: Array, angular: tuple[bool, ...]) -> Array:
     x = np.array(x, dtype=np.float64)
     for i, a in enumerate(angular):
         if a:
-            x[..., i] = wrap(x[..., i])
+            x[..., i] = wrap(float(x[i])) if x.ndim == 1 else wrap(x[..., i])
     return x
 
 
@@ -37,9 +36,10 @@ def _readonly(a: Array) -> Array:
     return a
 
 
-@dataclass(frozen=True, eq=False)
-class Belief:
+class Belief(NamedTuple):
     """A Gaussian belief: mean (n,) and covariance (n, n), both read-only.
+
+    An immutable tuple (a NamedTuple: cheap to make on the per-step path).
 
     ``angular`` flags the components that are angles (wrapped to [-pi, pi));
     filters keep it and wrap those components of every mean they return.
@@ -59,20 +59,27 @@ class Belief:
         )
 
     def evolve(self, mean: Array, cov: Array) -> Belief:
-        """A new belief with the same angular flags; angular components of mean wrapped."""
-        return Belief.of(wrap_angular(mean, self.angular), cov, self.angular)
+        """A new belief with the same angular flags; angular components of mean wrapped.
+
+        Takes ownership of ``mean`` and ``cov`` (fresh arrays a filter just computed)
+        and makes them read-only instead of copying them.
+        """
+        for i, a in enumerate(self.angular):
+            if a:
+                mean[i] = wrap(float(mean[i]))
+        mean.setflags(write=False)
+        cov.setflags(write=False)
+        return Belief(mean, cov, self.angular)
 
 
-@dataclass(frozen=True, eq=False)
-class PredictInfo:
+class PredictInfo(NamedTuple):
     """What a predict did: the Jacobian F_x and the process covariance Q it used."""
 
     F: Array
     Q: Array
 
 
-@dataclass(frozen=True, eq=False)
-class UpdateInfo:
+class UpdateInfo(NamedTuple):
     """What an update did (filterpy's per-step diagnostics).
 
     ``innovation`` nu = z - h(mu-) (angles wrapped), ``S`` its covariance, ``K`` the

@@ -11,10 +11,9 @@ linearised at the estimate (the robot on the landmark) or S is not positive defi
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from beliefsim.filters.base import Array, Belief, PredictInfo, UpdateInfo
-from beliefsim.gaussian import joseph_update, symmetrize
+from beliefsim.gaussian import joseph_update, kalman_gain, symmetrize_inplace
 from beliefsim.models.base import MeasurementModel, MotionModel
 
 
@@ -28,7 +27,9 @@ class EKF:
         F = motion.F_x(mu, u)
         Q = motion.Q(mu, u)
         mean = motion.f(mu, u)
-        cov = symmetrize(F @ belief.cov @ F.T + Q)
+        cov = F @ belief.cov @ F.T
+        cov += Q
+        symmetrize_inplace(cov)
         return belief.evolve(mean, cov), PredictInfo(F=F, Q=Q)
 
     def update(
@@ -42,13 +43,13 @@ class EKF:
         H = sensor.H(mu)
         R = sensor.noise_cov
         nu = sensor.residual(z, z_hat)
-        S = symmetrize(H @ P @ H.T + R)
+        S = H @ P @ H.T
+        S += R
+        symmetrize_inplace(S)
         try:
-            c = scipy.linalg.cho_factor(S, lower=True, check_finite=False)
+            K, nis = kalman_gain(P, H, S, nu)
         except np.linalg.LinAlgError:
             return belief, UpdateInfo.skip(z, "innovation covariance S is not positive definite")
-        K = np.asarray(scipy.linalg.cho_solve(c, H @ P, check_finite=False)).T
-        nis = float(nu @ scipy.linalg.cho_solve(c, nu, check_finite=False))
         mean = mu + K @ nu
         cov = joseph_update(P, K, H, R)
         return belief.evolve(mean, cov), UpdateInfo(z, z_hat, nu, S, K, nis)

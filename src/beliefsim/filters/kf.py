@@ -11,11 +11,10 @@ it is an independent implementation the EKF is checked against.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
 
 from beliefsim.errors import ModelError
 from beliefsim.filters.base import Array, Belief, PredictInfo, UpdateInfo
-from beliefsim.gaussian import joseph_update, symmetrize
+from beliefsim.gaussian import joseph_update, kalman_gain, symmetrize_inplace
 from beliefsim.models.base import MeasurementModel, MotionModel
 from beliefsim.models.motion import LinearMotion
 from beliefsim.models.sensors import LinearSensor
@@ -33,9 +32,12 @@ class KF:
                 "(use the ekf)"
             )
         A, B = motion.A, motion.B
-        Q = motion.dt * motion.dt * motion.noise_cov
-        mean = A @ belief.mean + B @ u
-        cov = symmetrize(A @ belief.cov @ A.T + Q)
+        Q = motion.Q(belief.mean, u)  # T^2 Sigma_w, computed once by the model
+        mean = A @ belief.mean
+        mean += B @ u
+        cov = A @ belief.cov @ A.T
+        cov += Q
+        symmetrize_inplace(cov)
         return belief.evolve(mean, cov), PredictInfo(F=A, Q=Q)
 
     def update(
@@ -49,13 +51,13 @@ class KF:
         P = belief.cov
         z_hat = C @ belief.mean
         nu = z - z_hat
-        S = symmetrize(C @ P @ C.T + R)
+        S = C @ P @ C.T
+        S += R
+        symmetrize_inplace(S)
         try:
-            c = scipy.linalg.cho_factor(S, lower=True, check_finite=False)
+            K, nis = kalman_gain(P, C, S, nu)
         except np.linalg.LinAlgError:
             return belief, UpdateInfo.skip(z, "innovation covariance S is not positive definite")
-        K = np.asarray(scipy.linalg.cho_solve(c, C @ P, check_finite=False)).T
-        nis = float(nu @ scipy.linalg.cho_solve(c, nu, check_finite=False))
         mean = belief.mean + K @ nu
         cov = joseph_update(P, K, C, R)
         return belief.evolve(mean, cov), UpdateInfo(z, z_hat, nu, S, K, nis)

@@ -12,6 +12,7 @@ with u_w = (u_r + u_l)/2, u_psi = u_r - u_l, w = [w_v, w_omega] ~ N(0, Sigma_w).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -75,6 +76,8 @@ class LinearMotion:
         return out
 
     def F_x(self, x: Array, u: Array) -> Array:
+        if x.ndim == 1:
+            return self.A
         return np.broadcast_to(self.A, x.shape[:-1] + self.A.shape)
 
     def F_w(self, x: Array, u: Array) -> Array:
@@ -83,6 +86,8 @@ class LinearMotion:
 
     def Q(self, x: Array, u: Array) -> Array:
         Q: Array = self._Q  # type: ignore[attr-defined]
+        if x.ndim == 1:
+            return Q
         return np.broadcast_to(Q, x.shape[:-1] + Q.shape)
 
     def residual(self, a: Array, b: Array) -> Array:
@@ -126,6 +131,18 @@ class DiffDrive:
         return v, omega
 
     def f(self, x: Array, u: Array, w: Array | None = None) -> Array:
+        if x.ndim == 1 and u.ndim == 1:  # the one-run hot path: scalar maths
+            x0, y0, th0 = x.tolist()
+            u_r, u_l = u.tolist()
+            vs = self.wheel_radius * 0.5 * (u_r + u_l)
+            om = (self.wheel_radius / self.wheelbase) * (u_r - u_l)
+            if w is not None:
+                vs += float(w[0])
+                om += float(w[1])
+            T = self.dt
+            return np.array(
+                [x0 + T * vs * math.cos(th0), y0 + T * vs * math.sin(th0), wrap(th0 + T * om)]
+            )
         v, omega = self.speeds(u)
         if w is not None:
             v = v + w[..., 0]
@@ -138,9 +155,16 @@ class DiffDrive:
         )
 
     def F_x(self, x: Array, u: Array) -> Array:
+        T = self.dt
+        if x.ndim == 1 and u.ndim == 1:
+            th0 = float(x[2])
+            vs = self.wheel_radius * 0.5 * (float(u[0]) + float(u[1]))
+            return np.array(
+                [[1.0, 0.0, -T * vs * math.sin(th0)], [0.0, 1.0, T * vs * math.cos(th0)],
+                 [0.0, 0.0, 1.0]]
+            )
         v, _ = self.speeds(u)
         th = x[..., 2]
-        T = self.dt
         F = np.zeros(np.broadcast_shapes(x.shape[:-1], np.shape(v)) + (3, 3))
         F[..., 0, 0] = 1.0
         F[..., 1, 1] = 1.0
@@ -150,8 +174,11 @@ class DiffDrive:
         return F
 
     def F_w(self, x: Array, u: Array) -> Array:
-        th = x[..., 2]
         T = self.dt
+        if x.ndim == 1:
+            th0 = float(x[2])
+            return np.array([[T * math.cos(th0), 0.0], [T * math.sin(th0), 0.0], [0.0, T]])
+        th = x[..., 2]
         W = np.zeros(x.shape[:-1] + (3, 2))
         W[..., 0, 0] = T * np.cos(th)
         W[..., 1, 0] = T * np.sin(th)
@@ -159,6 +186,18 @@ class DiffDrive:
         return W
 
     def Q(self, x: Array, u: Array) -> Array:
+        if x.ndim == 1:  # W Sigma W^T written out, W = [[T c, 0], [T s, 0], [0, T]]
+            c = math.cos(float(x[2]))
+            s = math.sin(float(x[2]))
+            (a, b), (_, d) = self.noise_cov.tolist()
+            T2 = self.dt * self.dt
+            return np.array(
+                [
+                    [T2 * c * c * a, T2 * c * s * a, T2 * c * b],
+                    [T2 * c * s * a, T2 * s * s * a, T2 * s * b],
+                    [T2 * c * b, T2 * s * b, T2 * d],
+                ]
+            )
         W = self.F_w(x, u)
         Q: Array = W @ self.noise_cov @ W.swapaxes(-1, -2)
         return Q

@@ -10,6 +10,7 @@ RangeBearing: with d = M - p (p the robot position, M the landmark),
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -103,11 +104,23 @@ class RangeBearing:
         return 2
 
     def h(self, x: Array) -> Array:
+        if x.ndim == 1:  # the one-run hot path: scalar maths
+            px, py, th = x.tolist()
+            mx, my = self.landmark.tolist()
+            ddx, ddy = mx - px, my - py
+            return np.array([math.hypot(ddx, ddy), wrap(math.atan2(ddy, ddx) - th)])
         dx = self.landmark[0] - x[..., 0]
         dy = self.landmark[1] - x[..., 1]
         return np.stack([np.hypot(dx, dy), wrap(np.arctan2(dy, dx) - x[..., 2])], axis=-1)
 
     def H(self, x: Array) -> Array:
+        if x.ndim == 1:
+            px, py, _ = x.tolist()
+            mx, my = self.landmark.tolist()
+            ddx, ddy = mx - px, my - py
+            qq = ddx * ddx + ddy * ddy
+            r = math.sqrt(qq)
+            return np.array([[-ddx / r, -ddy / r, 0.0], [ddy / qq, -ddx / qq, -1.0]])
         dx = self.landmark[0] - x[..., 0]
         dy = self.landmark[1] - x[..., 1]
         q = dx * dx + dy * dy

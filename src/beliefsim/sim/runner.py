@@ -22,6 +22,8 @@ from beliefsim.sim.truth import Simulation, simulate
 
 log = logging.getLogger(__name__)
 
+_NAN2 = np.full(2, math.nan)
+
 
 def run(scenario: Scenario) -> RunRecord:
     """Simulate ``scenario`` from its seed and run its filter: the whole run."""
@@ -43,55 +45,70 @@ def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
     for j, track in enumerate(sim.sensors):
         for i, k in enumerate(track.steps.tolist()):
             due.setdefault(k, []).append((j, i))
-    E = 1 + K + sum(len(t.steps) for t in sim.sensors)
     M = len(mnames)
 
-    k_arr = np.empty(E, dtype=np.int64)
-    event = np.empty(E, dtype=np.int8)
-    sensor = np.full(E, -1, dtype=np.int64)
-    u = np.full((E, 2), math.nan)
-    truth = np.empty((E, n))
-    mean = np.empty((E, n))
-    cov = np.empty((E, n, n))
-    z = np.full((E, M), math.nan)
-    nu = np.full((E, M), math.nan)
-    nis = np.full(E, math.nan)
-    skipped: list[Skip] = []
-
+    # Rows are gathered in lists and stacked once at the end: cheaper per step than
+    # writing into preallocated arrays.
+    k_l: list[int] = [0]
+    ev_l: list[int] = [INIT]
+    sensor_l: list[int] = [-1]
+    u_l: list[np.ndarray] = [_NAN2]
+    truth_l: list[np.ndarray] = [sim.states[0]]
     belief = Belief.of(
         np.array(scenario.initial_state), np.array(scenario.initial_cov), motion.angular
     )
-    x = sim.states[0]
-    k_arr[0], event[0], truth[0], mean[0], cov[0] = 0, INIT, x, belief.mean, belief.cov
-    e = 1
+    mean_l: list[np.ndarray] = [belief.mean]
+    cov_l: list[np.ndarray] = [belief.cov]
+    upd_rows: list[tuple[int, int, np.ndarray, np.ndarray | None, float]] = []
+    skipped: list[Skip] = []
+    states = sim.states
+    controls = sim.controls
     for k in range(1, K + 1):
-        uk = sim.controls[k - 1]
-        x = sim.states[k]
+        uk = controls[k - 1]
+        x = states[k]
         belief, _ = filt.predict(belief, uk, motion)
-        k_arr[e], event[e], u[e], truth[e], mean[e], cov[e] = k, PREDICT, uk, x, belief.mean, belief.cov
-        e += 1
+        k_l.append(k)
+        ev_l.append(PREDICT)
+        sensor_l.append(-1)
+        u_l.append(uk)
+        truth_l.append(x)
+        mean_l.append(belief.mean)
+        cov_l.append(belief.cov)
         for j, i in due.get(k, ()):
             zk = sim.sensors[j].z[i]
             belief, info = filt.update(belief, zk, sensors[j])
-            cols = slice(offsets[j], offsets[j + 1])
-            k_arr[e], event[e], sensor[e], truth[e] = k, UPDATE, j, x
-            mean[e], cov[e] = belief.mean, belief.cov
-            z[e, cols] = zk
-            if info.skipped is None:
-                assert info.innovation is not None
-                nu[e, cols] = info.innovation
-                nis[e] = info.nis
-            else:
+            upd_rows.append((len(k_l), j, zk, info.innovation, info.nis))
+            if info.skipped is not None:
                 log.warning("k=%d sensor %d: update skipped: %s", k, j, info.skipped)
                 skipped.append(Skip(k=k, sensor=j, reason=info.skipped))
-            e += 1
+            k_l.append(k)
+            ev_l.append(UPDATE)
+            sensor_l.append(j)
+            u_l.append(_NAN2)
+            truth_l.append(x)
+            mean_l.append(belief.mean)
+            cov_l.append(belief.cov)
+
+    E = len(k_l)
+    truth = np.array(truth_l)
+    mean = np.array(mean_l)
+    cov = np.array(cov_l)
+    z = np.full((E, M), math.nan)
+    nu = np.full((E, M), math.nan)
+    nis = np.full(E, math.nan)
+    for e, j, zk, nuk, nisk in upd_rows:
+        cols = slice(offsets[j], offsets[j + 1])
+        z[e, cols] = zk
+        if nuk is not None:
+            nu[e, cols] = nuk
+            nis[e] = nisk
     nees = nees_metric(motion.residual(truth, mean), cov)
     return RunRecord(
         scenario=scenario,
-        k=k_arr,
-        event=event,
-        sensor=sensor,
-        u=u,
+        k=np.array(k_l, dtype=np.int64),
+        event=np.array(ev_l, dtype=np.int8),
+        sensor=np.array(sensor_l, dtype=np.int64),
+        u=np.array(u_l),
         truth=truth,
         mean=mean,
         cov=cov,

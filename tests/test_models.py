@@ -1,0 +1,110 @@
+"""Every analytic Jacobian against central differences at random states."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from beliefsim.models import DiffDrive, LinearMotion, LinearSensor, RangeBearing
+
+coord = st.floats(min_value=-50, max_value=50, allow_nan=False)
+heading = st.floats(min_value=-3.0, max_value=3.0, allow_nan=False)  # away from the +-pi wrap
+rate = st.floats(min_value=-10, max_value=10, allow_nan=False)
+
+DD = DiffDrive(0.1, 0.3, 0.125, np.diag([0.1, 0.01]))
+RB = RangeBearing(np.array([10.0, 10.0]), np.diag([0.1, 0.01]))
+
+
+def num_jac(fun, x: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+    cols = []
+    for i in range(len(x)):
+        d = np.zeros_like(x)
+        d[i] = eps
+        cols.append((fun(x + d) - fun(x - d)) / (2 * eps))
+    return np.stack(cols, axis=-1)
+
+
+@settings(max_examples=200, deadline=None)
+@given(coord, coord, heading, rate, rate)
+def test_diffdrive_F_x_and_F_w(x: float, y: float, th: float, ur: float, ul: float) -> None:
+    s = np.array([x, y, th])
+    u = np.array([ur, ul])
+    F = DD.F_x(s, u)
+    np.testing.assert_allclose(F, num_jac(lambda v: DD.f(v, u), s), rtol=1e-6, atol=1e-8)
+    W = DD.F_w(s, u)
+    # f(x, u, w) near w = 0 stays away from the heading wrap for |th| <= 3
+    np.testing.assert_allclose(
+        W, num_jac(lambda w: DD.f(s, u, w), np.zeros(2)), rtol=1e-6, atol=1e-8
+    )
+    np.testing.assert_allclose(DD.Q(s, u), W @ DD.noise_cov @ W.T, rtol=0, atol=1e-15)
+
+
+@settings(max_examples=200, deadline=None)
+@given(coord, coord, heading)
+def test_range_bearing_H(x: float, y: float, th: float) -> None:
+    s = np.array([x, y, th])
+    rho = math.hypot(10 - x, 10 - y)
+    assume(rho > 0.5)  # away from the landmark singularity
+    # keep the bearing away from its +-pi wrap so a central difference is valid
+    assume(abs(abs(math.atan2(10 - y, 10 - x) - th) - math.pi) > 0.05)
+    beta = RB.h(s)[1]
+    assume(abs(abs(beta) - math.pi) > 0.05)
+    H = RB.H(s)
+    np.testing.assert_allclose(H, num_jac(RB.h, s, eps=1e-7), rtol=1e-5, atol=1e-7)
+
+
+@given(coord, coord)
+def test_linear_models_jacobians(x: float, y: float) -> None:
+    s = np.array([x, y])
+    A = np.array([[1.0, 0.1], [0.0, 1.0]])
+    lm = LinearMotion(A, np.full((2, 2), 0.00625), 0.125, np.diag([0.1, 0.15]))
+    u = np.array([0.1, 0.2])
+    np.testing.assert_allclose(lm.F_x(s, u), num_jac(lambda v: lm.f(v, u), s), atol=1e-8)
+    np.testing.assert_allclose(
+        lm.F_w(s, u), num_jac(lambda w: lm.f(s, u, w), np.zeros(2)), atol=1e-8
+    )
+    np.testing.assert_allclose(lm.Q(s, u), 0.125**2 * np.diag([0.1, 0.15]), rtol=1e-15)
+    ls = LinearSensor(np.array([[1.0, 0.0], [0.0, 2.0]]), np.diag([0.05, 0.075]))
+    np.testing.assert_allclose(ls.H(s), num_jac(ls.h, s), atol=1e-7)
+
+
+def test_models_broadcast_over_a_batch() -> None:
+    rng = np.random.default_rng(1)
+    X = rng.normal(size=(5, 3)) * [5, 5, 1]
+    U = rng.normal(size=(5, 2)) * 5
+    W = rng.normal(size=(5, 2))
+    for name, batch, single in [
+        ("f", DD.f(X, U, W), [DD.f(X[i], U[i], W[i]) for i in range(5)]),
+        ("F_x", DD.F_x(X, U), [DD.F_x(X[i], U[i]) for i in range(5)]),
+        ("Q", DD.Q(X, U), [DD.Q(X[i], U[i]) for i in range(5)]),
+        ("h", RB.h(X), [RB.h(X[i]) for i in range(5)]),
+        ("H", RB.H(X), [RB.H(X[i]) for i in range(5)]),
+    ]:
+        # the one-run path uses scalar maths (math.cos), the batch numpy's: equal to round-off
+        np.testing.assert_allclose(batch, np.stack(single), rtol=1e-14, atol=1e-14, err_msg=name)
+
+
+def test_diffdrive_matches_spec_equations() -> None:
+    # v = r (u_r + u_l)/2 = 0.5 m/s and omega = (r/L)(u_r - u_l) = 0.05 rad/s (q2a)
+    u = np.array([5.075, 4.925])
+    v, om = DD.speeds(u)
+    assert abs(float(v) - 0.5) < 1e-12
+    assert abs(float(om) - 0.05) < 1e-12
+    s = np.array([1.0, 2.0, 0.3])
+    out = DD.f(s, u, np.array([0.2, -0.1]))
+    T = 0.125
+    assert out[0] == 1.0 + T * (float(v) + 0.2) * math.cos(0.3)
+    assert out[1] == 2.0 + T * (float(v) + 0.2) * math.sin(0.3)
+    assert abs(out[2] - (0.3 + T * (float(om) - 0.1))) < 1e-15
+
+
+def test_range_bearing_residual_wraps_and_singularity_is_reported() -> None:
+    nu = RB.residual(np.array([1.0, math.pi - 0.05]), np.array([1.0, -math.pi + 0.05]))
+    assert abs(nu[1] - (-0.1)) < 1e-12
+    assert RB.singularity(np.array([10.0, 10.0, 0.0])) is not None
+    assert RB.singularity(np.array([10.0, 9.0, 0.0])) is None
+    z = RB.measure(np.array([10.0, 0.0, 0.0]), np.array([0.0, 3.0]))
+    assert -math.pi <= z[1] < math.pi
