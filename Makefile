@@ -25,9 +25,9 @@ $(VENV)/.installed-bench: pyproject.toml $(VENV)/.installed
 
 demo: $(VENV)/.installed
 	$(BIN)/beliefsim presets
-	$(BIN)/beliefsim run q1  --seed 7 --out $(OUT)/q1  --force
-	$(BIN)/beliefsim run q2a --seed 7 --out $(OUT)/q2a --force
-	$(BIN)/beliefsim run q2b --seed 7 --out $(OUT)/q2b --force
+	$(BIN)/beliefsim run q1  --seed 7 --out $(OUT)/q1  
+	$(BIN)/beliefsim run q2a --seed 7 --out $(OUT)/q2a 
+	$(BIN)/beliefsim run q2b --seed 7 --out $(OUT)/q2b 
 	@echo "wrote:"; find $(OUT)/q1 $(OUT)/q2a $(OUT)/q2b -type f | sort
 
 lint: $(VENV)/.installed-dev

@@ -16,6 +16,7 @@ import argparse
 import math
 import platform
 import time
+from functools import partial
 
 import numpy as np
 
@@ -84,8 +85,11 @@ def filterpy_q2b(sc, sim):
             om = r / L * (u[0] - u[1])
             th = self.x[2]
             self.x = np.array(
-                [self.x[0] + T * v * math.cos(th), self.x[1] + T * v * math.sin(th),
-                 wrap(th + T * om)]
+                [
+                    self.x[0] + T * v * math.cos(th),
+                    self.x[1] + T * v * math.sin(th),
+                    wrap(th + T * om),
+                ]
             )
 
     def Hj(x):
@@ -120,8 +124,11 @@ def filterpy_q2b(sc, sim):
             th = ekf.x[2]
             v = r * 0.5 * (u[0] + u[1])
             ekf.F = np.array(
-                [[1.0, 0.0, -T * v * math.sin(th)], [0.0, 1.0, T * v * math.cos(th)],
-                 [0.0, 0.0, 1.0]]
+                [
+                    [1.0, 0.0, -T * v * math.sin(th)],
+                    [0.0, 1.0, T * v * math.cos(th)],
+                    [0.0, 0.0, 1.0],
+                ]
             )
             W = np.array([[T * math.cos(th), 0.0], [T * math.sin(th), 0.0], [0.0, T]])
             ekf.Q = W @ Sw @ W.T
@@ -140,8 +147,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
-    print(f"machine: {platform.machine()}, {platform.python_implementation()} "
-          f"{platform.python_version()}, numpy {np.__version__}")
+    print(
+        f"machine: {platform.machine()}, {platform.python_implementation()} "
+        f"{platform.python_version()}, numpy {np.__version__}"
+    )
     for name, ref in (("q1", filterpy_q1), ("q2b", filterpy_q2b)):
         sc = load(name, seed=1)
         sim = simulate(sc)
@@ -153,7 +162,7 @@ def main() -> None:
         # same data, same answer: the two implementations agree
         err = float(np.max(np.abs(np.array(fp_means) - ours)))
         steps = sc.steps
-        t_ours = _best(lambda: run_filter(sc, sim, filt), args.repeat)
+        t_ours = _best(partial(run_filter, sc, sim, filt), args.repeat)
         t_fp = _best(go, args.repeat)
         print(
             f"{name}: {steps} steps, {len(sim.sensors[0].steps)} updates | "

@@ -12,10 +12,10 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-from beliefsim.cli import main  # noqa: E402
-from beliefsim.record.model import RunRecord  # noqa: E402
-from beliefsim.scenarios import load  # noqa: E402
-from beliefsim.sim.runner import run  # noqa: E402
+from beliefsim.cli import main
+from beliefsim.record.model import RunRecord
+from beliefsim.scenarios import load
+from beliefsim.sim.runner import run
 
 
 @dataclass

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg
-from conftest import preset_run
 
 from beliefsim.filters import EKF, KF, Belief
 from beliefsim.gaussian import is_psd
@@ -13,6 +12,7 @@ from beliefsim.models import DiffDrive, LinearMotion, LinearSensor, RangeBearing
 from beliefsim.record.model import PREDICT, UPDATE
 from beliefsim.scenarios import load
 from beliefsim.sim import make_streams, run_filter, simulate
+from conftest import preset_run
 
 
 def test_ekf_equals_kf_on_q1() -> None:
@@ -34,7 +34,9 @@ def _lifted_riccati(sc) -> tuple[np.ndarray, np.ndarray]:
     A = np.asarray(m.A)
     Phi = np.linalg.matrix_power(A, every)
     Q8 = sum(
-        np.linalg.matrix_power(A, i) @ m.Q(np.zeros(2), np.zeros(2)) @ np.linalg.matrix_power(A, i).T
+        np.linalg.matrix_power(A, i)
+        @ m.Q(np.zeros(2), np.zeros(2))
+        @ np.linalg.matrix_power(A, i).T
         for i in range(every)
     )
     C, R = np.asarray(s.C), s.noise_cov
@@ -79,7 +81,7 @@ def test_inputs_are_not_mutated_and_zero_p0_is_accepted(flt) -> None:
     mean0, cov0 = b0.mean.copy(), b0.cov.copy()
     u = np.array([0.1, 0.1])
     u0 = u.copy()
-    b1, info = flt.predict(b0, u, motion)
+    b1, _ = flt.predict(b0, u, motion)
     np.testing.assert_array_equal(b0.mean, mean0)
     np.testing.assert_array_equal(b0.cov, cov0)
     np.testing.assert_array_equal(u, u0)
@@ -95,7 +97,7 @@ def test_inputs_are_not_mutated_and_zero_p0_is_accepted(flt) -> None:
     assert uinfo.nis > 0
     assert not b2.mean.flags.writeable
     # an update from P = 0 leaves P = 0 and the mean where it was (K = 0)
-    b3, info3 = flt.update(b0, z, sensor)
+    b3, _ = flt.update(b0, z, sensor)
     np.testing.assert_array_equal(b3.cov, np.zeros((2, 2)))
     np.testing.assert_array_equal(b3.mean, np.zeros(2))
 
@@ -173,6 +175,6 @@ def test_filter_streams_do_not_touch_the_truth() -> None:
 def rec_events_ok(rec) -> bool:
     # an update row follows the predict row of the same k
     ups = rec.updates()
-    return bool(np.all(rec.event[ups - 1] == PREDICT) and np.all(rec.k[ups - 1] == rec.k[ups])) and bool(
-        np.all(rec.event[ups] == UPDATE)
-    )
+    return bool(
+        np.all(rec.event[ups - 1] == PREDICT) and np.all(rec.k[ups - 1] == rec.k[ups])
+    ) and bool(np.all(rec.event[ups] == UPDATE))

@@ -90,7 +90,9 @@ def test_initial_state_is_drawn_from_the_initial_covariance() -> None:
     assert simulate(sc0).states[0].tolist() == [10.0, 0.0, 0.0]  # P_0 = 0: exact start
     xs = np.stack(
         [
-            simulate(load("q1", ["initial.cov=[[4.0, 0.0], [0.0, 1.0]]", "steps=1"], seed=s)).states[0]
+            simulate(
+                load("q1", ["initial.cov=[[4.0, 0.0], [0.0, 1.0]]", "steps=1"], seed=s)
+            ).states[0]
             for s in range(400)
         ]
     )

@@ -46,4 +46,4 @@ def diff(
     a: float | NDArray[np.float64], b: float | NDArray[np.float64]
 ) -> float | NDArray[np.float64]:
     """The signed smallest angle from b to a, wrap(a - b), in [-pi, pi)."""
-    return wrap(a - b)  # type: ignore[operator, arg-type]
+    return wrap(a - b)

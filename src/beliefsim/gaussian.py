@@ -56,7 +56,8 @@ def psd_sqrt(P: Array) -> Array:
     a Cholesky factorisation has there.
     """
     w, V = np.linalg.eigh(symmetrize(P))
-    return V * np.sqrt(np.clip(w, 0.0, None))
+    out: Array = V * np.sqrt(np.clip(w, 0.0, None))
+    return out
 
 
 def kalman_gain(P: Array, H: Array, S: Array, nu: Array | None = None) -> tuple[Array, float]:
@@ -113,6 +114,6 @@ def noise_factor(S: Array) -> Array:
     eigen-decomposition square root when S is singular (S = 0 gives L = 0).
     """
     try:
-        return np.linalg.cholesky(S)
+        return np.asarray(np.linalg.cholesky(S), dtype=np.float64)
     except np.linalg.LinAlgError:
         return psd_sqrt(S)

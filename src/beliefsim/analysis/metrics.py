@@ -1,10 +1,10 @@
 """Pure, vectorised metrics of estimation quality.
 
-    NEES  eps_k = e_k^T P_k^-1 e_k,  e_k = x_k - mu_k (heading wrapped)  ~ chi2(n)
-    NIS   eps_k = nu_k^T S_k^-1 nu_k (bearing wrapped)                      ~ chi2(m)
-    RMSE  sqrt(mean_k ||e_k||^2)
-    ANEES over N runs: (1/N) sum_i eps_i ~ chi2(N n) / N when the filter is consistent,
-    so its two-sided 95% band is [chi2.ppf(0.025, N n), chi2.ppf(0.975, N n)] / N.
+NEES  eps_k = e_k^T P_k^-1 e_k,  e_k = x_k - mu_k (heading wrapped)  ~ chi2(n)
+NIS   eps_k = nu_k^T S_k^-1 nu_k (bearing wrapped)                      ~ chi2(m)
+RMSE  sqrt(mean_k ||e_k||^2)
+ANEES over N runs: (1/N) sum_i eps_i ~ chi2(N n) / N when the filter is consistent,
+so its two-sided 95% band is [chi2.ppf(0.025, N n), chi2.ppf(0.975, N n)] / N.
 """
 
 from __future__ import annotations
@@ -57,7 +57,8 @@ def rmse(err: Array, axis: int | tuple[int, ...] | None = 0) -> Array:
     """sqrt(mean(||e||^2)) of errors err (..., d) over ``axis`` (the last axis is summed)."""
     err = np.asarray(err, dtype=np.float64)
     sq = np.sum(err * err, axis=-1)
-    return np.sqrt(np.mean(sq, axis=axis))
+    out: Array = np.sqrt(np.mean(sq, axis=axis))
+    return out
 
 
 def chi2_band(dof: int, runs: int = 1, confidence: float = 0.95) -> tuple[float, float]:

@@ -13,12 +13,19 @@ Array = NDArray[np.float64]
 class MotionModel(Protocol):
     """x_k = f(x_{k-1}, u_k, w_k), w_k ~ N(0, noise_cov), one step of ``dt`` seconds."""
 
-    state_names: tuple[str, ...]
-    #: True for each state component that is an angle (wrapped to [-pi, pi)).
-    angular: tuple[bool, ...]
-    dt: float
-    #: Covariance of the noise input w, shape (nw, nw), in the units of w.
-    noise_cov: Array
+    @property
+    def state_names(self) -> tuple[str, ...]: ...
+    @property
+    def angular(self) -> tuple[bool, ...]:
+        """True for each state component that is an angle (wrapped to [-pi, pi))."""
+        ...
+
+    @property
+    def dt(self) -> float: ...
+    @property
+    def noise_cov(self) -> Array:
+        """Covariance of the noise input w, shape (nw, nw), in the units of w."""
+        ...
 
     @property
     def n(self) -> int: ...
@@ -44,18 +51,16 @@ class MotionModel(Protocol):
         """a - b with angular components wrapped."""
         ...
 
-    def with_noise_cov(self, noise_cov: Array) -> MotionModel:
-        """The same model with another noise covariance (a filter's own noise model)."""
-        ...
-
 
 class MeasurementModel(Protocol):
     """z = h(x) + n, n ~ N(0, noise_cov)."""
 
-    names: tuple[str, ...]
-    angular: tuple[bool, ...]
-    noise_cov: Array
-
+    @property
+    def names(self) -> tuple[str, ...]: ...
+    @property
+    def angular(self) -> tuple[bool, ...]: ...
+    @property
+    def noise_cov(self) -> Array: ...
     @property
     def m(self) -> int: ...
     def h(self, x: Array) -> Array:
@@ -76,8 +81,4 @@ class MeasurementModel(Protocol):
 
     def singularity(self, x: Array) -> str | None:
         """Why the model cannot be linearised at x (a state (n,)), or None when it can."""
-        ...
-
-    def with_noise_cov(self, noise_cov: Array) -> MeasurementModel:
-        """The same sensor with another noise covariance."""
         ...

@@ -13,7 +13,7 @@ with u_w = (u_r + u_l)/2, u_psi = u_r - u_l, w = [w_v, w_omega] ~ N(0, Sigma_w).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -93,9 +93,6 @@ class LinearMotion:
     def residual(self, a: Array, b: Array) -> Array:
         return a - b
 
-    def with_noise_cov(self, noise_cov: Array) -> LinearMotion:
-        return replace(self, noise_cov=noise_cov)
-
 
 @dataclass(frozen=True, eq=False)
 class DiffDrive:
@@ -123,7 +120,7 @@ class DiffDrive:
         return 2
 
     def speeds(self, u: Array) -> tuple[Array, Array]:
-        """Forward speed v = r (u_r + u_l)/2 (m/s) and turn rate omega = (r/L)(u_r - u_l) (rad/s)."""
+        """Forward speed v = r (u_r + u_l)/2 (m/s), turn rate omega = (r/L)(u_r - u_l) (rad/s)."""
         u_r = u[..., 0]
         u_l = u[..., 1]
         v = self.wheel_radius * 0.5 * (u_r + u_l)
@@ -160,12 +157,15 @@ class DiffDrive:
             th0 = float(x[2])
             vs = self.wheel_radius * 0.5 * (float(u[0]) + float(u[1]))
             return np.array(
-                [[1.0, 0.0, -T * vs * math.sin(th0)], [0.0, 1.0, T * vs * math.cos(th0)],
-                 [0.0, 0.0, 1.0]]
+                [
+                    [1.0, 0.0, -T * vs * math.sin(th0)],
+                    [0.0, 1.0, T * vs * math.cos(th0)],
+                    [0.0, 0.0, 1.0],
+                ]
             )
         v, _ = self.speeds(u)
         th = x[..., 2]
-        F = np.zeros(np.broadcast_shapes(x.shape[:-1], np.shape(v)) + (3, 3))
+        F = np.zeros((*np.broadcast_shapes(x.shape[:-1], np.shape(v)), 3, 3))
         F[..., 0, 0] = 1.0
         F[..., 1, 1] = 1.0
         F[..., 2, 2] = 1.0
@@ -179,7 +179,7 @@ class DiffDrive:
             th0 = float(x[2])
             return np.array([[T * math.cos(th0), 0.0], [T * math.sin(th0), 0.0], [0.0, T]])
         th = x[..., 2]
-        W = np.zeros(x.shape[:-1] + (3, 2))
+        W = np.zeros((*x.shape[:-1], 3, 2))
         W[..., 0, 0] = T * np.cos(th)
         W[..., 1, 0] = T * np.sin(th)
         W[..., 2, 1] = T
@@ -206,6 +206,3 @@ class DiffDrive:
         d = a - b
         d[..., 2] = wrap(d[..., 2])
         return d
-
-    def with_noise_cov(self, noise_cov: Array) -> DiffDrive:
-        return replace(self, noise_cov=noise_cov)

@@ -11,7 +11,7 @@ RangeBearing: with d = M - p (p the robot position, M the landmark),
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -76,9 +76,6 @@ class LinearSensor:
     def singularity(self, x: Array) -> str | None:
         return None
 
-    def with_noise_cov(self, noise_cov: Array) -> LinearSensor:
-        return replace(self, noise_cov=noise_cov)
-
 
 @dataclass(frozen=True, eq=False)
 class RangeBearing:
@@ -125,7 +122,7 @@ class RangeBearing:
         dy = self.landmark[1] - x[..., 1]
         q = dx * dx + dy * dy
         rho = np.sqrt(q)
-        J = np.zeros(x.shape[:-1] + (2, 3))
+        J = np.zeros((*x.shape[:-1], 2, 3))
         J[..., 0, 0] = -dx / rho
         J[..., 0, 1] = -dy / rho
         J[..., 1, 0] = dy / q
@@ -151,6 +148,3 @@ class RangeBearing:
                 f"(range {rho:.3g} m): bearing undefined"
             )
         return None
-
-    def with_noise_cov(self, noise_cov: Array) -> RangeBearing:
-        return replace(self, noise_cov=noise_cov)

@@ -56,7 +56,7 @@ class RunRecord:
     @property
     def t(self) -> Array:
         """Time of each event (s): k dt."""
-        return self.k * self.scenario.dt
+        return np.asarray(self.k * self.scenario.dt, dtype=np.float64)
 
     @property
     def state_names(self) -> tuple[str, ...]:

@@ -75,10 +75,8 @@ def load_run(path: Path | str) -> RunRecord:
     E = len(body)
     n = len(scenario.state_names)
     M = len(scenario.measurement_names)
-    expected_events = 1 + scenario.steps + sum(
-        scenario.steps // s.every for s in scenario.sensors
-    )
-    if E != expected_events:
+    expected_events = 1 + scenario.steps + sum(scenario.steps // s.every for s in scenario.sensors)
+    if expected_events != E:
         raise RecordError(
             f"{csv_path}: truncated or padded: expected {expected_events} rows, got {E}"
         )

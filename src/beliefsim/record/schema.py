@@ -1,7 +1,7 @@
 """The steps.csv columns, in one place (SPEC, "The run record").
 
-    k, t, event, u_r, u_l, true_<s>..., est_<s>..., P_<a>_<b> (upper triangle, a <= b),
-    z_<m>..., nu_<m>..., nis, nees
+k, t, event, u_r, u_l, true_<s>..., est_<s>..., P_<a>_<b> (upper triangle, a <= b),
+z_<m>..., nu_<m>..., nis, nees
 """
 
 from __future__ import annotations

@@ -37,8 +37,9 @@ def read_preset(name: str) -> dict[str, Any]:
     """The raw TOML document of preset ``name``; ScenarioError when there is none."""
     if name not in preset_names():
         raise ScenarioError(
-            "", f"unknown preset {name!r}: expected one of {', '.join(preset_names())} "
-            "or a path to a .toml file"
+            "",
+            f"unknown preset {name!r}: expected one of {', '.join(preset_names())} "
+            "or a path to a .toml file",
         )
     text = (resources.files("beliefsim.scenarios") / "presets" / f"{name}.toml").read_text("utf-8")
     return tomllib.loads(text)

@@ -56,7 +56,7 @@ class MotionSpec:
 
 @dataclass(frozen=True)
 class SensorSpec:
-    """One ``[[sensors]]`` entry: a sensor model and its rate (a measurement every ``every`` steps)."""
+    """One ``[[sensors]]`` entry: a sensor model and its rate (``every`` steps)."""
 
     type: str
     every: int
@@ -182,9 +182,7 @@ class Scenario:
 
 def _motion_model(m: MotionSpec, dt: float, noise_cov: np.ndarray) -> MotionModel:
     if m.type == "linear":
-        return LinearMotion(
-            np.array(m.A), np.array(m.B), dt, noise_cov, state_names=m.state_names
-        )
+        return LinearMotion(np.array(m.A), np.array(m.B), dt, noise_cov, state_names=m.state_names)
     return DiffDrive(m.wheel_radius, m.wheelbase, dt, noise_cov)
 
 
@@ -214,7 +212,9 @@ def _fail(path: str, expected: str, value: Any) -> ScenarioError:
     return ScenarioError(path, f"expected {expected}, got {_describe(value)}")
 
 
-def _table(raw: Any, path: str, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> dict[str, Any]:
+def _table(
+    raw: Any, path: str, required: tuple[str, ...], optional: tuple[str, ...] = ()
+) -> dict[str, Any]:
     if not isinstance(raw, Mapping):
         raise _fail(path, "a table", raw)
     allowed = set(required) | set(optional)
@@ -271,8 +271,9 @@ def _choice(value: Any, path: str, choices: tuple[str, ...]) -> str:
 
 def _vector(value: Any, path: str, length: int | None = None) -> Vector:
     if not isinstance(value, list | tuple):
-        raise _fail(path, "a list of numbers" if length is None else f"a list of {length} numbers",
-                    value)
+        raise _fail(
+            path, "a list of numbers" if length is None else f"a list of {length} numbers", value
+        )
     if length is not None and len(value) != length:
         raise _fail(path, f"a list of {length} numbers", value)
     return tuple(_number(v, f"{path}[{i}]") for i, v in enumerate(value))
@@ -302,7 +303,7 @@ def _covariance(value: Any, path: str, size: int) -> Matrix:
     for i in range(size):
         if a[i, i] < 0.0:
             raise ScenarioError(
-                f"{path}[{i}][{i}]", f"expected a non-negative variance, got {a[i, i]!r}"
+                f"{path}[{i}][{i}]", f"expected a non-negative variance, got {M[i][i]!r}"
             )
     scale = max(1.0, float(np.abs(a).max()))
     if not np.allclose(a, a.T, rtol=0.0, atol=1e-12 * scale):
@@ -457,14 +458,16 @@ def _parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...])
     if registry.is_linear_only(kind):
         if motion.type != "linear":
             raise ScenarioError(
-                "filter.type", f"expected a filter for nonlinear models (ekf) with motion "
-                f"{motion.type!r}, got {kind!r}"
+                "filter.type",
+                f"expected a filter for nonlinear models (ekf) with motion "
+                f"{motion.type!r}, got {kind!r}",
             )
         for i, s in enumerate(sensors):
             if s.type != "linear":
                 raise ScenarioError(
-                    "filter.type", f"expected a filter for nonlinear models (ekf) with "
-                    f"sensors[{i}] of type {s.type!r}, got {kind!r}"
+                    "filter.type",
+                    f"expected a filter for nonlinear models (ekf) with "
+                    f"sensors[{i}] of type {s.type!r}, got {kind!r}",
                 )
     nw = motion.n if motion.type == "linear" else 2
     q_cov = (

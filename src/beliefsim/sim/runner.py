@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
+from beliefsim.analysis.metrics import nees as nees_metric
 from beliefsim.filters import registry
 from beliefsim.filters.base import Belief, Filter
-from beliefsim.analysis.metrics import nees as nees_metric
 from beliefsim.record.model import INIT, PREDICT, UPDATE, RunRecord, Skip
 from beliefsim.scenarios.schema import Scenario
 from beliefsim.sim.streams import make_streams
@@ -38,7 +38,6 @@ def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
     motion = scenario.filter_motion()
     sensors = scenario.filter_sensors()
     K = scenario.steps
-    n = motion.n
     mnames = scenario.measurement_names
     offsets = np.cumsum([0] + [s.m for s in sensors])
     due: dict[int, list[tuple[int, int]]] = {}
