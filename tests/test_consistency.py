@@ -1,0 +1,81 @@
+"""Chi-square consistency of the filters over Monte Carlo runs (fixed seeds, not flaky).
+
+Two statistics per scenario, both with tolerances derived from a variance:
+
+* ANEES at the final step over N runs. With N independent runs of a consistent
+  filter, N * ANEES ~ chi2(N n): the two-sided 95% band is chi2_band(n, N).
+* The time-averaged NEES per run: i.i.d. over runs with mean n when the filter is
+  consistent; its sample mean must lie within 4 standard errors (sample standard
+  deviation over runs / sqrt(N)) of n. Time-averaging makes steps correlated, so
+  the chi2 band does not apply to it; the run-to-run variance does.
+
+N = 200 runs (the issue's minimum): the band half-width is then about 14% of n,
+enough to catch a filter whose Q or R is off by a factor of 1.5.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+
+from beliefsim.analysis.metrics import chi2_band
+from beliefsim.scenarios import load
+from beliefsim.sim import run
+
+RUNS = 200
+
+
+@cache
+def nees_table(name: str, overrides: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray, int]:
+    """NEES at the end of every step (N, K) and NIS per update (N, U), with n."""
+    rows, nis = [], []
+    for seed in range(RUNS):
+        rec = run(load(name, list(overrides), seed=seed))
+        ends = rec.step_end()[1:]
+        rows.append(rec.nees[ends])
+        nis.append(rec.nis[rec.updates()])
+    return np.array(rows), np.array(nis), len(rec.state_names)
+
+
+@pytest.mark.parametrize("name", ["q1", "q2a"])
+def test_final_step_anees_inside_the_chi2_band(name: str) -> None:
+    nees, _, n = nees_table(name)
+    lo, hi = chi2_band(n, RUNS)
+    anees = float(nees[:, -1].mean())
+    assert lo <= anees <= hi, (name, anees, lo, hi)
+
+
+@pytest.mark.parametrize("name", ["q1", "q2a"])
+def test_time_averaged_nees_equals_the_state_dimension(name: str) -> None:
+    nees, _, n = nees_table(name)
+    per_run = np.nanmean(nees[:, 1:], axis=1)  # k = 1 has a singular P in q2a: NaN there
+    se = per_run.std(ddof=1) / np.sqrt(RUNS)
+    assert abs(per_run.mean() - n) <= 4 * se, (name, per_run.mean(), se)
+
+
+@pytest.mark.parametrize("name", ["q1", "q2a", "q2b"])
+def test_nis_is_consistent(name: str) -> None:
+    _, nis, _ = nees_table(name)
+    m = 2
+    lo, hi = chi2_band(m, RUNS)
+    # NIS at the last update across runs: a chi2 band, like the ANEES
+    assert lo <= nis[:, -1].mean() <= hi
+    per_run = nis.mean(axis=1)
+    se = per_run.std(ddof=1) / np.sqrt(RUNS)
+    assert abs(per_run.mean() - m) <= 4 * se
+
+
+def test_a_mistuned_filter_is_caught() -> None:
+    # The same statistics that pass a consistent filter reject a mistuned one.
+    # Q scaled by 0.1: the filter claims too little uncertainty (NEES too large);
+    # Q scaled by 10: too much (NEES too small). The final-step posterior is
+    # dominated by the measurement in q1, so the time average over every step,
+    # with its run-to-run standard error, is the statistic that has the power.
+    for scale, too_big in (("0.1", True), ("10", False)):
+        nees, _, n = nees_table("q1", (f"filter.process_noise_scale={scale}",))
+        per_run = nees[:, 1:].mean(axis=1)
+        se = per_run.std(ddof=1) / np.sqrt(RUNS)
+        excess = (per_run.mean() - n) / se
+        assert excess > 4 if too_big else excess < -4, (scale, per_run.mean(), se)
