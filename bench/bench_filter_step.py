@@ -26,12 +26,15 @@ from beliefsim.scenarios import load
 from beliefsim.sim import run_filter, simulate
 
 
-def _best(fn, repeat: int) -> float:
-    best = math.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
+def _best_interleaved(fns, repeat: int) -> list[float]:
+    """Best wall time of each function, run alternately (one warm-up round first)."""
+    best = [math.inf] * len(fns)
+    for r in range(repeat + 1):
+        for i, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            if r:
+                best[i] = min(best[i], time.perf_counter() - t0)
     return best
 
 
@@ -145,7 +148,7 @@ def filterpy_q2b(sc, sim):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--repeat", type=int, default=15)
     args = ap.parse_args()
     print(
         f"machine: {platform.machine()}, {platform.python_implementation()} "
@@ -162,8 +165,7 @@ def main() -> None:
         # same data, same answer: the two implementations agree
         err = float(np.max(np.abs(np.array(fp_means) - ours)))
         steps = sc.steps
-        t_ours = _best(partial(run_filter, sc, sim, filt), args.repeat)
-        t_fp = _best(go, args.repeat)
+        t_ours, t_fp = _best_interleaved([partial(run_filter, sc, sim, filt), go], args.repeat)
         print(
             f"{name}: {steps} steps, {len(sim.sensors[0].steps)} updates | "
             f"beliefsim {1e6 * t_ours / steps:7.2f} us/step | "

@@ -108,3 +108,34 @@ def test_range_bearing_residual_wraps_and_singularity_is_reported() -> None:
     assert RB.singularity(np.array([10.0, 9.0, 0.0])) is None
     z = RB.measure(np.array([10.0, 0.0, 0.0]), np.array([0.0, 3.0]))
     assert -math.pi <= z[1] < math.pi
+
+
+def _random_cov(rng: np.random.Generator, n: int) -> np.ndarray:
+    G = rng.standard_normal((n, n))
+    return G @ G.T
+
+
+@settings(max_examples=200, deadline=None)
+@given(coord, coord, heading, rate, rate, st.integers(0, 2**32 - 1))
+def test_predict_moments_equal_the_generic_formula(
+    x: float, y: float, th: float, ur: float, ul: float, seed: int
+) -> None:
+    # the models' written-out predict equals f(mu, u, 0), F P F^T + F_w Sigma F_w^T
+    rng = np.random.default_rng(seed)
+    u = np.array([ur, ul])
+    A = np.array([[1.0, 0.2], [-0.1, 0.9]])
+    B = np.array([[0.3, 0.1], [0.0, 0.5]])
+    cases = [
+        (DD, np.array([x, y, th])),
+        (LinearMotion(A, B, 0.125, np.diag([0.1, 0.15])), np.array([x, y])),
+        (LinearMotion(np.eye(2), B, 0.125, np.diag([0.1, 0.15])), np.array([x, y])),
+    ]
+    for model, mu in cases:
+        P = _random_cov(rng, model.n)
+        mean, cov = model.predict_moments(mu, P, u)
+        F, W = model.F_x(mu, u), model.F_w(mu, u)
+        want = F @ P @ F.T + W @ model.noise_cov @ W.T
+        np.testing.assert_allclose(mean, model.f(mu, u), rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(cov, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+        np.testing.assert_array_equal(cov, cov.T)  # exactly symmetric
+        assert mean.flags.writeable and cov.flags.writeable

@@ -6,6 +6,7 @@ All matrices are float64 arrays; P is (n, n), H is (m, n), R and S are (m, m).
 from __future__ import annotations
 
 import math
+from functools import cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -60,14 +61,24 @@ def psd_sqrt(P: Array) -> Array:
     return out
 
 
-def kalman_gain(P: Array, H: Array, S: Array, nu: Array | None = None) -> tuple[Array, float]:
+@cache
+def _eye(n: int) -> Array:
+    eye = np.eye(n)
+    eye.setflags(write=False)
+    return eye
+
+
+def kalman_gain(
+    P: Array, H: Array, S: Array, nu: Array | None = None, HP: Array | None = None
+) -> tuple[Array, float]:
     """K = P H^T S^-1 and NIS nu^T S^-1 nu, from one Cholesky solve (never an explicit inverse).
 
     LAPACK's dposv factors S = L L^T and solves S X = [H P | nu] in one call.
     Raises ``np.linalg.LinAlgError`` when S is not positive definite. The NIS is
-    NaN when nu is None.
+    NaN when nu is None. ``HP``, when given, is H @ P already computed by the caller.
     """
-    HP = H @ P
+    if HP is None:
+        HP = H.dot(P)
     m = HP.shape[0]
     rhs = np.empty((m, HP.shape[1] + 1))
     rhs[:, :-1] = HP
@@ -75,7 +86,7 @@ def kalman_gain(P: Array, H: Array, S: Array, nu: Array | None = None) -> tuple[
     _, X, info = dposv(S, rhs, lower=1)
     if info != 0:
         raise np.linalg.LinAlgError("innovation covariance S is not positive definite")
-    nis = math.nan if nu is None else float(rhs[:, -1] @ X[:, -1])
+    nis = math.nan if nu is None else float(rhs[:, -1].dot(X[:, -1]))
     return X[:, :-1].T, nis
 
 
@@ -94,10 +105,12 @@ def joseph_update(P: Array, K: Array, H: Array, R: Array) -> Array:
     Unlike (I - K H) P it stays symmetric PSD for any gain K, which is what keeps
     P+ <= P- in the Loewner order under round-off (SPEC, "What the filters must satisfy").
     """
-    I_KH = np.eye(P.shape[0]) - K @ H
-    out: Array = I_KH @ P @ I_KH.T
-    out += K @ R @ K.T
-    return symmetrize_inplace(out)
+    I_KH = _eye(P.shape[0]) - K.dot(H)
+    out: Array = I_KH.dot(P).dot(I_KH.T)
+    out += K.dot(R).dot(K.T)
+    sym: Array = out + out.T
+    sym *= 0.5
+    return sym
 
 
 def ellipse_area(P2: Array, c: float) -> float:

@@ -64,19 +64,37 @@ class Belief(NamedTuple):
         Takes ownership of ``mean`` and ``cov`` (fresh arrays a filter just computed)
         and makes them read-only instead of copying them.
         """
-        for i, a in enumerate(self.angular):
-            if a:
-                mean[i] = wrap(float(mean[i]))
+        if True in self.angular:
+            for i, a in enumerate(self.angular):
+                if a:
+                    mean[i] = wrap(float(mean[i]))
         mean.setflags(write=False)
         cov.setflags(write=False)
         return Belief(mean, cov, self.angular)
 
 
-class PredictInfo(NamedTuple):
-    """What a predict did: the Jacobian F_x and the process covariance Q it used."""
+class PredictInfo:
+    """What a predict did: the Jacobian F_x and the process covariance Q it used.
 
-    F: Array
-    Q: Array
+    Both are evaluated on first access from the prior belief's mean and the control
+    (the values the filter linearised at), so a caller that does not look at them
+    does not pay for building them on every step.
+    """
+
+    __slots__ = ("_motion", "_u", "_x")
+
+    def __init__(self, motion: MotionModel, x: Array, u: Array) -> None:
+        self._motion = motion
+        self._x = x
+        self._u = u
+
+    @property
+    def F(self) -> Array:
+        return self._motion.F_x(self._x, self._u)
+
+    @property
+    def Q(self) -> Array:
+        return self._motion.Q(self._x, self._u)
 
 
 class UpdateInfo(NamedTuple):

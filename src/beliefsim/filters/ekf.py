@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from beliefsim.filters.base import Array, Belief, PredictInfo, UpdateInfo
-from beliefsim.gaussian import joseph_update, kalman_gain, symmetrize_inplace
+from beliefsim.gaussian import joseph_update, kalman_gain
 from beliefsim.models.base import MeasurementModel, MotionModel
 
 
@@ -23,14 +23,9 @@ class EKF:
     name = "ekf"
 
     def predict(self, belief: Belief, u: Array, motion: MotionModel) -> tuple[Belief, PredictInfo]:
-        mu = belief.mean
-        F = motion.F_x(mu, u)
-        Q = motion.Q(mu, u)
-        mean = motion.f(mu, u)
-        cov = F @ belief.cov @ F.T
-        cov += Q
-        symmetrize_inplace(cov)
-        return belief.evolve(mean, cov), PredictInfo(F=F, Q=Q)
+        # (f(mu, u, 0), F_x P F_x^T + F_w Sigma_w F_w^T), written out by the model
+        mean, cov = motion.predict_moments(belief.mean, belief.cov, u)
+        return belief.evolve(mean, cov), PredictInfo(motion, belief.mean, u)
 
     def update(
         self, belief: Belief, z: Array, sensor: MeasurementModel
@@ -43,13 +38,15 @@ class EKF:
         H = sensor.H(mu)
         R = sensor.noise_cov
         nu = sensor.residual(z, z_hat)
-        S = H @ P @ H.T
+        HP = H.dot(P)
+        S = HP.dot(H.T)
         S += R
-        symmetrize_inplace(S)
+        S += S.T  # symmetric to the last bit (numpy buffers the overlapping operand)
+        S *= 0.5
         try:
-            K, nis = kalman_gain(P, H, S, nu)
+            K, nis = kalman_gain(P, H, S, nu, HP)
         except np.linalg.LinAlgError:
             return belief, UpdateInfo.skip(z, "innovation covariance S is not positive definite")
-        mean = mu + K @ nu
+        mean = mu + K.dot(nu)
         cov = joseph_update(P, K, H, R)
         return belief.evolve(mean, cov), UpdateInfo(z, z_hat, nu, S, K, nis)

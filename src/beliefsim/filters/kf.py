@@ -32,13 +32,18 @@ class KF:
                 "(use the ekf)"
             )
         A, B = motion.A, motion.B
-        Q = motion.Q(belief.mean, u)  # T^2 Sigma_w, computed once by the model
-        mean = A @ belief.mean
-        mean += B @ u
-        cov = A @ belief.cov @ A.T
-        cov += Q
-        symmetrize_inplace(cov)
-        return belief.evolve(mean, cov), PredictInfo(F=A, Q=Q)
+        Q = motion.Q_step  # T^2 Sigma_w, computed once by the model
+        mean = B.dot(u)
+        if motion.A_is_identity:
+            # a random walk (q1): P + Q of symmetric matrices is exactly symmetric
+            mean += belief.mean
+            cov = belief.cov + Q
+        else:
+            mean += A.dot(belief.mean)
+            cov = A.dot(belief.cov).dot(A.T)
+            cov += Q
+            symmetrize_inplace(cov)
+        return belief.evolve(mean, cov), PredictInfo(motion, belief.mean, u)
 
     def update(
         self, belief: Belief, z: Array, sensor: MeasurementModel
@@ -49,15 +54,17 @@ class KF:
             )
         C, R = sensor.C, sensor.noise_cov
         P = belief.cov
-        z_hat = C @ belief.mean
+        z_hat = C.dot(belief.mean)
         nu = z - z_hat
-        S = C @ P @ C.T
+        HP = C.dot(P)
+        S = HP.dot(C.T)
         S += R
-        symmetrize_inplace(S)
+        S += S.T  # symmetric to the last bit (numpy buffers the overlapping operand)
+        S *= 0.5
         try:
-            K, nis = kalman_gain(P, C, S, nu)
+            K, nis = kalman_gain(P, C, S, nu, HP)
         except np.linalg.LinAlgError:
             return belief, UpdateInfo.skip(z, "innovation covariance S is not positive definite")
-        mean = belief.mean + K @ nu
+        mean = belief.mean + K.dot(nu)
         cov = joseph_update(P, K, C, R)
         return belief.evolve(mean, cov), UpdateInfo(z, z_hat, nu, S, K, nis)

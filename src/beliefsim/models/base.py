@@ -51,6 +51,15 @@ class MotionModel(Protocol):
         """a - b with angular components wrapped."""
         ...
 
+    def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
+        """The linearised prior of one belief: (f(mu, u, 0), F_x P F_x^T + Q(mu, u)).
+
+        mean (n,), cov (n, n) symmetric; returns fresh, writable arrays, the
+        covariance exactly symmetric. Models write it out for their structure (the
+        EKF's hot path); tests hold it to the generic formula.
+        """
+        ...
+
 
 class MeasurementModel(Protocol):
     """z = h(x) + n, n ~ N(0, noise_cov)."""

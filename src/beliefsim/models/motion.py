@@ -40,6 +40,8 @@ class LinearMotion:
     noise_cov: Array
     state_names: tuple[str, ...] = ("x", "y")
     angular: tuple[bool, ...] = field(default=())
+    #: A == I (a random walk, q1): the predict needs no product with A
+    A_is_identity: bool = field(init=False, default=False)
 
     def __post_init__(self) -> None:
         A = _frozen(self.A)
@@ -60,6 +62,7 @@ class LinearMotion:
         object.__setattr__(self, "angular", self.angular or (False,) * n)
         object.__setattr__(self, "_G", _frozen(self.dt * np.eye(n)))
         object.__setattr__(self, "_Q", _frozen(self.dt * self.dt * S))
+        object.__setattr__(self, "A_is_identity", bool(np.array_equal(A, np.eye(n))))
 
     @property
     def n(self) -> int:
@@ -90,8 +93,29 @@ class LinearMotion:
             return Q
         return np.broadcast_to(Q, x.shape[:-1] + Q.shape)
 
+    @property
+    def Q_step(self) -> Array:
+        """The per-step process covariance T^2 Sigma_w (state independent), (n, n)."""
+        Q: Array = self._Q  # type: ignore[attr-defined]
+        return Q
+
     def residual(self, a: Array, b: Array) -> Array:
         return a - b
+
+    def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
+        Q: Array = self._Q  # type: ignore[attr-defined]
+        mu: Array = self.B.dot(u)
+        if self.A_is_identity:
+            # P + Q of two symmetric matrices is exactly symmetric: nothing to fix
+            mu += mean
+            P: Array = cov + Q
+            return mu, P
+        mu += self.A.dot(mean)
+        P = self.A.dot(cov).dot(self.A.T)
+        P += Q
+        P += P.T
+        P *= 0.5
+        return mu, P
 
 
 @dataclass(frozen=True, eq=False)
@@ -206,3 +230,29 @@ class DiffDrive:
         d = a - b
         d[..., 2] = wrap(d[..., 2])
         return d
+
+    def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
+        # F = I + [a, b, 0]^T e_3^T (a = -T v sin(theta), b = T v cos(theta)), so
+        # F P F^T has the closed form below; Q = W Sigma W^T as in Q(). Scalars: a
+        # handful of multiply-adds instead of four small-matrix numpy calls.
+        x0, y0, th0 = mean.tolist()
+        u_r, u_l = u.tolist()
+        T = self.dt
+        vs = self.wheel_radius * 0.5 * (u_r + u_l)
+        om = (self.wheel_radius / self.wheelbase) * (u_r - u_l)
+        c = math.cos(th0)
+        s = math.sin(th0)
+        a = -T * vs * s
+        b = T * vs * c
+        (p00, p01, p02), (_, p11, p12), (_, _, p22) = cov.tolist()
+        (sv, svw), (_, sw) = self.noise_cov.tolist()
+        T2 = T * T
+        n02 = p02 + a * p22 + T2 * c * svw
+        n12 = p12 + b * p22 + T2 * s * svw
+        n22 = p22 + T2 * sw
+        n00 = p00 + 2.0 * a * p02 + a * a * p22 + T2 * c * c * sv
+        n01 = p01 + a * p12 + b * (p02 + a * p22) + T2 * c * s * sv
+        n11 = p11 + 2.0 * b * p12 + b * b * p22 + T2 * s * s * sv
+        mu = np.array([x0 + T * vs * c, y0 + T * vs * s, wrap(th0 + T * om)])
+        P = np.array([[n00, n01, n02], [n01, n11, n12], [n02, n12, n22]])
+        return mu, P

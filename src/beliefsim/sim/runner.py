@@ -11,18 +11,17 @@ import logging
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from beliefsim.analysis.metrics import nees as nees_metric
 from beliefsim.filters import registry
-from beliefsim.filters.base import Belief, Filter
+from beliefsim.filters.base import Belief, Filter, UpdateInfo
 from beliefsim.record.model import INIT, PREDICT, UPDATE, RunRecord, Skip
 from beliefsim.scenarios.schema import Scenario
 from beliefsim.sim.streams import make_streams
 from beliefsim.sim.truth import Simulation, simulate
 
 log = logging.getLogger(__name__)
-
-_NAN2 = np.full(2, math.nan)
 
 
 def run(scenario: Scenario) -> RunRecord:
@@ -33,81 +32,105 @@ def run(scenario: Scenario) -> RunRecord:
     return run_filter(scenario, sim, filt)
 
 
+def event_table(
+    steps: int, sensor_steps: tuple[NDArray[np.int64], ...]
+) -> tuple[NDArray[np.int64], NDArray[np.int8], NDArray[np.int64], NDArray[np.int64]]:
+    """The rows of a run: k, event and sensor of each, and the measurement index i.
+
+    Row 0 is init at k = 0; each k = 1..K has its predict row, then one update row
+    per sensor due at k, in sensor order. ``sensor_steps[j]`` are the steps at which
+    sensor j reports (ascending); i is the index into them (-1 off update rows).
+    """
+    k_parts = [np.arange(steps + 1, dtype=np.int64)]
+    key_parts = [np.zeros(steps + 1, dtype=np.int64)]  # predict (and init) sort first in a k
+    sensor_parts = [np.full(steps + 1, -1, dtype=np.int64)]
+    i_parts = [np.full(steps + 1, -1, dtype=np.int64)]
+    for j, ks in enumerate(sensor_steps):
+        k_parts.append(ks)
+        key_parts.append(np.full(len(ks), j + 1, dtype=np.int64))
+        sensor_parts.append(np.full(len(ks), j, dtype=np.int64))
+        i_parts.append(np.arange(len(ks), dtype=np.int64))
+    k_all = np.concatenate(k_parts)
+    key = np.concatenate(key_parts)
+    order = np.lexsort((key, k_all))
+    sensor = np.concatenate(sensor_parts)[order]
+    event = np.where(sensor >= 0, UPDATE, PREDICT).astype(np.int8)
+    event[0] = INIT
+    return k_all[order], event, sensor, np.concatenate(i_parts)[order]
+
+
 def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
     """Run ``filt`` over the events of ``sim`` and record every belief."""
     motion = scenario.filter_motion()
     sensors = scenario.filter_sensors()
     K = scenario.steps
     mnames = scenario.measurement_names
-    offsets = np.cumsum([0] + [s.m for s in sensors])
-    due: dict[int, list[tuple[int, int]]] = {}
-    for j, track in enumerate(sim.sensors):
-        for i, k in enumerate(track.steps.tolist()):
-            due.setdefault(k, []).append((j, i))
     M = len(mnames)
+    offsets = np.cumsum([0] + [s.m for s in sensors])
+    k_rows, ev_rows, sensor_rows, i_rows = event_table(K, tuple(t.steps for t in sim.sensors))
+    # per step: the (sensor, measurement) pairs due after its predict
+    due: dict[int, list[tuple[int, int]]] = {}
+    upd = np.flatnonzero(ev_rows == UPDATE)
+    for k, j, i in zip(
+        k_rows[upd].tolist(), sensor_rows[upd].tolist(), i_rows[upd].tolist(), strict=True
+    ):
+        due.setdefault(k, []).append((j, i))
 
-    # Rows are gathered in lists and stacked once at the end: cheaper per step than
-    # writing into preallocated arrays.
-    k_l: list[int] = [0]
-    ev_l: list[int] = [INIT]
-    sensor_l: list[int] = [-1]
-    u_l: list[np.ndarray] = [_NAN2]
-    truth_l: list[np.ndarray] = [sim.states[0]]
+    # The loop keeps only what the filter produces; everything the schedule fixes
+    # (k, event, controls, truth) is laid out around it afterwards.
     belief = Belief.of(
         np.array(scenario.initial_state), np.array(scenario.initial_cov), motion.angular
     )
     mean_l: list[np.ndarray] = [belief.mean]
     cov_l: list[np.ndarray] = [belief.cov]
-    upd_rows: list[tuple[int, int, np.ndarray, np.ndarray | None, float]] = []
+    infos: list[UpdateInfo] = []
     skipped: list[Skip] = []
-    states = sim.states
-    controls = sim.controls
-    for k in range(1, K + 1):
-        uk = controls[k - 1]
-        x = states[k]
-        belief, _ = filt.predict(belief, uk, motion)
-        k_l.append(k)
-        ev_l.append(PREDICT)
-        sensor_l.append(-1)
-        u_l.append(uk)
-        truth_l.append(x)
+    predict = filt.predict
+    for k, uk in enumerate(list(sim.controls), start=1):
+        belief, _ = predict(belief, uk, motion)
         mean_l.append(belief.mean)
         cov_l.append(belief.cov)
-        for j, i in due.get(k, ()):
-            zk = sim.sensors[j].z[i]
-            belief, info = filt.update(belief, zk, sensors[j])
-            upd_rows.append((len(k_l), j, zk, info.innovation, info.nis))
-            if info.skipped is not None:
-                log.warning("k=%d sensor %d: update skipped: %s", k, j, info.skipped)
-                skipped.append(Skip(k=k, sensor=j, reason=info.skipped))
-            k_l.append(k)
-            ev_l.append(UPDATE)
-            sensor_l.append(j)
-            u_l.append(_NAN2)
-            truth_l.append(x)
-            mean_l.append(belief.mean)
-            cov_l.append(belief.cov)
+        if k in due:
+            for j, i in due[k]:
+                belief, info = filt.update(belief, sim.sensors[j].z[i], sensors[j])
+                infos.append(info)
+                if info.skipped is not None:
+                    log.warning("k=%d sensor %d: update skipped: %s", k, j, info.skipped)
+                    skipped.append(Skip(k=k, sensor=j, reason=info.skipped))
+                mean_l.append(belief.mean)
+                cov_l.append(belief.cov)
 
-    E = len(k_l)
-    truth = np.array(truth_l)
+    E = len(k_rows)
     mean = np.array(mean_l)
     cov = np.array(cov_l)
+    truth = sim.states[k_rows]
+    u = np.full((E, 2), math.nan)
+    pred = ev_rows == PREDICT
+    u[pred] = sim.controls[k_rows[pred] - 1]
     z = np.full((E, M), math.nan)
     nu = np.full((E, M), math.nan)
     nis = np.full(E, math.nan)
-    for e, j, zk, nuk, nisk in upd_rows:
+    upd_sensor = sensor_rows[upd]
+    for j, track in enumerate(sim.sensors):
         cols = slice(offsets[j], offsets[j + 1])
-        z[e, cols] = zk
-        if nuk is not None:
-            nu[e, cols] = nuk
-            nis[e] = nisk
+        mine = upd_sensor == j
+        rows = upd[mine]  # sensor j's update rows, in time order: one per measurement
+        z[rows, cols] = track.z
+        done = [
+            (e, info)
+            for e, info, me in zip(upd.tolist(), infos, mine.tolist(), strict=True)
+            if me and info.innovation is not None
+        ]
+        if done:
+            nu[[e for e, _ in done], cols] = np.array([info.innovation for _, info in done])
+            nis[[e for e, _ in done]] = [info.nis for _, info in done]
     nees = nees_metric(motion.residual(truth, mean), cov)
     return RunRecord(
         scenario=scenario,
-        k=np.array(k_l, dtype=np.int64),
-        event=np.array(ev_l, dtype=np.int8),
-        sensor=np.array(sensor_l, dtype=np.int64),
-        u=np.array(u_l),
+        k=k_rows,
+        event=ev_rows,
+        sensor=sensor_rows,
+        u=u,
         truth=truth,
         mean=mean,
         cov=cov,
