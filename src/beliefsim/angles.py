@@ -20,14 +20,18 @@ def wrap(angle: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
 
     wrap(a) = a - 2 pi floor((a + pi) / 2 pi). The result is exactly -pi for
     a = pi (the interval is closed at -pi) and never NaN for finite input. Angles
-    already in [-pi, pi) come back unchanged, bit for bit.
+    already in [-pi, pi) come back unchanged, bit for bit (an array with nothing
+    to wrap is returned as it is, not copied). NaN stays NaN.
     """
     if isinstance(angle, np.ndarray):
-        out = np.mod(angle + math.pi, _TWO_PI) - math.pi
-        # np.mod can round up to exactly 2 pi for tiny negative inputs.
-        out = np.where(out >= math.pi, out - _TWO_PI, out)
-        inside = (angle >= -math.pi) & (angle < math.pi)
-        return np.where(inside, angle, out)
+        if angle.ndim == 0:
+            return np.asarray(wrap(float(angle)))
+        bad = (angle < -math.pi) | (angle >= math.pi)
+        if not bad.any():  # the common case in a batch: nothing to wrap, no copy made
+            return angle
+        fixed = angle.copy()
+        fixed[bad] = _wrap_array(angle[bad])
+        return fixed
     angle = float(angle)
     if -math.pi <= angle < math.pi:
         return angle
@@ -36,6 +40,15 @@ def wrap(angle: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
         out_f += _TWO_PI
     out_f -= math.pi
     return out_f - _TWO_PI if out_f >= math.pi else out_f
+
+
+def _wrap_array(angle: NDArray[np.float64]) -> NDArray[np.float64]:
+    out = np.mod(angle + math.pi, _TWO_PI) - math.pi
+    # np.mod can round up to exactly 2 pi for tiny negative inputs.
+    out = np.where(out >= math.pi, out - _TWO_PI, out)
+    inside = (angle >= -math.pi) & (angle < math.pi)
+    result: NDArray[np.float64] = np.where(inside, angle, out)
+    return result
 
 
 @overload

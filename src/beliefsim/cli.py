@@ -24,11 +24,20 @@ examples:
   beliefsim run q2b --filter ekf --seed 3
 """
 
+EXAMPLES_MC = """\
+examples:
+  beliefsim mc q2b --runs 1000 --seed 0 --out out/mc-q2b
+  beliefsim mc q2b --runs 1000 --seed 0 --set filter.process_noise_scale=0.1 --out out/mc-over
+  beliefsim mc q1 --runs 100000 --workers 2 --out out/mc-q1
+  beliefsim run q2b --seed <a seed from results.npz>     # replays one run of the batch
+"""
+
 EXAMPLES_TOP = """\
 examples:
   beliefsim presets
   beliefsim run q1 --seed 7 --out out/q1
   beliefsim validate my-scenario.toml
+  beliefsim mc q2b --runs 1000 --seed 0 --out out/mc-q2b
 """
 
 
@@ -81,7 +90,79 @@ def _build_parser() -> argparse.ArgumentParser:
     v.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
 
     sub.add_parser("presets", help="list the shipped scenarios", description="List the presets.")
+
+    mc = sub.add_parser(
+        "mc",
+        help="Monte Carlo: many seeded runs, NEES/NIS/RMSE statistics and a verdict",
+        description="Run N seeded runs of a scenario with the batched engine and judge whether "
+        "the filter is consistent. Writes scenario.toml, summary.json and results.npz "
+        "(arrays named in the README).",
+        epilog=EXAMPLES_MC,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    mc.add_argument("scenario", help="preset name or path to a .toml")
+    mc.add_argument("--runs", type=int, default=1000, help="number of runs (default 1000)")
+    mc.add_argument("--seed", type=int, help="the batch's seed (default: the scenario's)")
+    mc.add_argument("--out", help="output directory (default: out/mc-<scenario name>)")
+    mc.add_argument("--filter", help="the filter to run (sets filter.type)")
+    mc.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario entry, value in TOML syntax (repeatable)",
+    )
+    mc.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
+    mc.add_argument("--dask", metavar="ADDRESS", help="a Dask scheduler to send chunks to")
+    mc.add_argument("--chunk", type=int, default=None, help="runs per chunk (multiple of 1024)")
+    mc.add_argument(
+        "--keep-runs", action="store_true", help="also keep every run's NEES/NIS per step"
+    )
+    mc.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
+
+
+def _cmd_mc(args: argparse.Namespace) -> int:
+    from beliefsim.analysis.montecarlo import DEFAULT_CHUNK, MonteCarloError, monte_carlo
+    from beliefsim.progress import Progress
+    from beliefsim.record.mc import write_mc
+    from beliefsim.scenarios import load
+
+    if args.runs <= 0:
+        raise MonteCarloError(f"--runs: expected a positive integer, got {args.runs}")
+    overrides = list(args.overrides)
+    if args.filter:
+        overrides.append(f"filter.type={args.filter}")
+    scenario = load(args.scenario, overrides, seed=args.seed)
+    out = args.out or f"out/mc-{scenario.name}"
+    from beliefsim.record.writer import check_writable
+
+    check_writable(out)
+    with Progress(args.runs, "runs", label=f"mc {scenario.name}", quiet=args.quiet) as bar:
+        result = monte_carlo(
+            scenario,
+            args.runs,
+            scenario.seed,
+            chunk=args.chunk or DEFAULT_CHUNK,
+            workers=args.workers,
+            dask=args.dask,
+            keep_runs=args.keep_runs,
+            on_chunk=bar.advance,
+        )
+    path = write_mc(result, out)
+    s = result.summary()
+    print(
+        f"{scenario.name} {scenario.filter.type}: {args.runs} runs from seed {scenario.seed} "
+        f"-> {path}"
+    )
+    print("  " + result.verdict.get("words", result.verdict["verdict"]))
+    if s["mean_anis"] is not None:
+        print(
+            f"  mean ANIS {s['mean_anis']:.3f} (m={s['nis_dof']}); ANEES inside its band at "
+            f"{100 * (s['fraction_steps_anees_inside_band'] or 0):.1f}% of steps"
+        )
+    return 0
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -146,7 +227,7 @@ def _cmd_presets(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"run": _cmd_run, "validate": _cmd_validate, "presets": _cmd_presets}
+COMMANDS = {"run": _cmd_run, "validate": _cmd_validate, "presets": _cmd_presets, "mc": _cmd_mc}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

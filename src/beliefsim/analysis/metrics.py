@@ -16,36 +16,36 @@ from scipy import stats
 Array = NDArray[np.float64]
 
 
+#: NEES/NIS are undefined where a pivot of P = L D L^T is not above this times max diag(P).
+PIVOT_RTOL = 1e-12
+
+
 def nees(err: Array, P: Array) -> Array:
-    """e^T P^-1 e for stacks err (..., n), P (..., n, n); NaN where P is not positive definite."""
+    """e^T P^-1 e for stacks err (..., n), P (..., n, n); NaN where P is not positive definite.
+
+    Computed from P = L D L^T (unit L, pivots D), the same code the batched engine
+    runs, so a run record and a Monte Carlo batch agree on every value and on where
+    it is undefined: where a pivot is not above PIVOT_RTOL times the largest
+    diagonal entry of P (P_0 = 0, a rank-deficient first prior).
+    """
+    from beliefsim.engine import entries as en
+
     err = np.asarray(err, dtype=np.float64)
     P = np.asarray(P, dtype=np.float64)
-    out = np.full(err.shape[:-1], np.nan)
-    flat_e = err.reshape(-1, err.shape[-1])
-    flat_P = P.reshape(-1, P.shape[-1], P.shape[-1])
-    flat_o = out.reshape(-1)
+    n = err.shape[-1]
+    flat_e = err.reshape(-1, n)
+    flat_P = P.reshape(-1, n, n)
     if flat_e.shape[0] == 0:
-        return out
-    # Positive definite rows (by their smallest eigenvalue) go through one batched
-    # Cholesky solve; the others (P = 0 at a known start, a rank-deficient prior) stay NaN.
-    lam = np.linalg.eigvalsh(flat_P)
-    scale = np.maximum(np.abs(lam).max(axis=-1), np.finfo(np.float64).tiny)
-    ok = lam.min(axis=-1) > 1e-14 * scale
-    if ok.any():
-        idx = np.flatnonzero(ok)
-        try:
-            L = np.linalg.cholesky(flat_P[idx])
-            y = np.linalg.solve(L, flat_e[idx][..., None])[..., 0]
-            flat_o[idx] = np.einsum("...i,...i->...", y, y)
-        except np.linalg.LinAlgError:
-            for i in idx.tolist():
-                try:
-                    Li = np.linalg.cholesky(flat_P[i])
-                except np.linalg.LinAlgError:
-                    continue
-                yi = np.linalg.solve(Li, flat_e[i])
-                flat_o[i] = yi @ yi
-    return out
+        return np.full(err.shape[:-1], np.nan)
+    e_entries: en.Vec = [np.ascontiguousarray(flat_e[:, i]) for i in range(n)]
+    P_entries: en.Mat = [
+        [np.ascontiguousarray(flat_P[:, i, j]) for j in range(n)] for i in range(n)
+    ]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q, ok = en.ldl_quadratic(P_entries, e_entries, PIVOT_RTOL)
+        out = np.where(ok, q, np.nan)
+    result: Array = np.broadcast_to(out, flat_e.shape[:1]).reshape(err.shape[:-1]).copy()
+    return result
 
 
 def nis(nu: Array, S: Array) -> Array:

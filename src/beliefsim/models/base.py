@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from beliefsim.engine import entries as en
 
 Array = NDArray[np.float64]
 
@@ -60,6 +63,16 @@ class MotionModel(Protocol):
         """
         ...
 
+    def f_entries(self, x: en.Vec, u: tuple[float, float], w: en.Vec | None) -> en.Vec:
+        """f for a batch of runs, one array (or float) per component (engine.entries)."""
+        ...
+
+    def moments_entries(
+        self, mean: en.Vec, P: en.Mat, u: tuple[float, float]
+    ) -> tuple[en.Vec, en.Mat]:
+        """predict_moments for a batch of runs, one array (or float) per entry."""
+        ...
+
 
 class MeasurementModel(Protocol):
     """z = h(x) + n, n ~ N(0, noise_cov)."""
@@ -90,4 +103,16 @@ class MeasurementModel(Protocol):
 
     def singularity(self, x: Array) -> str | None:
         """Why the model cannot be linearised at x (a state (n,)), or None when it can."""
+        ...
+
+    def h_entries(self, x: en.Vec) -> en.Vec:
+        """h for a batch of runs, one array (or float) per component (engine.entries)."""
+        ...
+
+    def H_entries(self, x: en.Vec) -> en.Mat:
+        """dh/dx for a batch of runs, one array (or float) per entry."""
+        ...
+
+    def singular_entries(self, x: en.Vec) -> en.Mask:
+        """Where in the batch the model cannot be linearised (the update is skipped)."""
         ...

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.angles import wrap
+from beliefsim.engine import entries as en
 from beliefsim.errors import ModelError
 
 Array = NDArray[np.float64]
@@ -101,6 +102,24 @@ class LinearMotion:
 
     def residual(self, a: Array, b: Array) -> Array:
         return a - b
+
+    # ---- batches, one array per entry (beliefsim.engine.entries)
+
+    def f_entries(self, x: en.Vec, u: tuple[float, float], w: en.Vec | None) -> en.Vec:
+        """f for a batch: x (n entries), u the same in every run, w (n entries) or None."""
+        A = en.const_mat(self.A)
+        Bu = (self.B @ np.asarray(u, dtype=np.float64)).tolist()
+        out = [en.add(a, float(b)) for a, b in zip(en.matvec(A, x), Bu, strict=True)]
+        if w is not None:
+            out = [en.add(o, en.mul(self.dt, wi)) for o, wi in zip(out, w, strict=True)]
+        return out
+
+    def moments_entries(
+        self, mean: en.Vec, P: en.Mat, u: tuple[float, float]
+    ) -> tuple[en.Vec, en.Mat]:
+        """predict_moments for a batch: (A mu + B u, A P A^T + Q)."""
+        P_new = P if self.A_is_identity else en.congruence(en.const_mat(self.A), P)
+        return self.f_entries(mean, u, None), en.madd(P_new, en.const_mat(self.Q_step))
 
     def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
         Q: Array = self._Q  # type: ignore[attr-defined]
@@ -230,6 +249,50 @@ class DiffDrive:
         d = a - b
         d[..., 2] = wrap(d[..., 2])
         return d
+
+    # ---- batches, one array per entry (beliefsim.engine.entries)
+
+    def f_entries(self, x: en.Vec, u: tuple[float, float], w: en.Vec | None) -> en.Vec:
+        """f for a batch: x (3 entries), u the same in every run, w (2 entries) or None."""
+        u_r, u_l = float(u[0]), float(u[1])
+        vs: en.Entry = self.wheel_radius * 0.5 * (u_r + u_l)
+        om: en.Entry = (self.wheel_radius / self.wheelbase) * (u_r - u_l)
+        if w is not None:
+            vs = vs + w[0]
+            om = om + w[1]
+        T = self.dt
+        th = x[2]
+        return [
+            x[0] + T * vs * np.cos(th),
+            x[1] + T * vs * np.sin(th),
+            wrap(np.asarray(th + T * om)),
+        ]
+
+    def moments_entries(
+        self, mean: en.Vec, P: en.Mat, u: tuple[float, float]
+    ) -> tuple[en.Vec, en.Mat]:
+        """predict_moments for a batch: the closed form below, one vector op per term."""
+        u_r, u_l = float(u[0]), float(u[1])
+        T = self.dt
+        vs = self.wheel_radius * 0.5 * (u_r + u_l)
+        om = (self.wheel_radius / self.wheelbase) * (u_r - u_l)
+        th = np.asarray(mean[2])
+        c = np.cos(th)
+        s = np.sin(th)
+        a = (-T * vs) * s
+        b = (T * vs) * c
+        p00, p01, p02 = P[0]
+        p11, p12, p22 = P[1][1], P[1][2], P[2][2]
+        (sv, svw), (_, sw) = self.noise_cov.tolist()
+        T2 = T * T
+        n02 = p02 + a * p22 + T2 * c * svw
+        n12 = p12 + b * p22 + T2 * s * svw
+        n22 = p22 + T2 * sw
+        n00 = p00 + 2.0 * a * p02 + a * a * p22 + T2 * c * c * sv
+        n01 = p01 + a * p12 + b * (p02 + a * p22) + T2 * c * s * sv
+        n11 = p11 + 2.0 * b * p12 + b * b * p22 + T2 * s * s * sv
+        mu = [mean[0] + T * vs * c, mean[1] + T * vs * s, wrap(th + T * om)]
+        return mu, [[n00, n01, n02], [n01, n11, n12], [n02, n12, n22]]
 
     def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
         # F = I + [a, b, 0]^T e_3^T (a = -T v sin(theta), b = T v cos(theta)), so

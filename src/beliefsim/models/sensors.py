@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.angles import wrap
+from beliefsim.engine import entries as en
 from beliefsim.errors import ModelError
 
 Array = NDArray[np.float64]
@@ -75,6 +76,18 @@ class LinearSensor:
 
     def singularity(self, x: Array) -> str | None:
         return None
+
+    # ---- batches, one array per entry (beliefsim.engine.entries)
+
+    def h_entries(self, x: en.Vec) -> en.Vec:
+        return en.matvec(en.const_mat(self.C), x)
+
+    def H_entries(self, x: en.Vec) -> en.Mat:
+        return en.const_mat(self.C)
+
+    def singular_entries(self, x: en.Vec) -> en.Mask:
+        """Where the model cannot be linearised: nowhere."""
+        return False
 
 
 @dataclass(frozen=True, eq=False)
@@ -148,3 +161,25 @@ class RangeBearing:
                 f"(range {rho:.3g} m): bearing undefined"
             )
         return None
+
+    # ---- batches, one array per entry (beliefsim.engine.entries)
+
+    def h_entries(self, x: en.Vec) -> en.Vec:
+        mx, my = self.landmark.tolist()
+        dx = mx - x[0]
+        dy = my - x[1]
+        return [np.hypot(dx, dy), wrap(np.asarray(np.arctan2(dy, dx) - x[2]))]
+
+    def H_entries(self, x: en.Vec) -> en.Mat:
+        mx, my = self.landmark.tolist()
+        dx = mx - x[0]
+        dy = my - x[1]
+        q = dx * dx + dy * dy
+        with np.errstate(divide="ignore", invalid="ignore"):  # masked by singular_entries
+            r = np.sqrt(q)
+            return [[-dx / r, -dy / r, 0.0], [dy / q, -dx / q, -1.0]]
+
+    def singular_entries(self, x: en.Vec) -> en.Mask:
+        """Where the estimate is within LANDMARK_EPSILON of the landmark."""
+        mx, my = self.landmark.tolist()
+        return np.asarray(np.hypot(mx - x[0], my - x[1]) < LANDMARK_EPSILON)

@@ -82,6 +82,23 @@ def _is_replaceable(path: Path) -> bool:
     return not entries or "steps.csv" in entries or "summary.json" in entries
 
 
+def check_writable(out: Path | str) -> None:
+    """Fail early (before long work) when ``out`` could not receive a record.
+
+    The same RecordError write_files would raise: ``out`` holds something other
+    than a beliefsim record, or its nearest existing parent is not writable.
+    """
+    out = Path(out)
+    if out.exists() and not _is_replaceable(out):
+        kind = "a directory with other files" if out.is_dir() else "a file"
+        raise RecordError(f"--out {out}: expected a new directory or a run record, got {kind}")
+    parent = out.parent if str(out.parent) else Path(".")
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise RecordError(f"--out {out}: cannot write there: {parent} is not a writable directory")
+
+
 def write_files(out: Path, files: dict[str, str | bytes]) -> Path:
     """Atomically make directory ``out`` holding exactly ``files`` (name -> content).
 

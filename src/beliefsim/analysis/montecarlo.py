@@ -1,0 +1,340 @@
+"""Monte Carlo consistency: many seeded runs, their statistics and a verdict.
+
+Run i has the seed ``run_seeds(S, N)[i]`` (``SeedSequence(S).generate_state``,
+a prefix-stable sequence: the first runs of a larger batch are the same runs),
+so ``beliefsim run SCENARIO --seed <seed i>`` reproduces it exactly.
+
+Statistics are accumulated as chunks of runs complete, never kept per step for
+every run unless asked (``keep_runs``). Per-step sums are formed over fixed
+blocks of runs and added in block order, so the results do not depend on the
+chunk size, the number of workers or the order in which chunks finish.
+
+Formulas (n states, m measurement components, N runs):
+
+- ANEES_k = (1/N_k) sum_i NEES_ik over the N_k runs where NEES is defined at
+  step k; consistent filter: N_k ANEES_k ~ chi2(N_k n), band chi2_band(n, N_k).
+- ANIS_u likewise per update u, band chi2_band(m, N_u).
+- RMSE_k = sqrt((1/N) sum_i ||e_ik||^2) (position; heading wrapped).
+- The verdict rests on the per-run time-averaged NEES, i.i.d. over runs: its
+  mean over runs with a 95% interval from the run-to-run standard deviation
+  (normal, by the central limit theorem), against n. Steps are correlated in
+  time, so no chi-square law holds for a time average; per step it does.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beliefsim._version import __version__
+from beliefsim.analysis.metrics import chi2_band
+from beliefsim.engine.batch import BLOCK, ChunkStats, check_batchable, run_chunk
+from beliefsim.errors import BeliefsimError
+from beliefsim.scenarios.schema import Scenario
+from beliefsim.sim.truth import schedule
+
+Array = NDArray[np.float64]
+
+#: Runs per chunk (a multiple of BLOCK): large enough for whole-batch vector
+#: operations to dominate, small enough to keep a chunk's arrays in a few hundred MB.
+DEFAULT_CHUNK = 4 * BLOCK
+
+#: Two-sided z for the verdict's 95% interval.
+Z95 = 1.959963984540054
+
+
+class MonteCarloError(BeliefsimError):
+    """Bad Monte Carlo arguments (runs, chunk, workers)."""
+
+
+def run_seeds(seed: int, runs: int) -> NDArray[np.uint64]:
+    """The per-run seeds of a batch: SeedSequence(seed).generate_state(runs, uint64)."""
+    out = np.random.SeedSequence(seed).generate_state(runs, np.uint64)
+    return np.asarray(out, dtype=np.uint64)
+
+
+@dataclass
+class _Totals:
+    K: int
+    U: int
+    nees_sum: Array = field(init=False)
+    nees_count: NDArray[np.int64] = field(init=False)
+    sq_pos_sum: Array = field(init=False)
+    sq_head_sum: Array = field(init=False)
+    nis_sum: Array = field(init=False)
+    nis_count: NDArray[np.int64] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.nees_sum = np.zeros(self.K + 1)
+        self.nees_count = np.zeros(self.K + 1, dtype=np.int64)
+        self.sq_pos_sum = np.zeros(self.K + 1)
+        self.sq_head_sum = np.zeros(self.K + 1)
+        self.nis_sum = np.zeros(self.U)
+        self.nis_count = np.zeros(self.U, dtype=np.int64)
+
+    def add(self, c: ChunkStats) -> None:
+        for b in range(c.nees_sum.shape[0]):  # block by block, in run order
+            self.nees_sum += c.nees_sum[b]
+            self.nees_count += c.nees_count[b]
+            self.sq_pos_sum += c.sq_pos_sum[b]
+            self.sq_head_sum += c.sq_head_sum[b]
+            self.nis_sum += c.nis_sum[b]
+            self.nis_count += c.nis_count[b]
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarloResult:
+    """The statistics of N runs of one scenario; ``arrays`` are what results.npz holds."""
+
+    scenario: Scenario
+    seed: int
+    runs: int
+    arrays: dict[str, Array]
+    verdict: dict[str, Any]
+
+    def summary(self) -> dict[str, Any]:
+        """The summary.json document."""
+        a = self.arrays
+        sc = self.scenario
+        nees_inside = _fraction_inside(a["anees"], a["anees_lo"], a["anees_hi"])
+        nis_inside = _fraction_inside(a["anis"], a["anis_lo"], a["anis_hi"])
+        return {
+            "kind": "monte_carlo",
+            "scenario": sc.name,
+            "seed": self.seed,
+            "runs": self.runs,
+            "filter": sc.filter.type,
+            "steps": sc.steps,
+            "updates": len(a["update_k"]),
+            "nees_dof": len(sc.state_names),
+            "nis_dof": int(a["nis_dof"][0]) if len(a["nis_dof"]) else None,
+            "mean_anees": _finite(np.nanmean(a["anees"][1:])),
+            "mean_anis": _finite(np.nanmean(a["anis"])) if len(a["anis"]) else None,
+            "rmse_position_m": _finite(np.sqrt(np.mean(a["rmse_position"][1:] ** 2))),
+            "rmse_heading_rad": _finite(np.sqrt(np.mean(a["rmse_heading"][1:] ** 2)))
+            if "theta" in sc.state_names
+            else None,
+            "fraction_steps_anees_inside_band": nees_inside,
+            "fraction_updates_anis_inside_band": nis_inside,
+            "skipped_updates": int(a["run_skipped"].sum()),
+            "verdict": self.verdict,
+            "arrays": sorted(a),
+            "version": __version__,
+        }
+
+
+def _finite(x: float | np.floating[Any]) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _fraction_inside(v: Array, lo: Array, hi: Array) -> float | None:
+    ok = np.isfinite(v)
+    if not ok.any():
+        return None
+    return float(np.mean((v[ok] >= lo[ok]) & (v[ok] <= hi[ok])))
+
+
+def verdict_of(per_run_mean_nees: Array, dof: int) -> dict[str, Any]:
+    """Consistent, overconfident or pessimistic, from the per-run time-averaged NEES.
+
+    The statistic is its mean over runs; the 95% interval is mean +- 1.96 s/sqrt(N)
+    with s the run-to-run standard deviation. n inside: consistent; the interval
+    above n: overconfident (errors larger than P claims); below: pessimistic.
+    """
+    v = per_run_mean_nees[np.isfinite(per_run_mean_nees)]
+    N = len(v)
+    if N < 2:
+        return {"verdict": "undetermined", "reason": "fewer than 2 runs with a defined NEES"}
+    mean = float(v.mean())
+    se = float(v.std(ddof=1)) / math.sqrt(N)
+    lo, hi = mean - Z95 * se, mean + Z95 * se
+    if lo > dof:
+        word, why = "overconfident", "the filter's covariance is smaller than its errors"
+    elif hi < dof:
+        word, why = "pessimistic", "the filter's covariance is larger than its errors"
+    else:
+        word, why = "consistent", "its covariance matches its errors"
+    return {
+        "verdict": word,
+        "statistic": "time-averaged NEES per run, mean over runs",
+        "value": mean,
+        "expected": dof,
+        "ci95": [lo, hi],
+        "standard_error": se,
+        "runs": N,
+        "ratio": mean / dof,
+        "words": (
+            f"{word}: time-averaged NEES {mean:.3f} (95% interval {lo:.3f} to {hi:.3f}, "
+            f"{N} runs) against n = {dof}: {why}"
+        ),
+    }
+
+
+def _chunks(runs: int, chunk: int) -> Iterator[tuple[int, int]]:
+    for r0 in range(0, runs, chunk):
+        yield r0, min(runs, r0 + chunk)
+
+
+def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool]) -> ChunkStats:
+    scenario, seeds, first, keep = args
+    return run_chunk(scenario, seeds, first, keep)
+
+
+def monte_carlo(
+    scenario: Scenario,
+    runs: int,
+    seed: int,
+    *,
+    chunk: int = DEFAULT_CHUNK,
+    workers: int = 1,
+    dask: str | None = None,
+    keep_runs: bool = False,
+    on_chunk: Callable[[int], None] | None = None,
+) -> MonteCarloResult:
+    """Run ``runs`` seeded runs of ``scenario`` and return their statistics."""
+    if isinstance(runs, bool) or not isinstance(runs, int) or runs <= 0:
+        raise MonteCarloError(f"--runs: expected a positive integer, got {runs!r}")
+    if chunk <= 0 or chunk % BLOCK:
+        raise MonteCarloError(f"--chunk: expected a positive multiple of {BLOCK}, got {chunk}")
+    if workers <= 0:
+        raise MonteCarloError(f"--workers: expected a positive integer, got {workers}")
+    check_batchable(scenario)
+    seeds = run_seeds(seed, runs)
+    K = scenario.steps
+    steps_of = [schedule(K, s.every) for s in scenario.sensors]
+    U = sum(len(ks) for ks in steps_of)
+    totals = _Totals(K, U)
+    per_run: dict[str, list[Array]] = {
+        "run_mean_nees": [],
+        "run_mean_nis": [],
+        "run_rmse_position": [],
+        "run_rmse_heading": [],
+        "run_skipped": [],
+    }
+    kept: dict[str, list[Array]] = {}
+    jobs = [(scenario, seeds[a:b], a, keep_runs) for a, b in _chunks(runs, chunk)]
+    pending: dict[int, ChunkStats] = {}
+    next_first = 0
+
+    def take(c: ChunkStats) -> None:
+        nonlocal next_first
+        pending[c.first_run] = c
+        while next_first in pending:  # combine strictly in run order
+            d = pending.pop(next_first)
+            totals.add(d)
+            for key in per_run:
+                per_run[key].append(getattr(d, key))
+            for key, arr in d.kept.items():
+                kept.setdefault(key, []).append(arr)
+            next_first += len(d.seeds)
+        if on_chunk is not None:
+            on_chunk(len(c.seeds))
+
+    if dask is not None:
+        _run_dask(dask, jobs, take)
+    elif workers > 1 and len(jobs) > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(_chunk_job, j) for j in jobs]
+            for f in as_completed(futures):
+                take(f.result())
+    else:
+        for j in jobs:
+            take(_chunk_job(j))
+
+    arrays = _arrays(scenario, seeds, totals, steps_of, per_run, kept)
+    verdict = verdict_of(arrays["run_mean_nees"], len(scenario.state_names))
+    return MonteCarloResult(scenario=scenario, seed=seed, runs=runs, arrays=arrays, verdict=verdict)
+
+
+def _run_dask(
+    address: str,
+    jobs: list[tuple[Scenario, NDArray[np.uint64], int, bool]],
+    take: Callable[[ChunkStats], None],
+) -> None:
+    try:
+        from dask.distributed import Client, as_completed  # type: ignore[import-not-found]
+    except ImportError:
+        raise MonteCarloError(
+            "--dask: needs dask.distributed: pip install 'beliefsim[distributed]'"
+        ) from None
+    try:
+        client = Client(address, timeout="10s")
+    except OSError as e:
+        raise MonteCarloError(f"--dask {address}: cannot reach the scheduler: {e}") from None
+    try:
+        futures = [client.submit(_chunk_job, j, pure=False) for j in jobs]
+        for f in as_completed(futures):
+            take(f.result())
+    finally:
+        client.close()
+
+
+def _arrays(
+    scenario: Scenario,
+    seeds: NDArray[np.uint64],
+    t: _Totals,
+    steps_of: list[NDArray[np.int64]],
+    per_run: dict[str, list[Array]],
+    kept: dict[str, list[Array]],
+) -> dict[str, Array]:
+    n = len(scenario.state_names)
+    N = len(seeds)
+    K = scenario.steps
+    with np.errstate(invalid="ignore", divide="ignore"):
+        anees = np.where(t.nees_count > 0, t.nees_sum / t.nees_count, np.nan)
+        anis = np.where(t.nis_count > 0, t.nis_sum / t.nis_count, np.nan)
+    # update order: by step, then sensor (the engine's order)
+    order = sorted((int(k), j) for j, ks in enumerate(steps_of) for k in ks.tolist())
+    update_k = np.array([k for k, _ in order], dtype=np.int64)
+    update_sensor = np.array([j for _, j in order], dtype=np.int64)
+    dofs = np.array([len(scenario.sensors[j].measurement_names) for _, j in order], np.int64)
+    anees_lo, anees_hi = _bands(n, t.nees_count)
+    anis_lo = np.full(len(order), np.nan)
+    anis_hi = np.full(len(order), np.nan)
+    for u, (cnt, m) in enumerate(zip(t.nis_count.tolist(), dofs.tolist(), strict=True)):
+        if cnt > 0:
+            anis_lo[u], anis_hi[u] = chi2_band(m, cnt)
+    arrays: dict[str, Array] = {
+        "seeds": seeds,  # type: ignore[dict-item]
+        "t": np.arange(K + 1, dtype=np.float64) * scenario.dt,
+        "anees": anees,
+        "anees_runs": t.nees_count,  # type: ignore[dict-item]
+        "anees_lo": anees_lo,
+        "anees_hi": anees_hi,
+        "rmse_position": np.sqrt(t.sq_pos_sum / N),
+        "rmse_heading": np.sqrt(t.sq_head_sum / N)
+        if "theta" in scenario.state_names
+        else np.full(K + 1, np.nan),
+        "update_k": update_k,  # type: ignore[dict-item]
+        "update_sensor": update_sensor,  # type: ignore[dict-item]
+        "nis_dof": dofs,  # type: ignore[dict-item]
+        "anis": anis,
+        "anis_runs": t.nis_count,  # type: ignore[dict-item]
+        "anis_lo": anis_lo,
+        "anis_hi": anis_hi,
+    }
+    for key, parts in per_run.items():
+        arrays[key] = np.concatenate(parts)
+    for key, parts in kept.items():
+        arrays[f"kept_{key}"] = np.concatenate(parts)
+    return arrays
+
+
+def _bands(dof: int, counts: NDArray[np.int64]) -> tuple[Array, Array]:
+    lo = np.full(len(counts), np.nan)
+    hi = np.full(len(counts), np.nan)
+    cache: dict[int, tuple[float, float]] = {}
+    for i, c in enumerate(counts.tolist()):
+        if c > 0:
+            if c not in cache:
+                cache[c] = chi2_band(dof, c)
+            lo[i], hi[i] = cache[c]
+    return lo, hi

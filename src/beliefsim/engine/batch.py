@@ -1,0 +1,372 @@
+"""One chunk of Monte Carlo runs, advanced together step by step (numpy path).
+
+For a chunk of per-run seeds: every run's noise is drawn from its own streams
+exactly as ``beliefsim run --seed`` draws it (``sim.streams``; blocks in time
+order), then truth, sensors and filter of all runs advance together, time-major,
+with matrices held one array per entry (``engine.entries``). Nothing per step is
+kept for every run unless asked: the chunk returns per-step sums over fixed
+blocks of runs (so the totals do not depend on the chunking) and per-run
+statistics (mean NEES, mean NIS, RMSE, skipped updates).
+
+The filter is the EKF of the SPEC written for batches (on linear models it is
+the KF, and its covariance, which then does not depend on the data, is computed
+once for the whole chunk). Results equal the one-run path to round-off: tests
+hold run i of a chunk to ``beliefsim run --seed seeds[i]``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beliefsim.analysis.metrics import PIVOT_RTOL
+from beliefsim.angles import wrap
+from beliefsim.engine import entries as en
+from beliefsim.errors import ModelError
+from beliefsim.gaussian import noise_factor
+from beliefsim.models.base import MeasurementModel
+from beliefsim.scenarios.schema import Scenario
+from beliefsim.sim.streams import make_streams
+from beliefsim.sim.truth import schedule
+
+Array = NDArray[np.float64]
+
+#: Runs per statistics block: per-step sums are formed over these fixed blocks
+#: of consecutive runs and added in block order, so any chunking that cuts at
+#: block boundaries gives the same bytes.
+BLOCK = 1024
+
+#: NEES is undefined where a pivot of P = L D L^T is not above this times max diag(P).
+NEES_RTOL = PIVOT_RTOL
+
+#: Filters the batched engine runs (KF == EKF on linear models).
+BATCH_FILTERS = ("kf", "ekf")
+
+
+@dataclass
+class ChunkStats:
+    """What one chunk contributes. Per-step arrays are (blocks, K + 1), per-update (blocks, U)."""
+
+    first_run: int
+    seeds: NDArray[np.uint64]
+    nees_sum: Array
+    nees_count: NDArray[np.int64]
+    sq_pos_sum: Array
+    sq_head_sum: Array
+    nis_sum: Array
+    nis_count: NDArray[np.int64]
+    inside_nis: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    # per run (N,)
+    run_mean_nees: Array = field(default_factory=lambda: np.zeros(0))
+    run_mean_nis: Array = field(default_factory=lambda: np.zeros(0))
+    run_rmse_position: Array = field(default_factory=lambda: np.zeros(0))
+    run_rmse_heading: Array = field(default_factory=lambda: np.zeros(0))
+    run_skipped: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    # --keep-runs / tests: per run and step end (N, K + 1[, ...]), per update (N, U)
+    kept: dict[str, Array] = field(default_factory=dict)
+
+
+def _block_sums(x: Array, n_blocks: int) -> Array:
+    """Sums of x (N,) over consecutive blocks of BLOCK runs (the last may be short)."""
+    starts = np.arange(0, len(x), BLOCK)
+    out: Array = np.add.reduceat(x, starts) if len(x) else np.zeros(0)
+    assert len(out) == n_blocks
+    return out
+
+
+def _into_time_major(a: Array, out: Array, runs_per_copy: int = 256) -> None:
+    """out (T, c, b) <- a (b, T, c), copied a few hundred runs at a time (cache friendly)."""
+    for r0 in range(0, a.shape[0], runs_per_copy):
+        out[..., r0 : r0 + runs_per_copy] = a[r0 : r0 + runs_per_copy].transpose(1, 2, 0)
+
+
+def _full(a: en.Entry, N: int) -> Array:
+    return np.broadcast_to(np.asarray(a, dtype=np.float64), (N,))
+
+
+def check_batchable(scenario: Scenario) -> None:
+    """Raise ModelError when the batched engine cannot run this scenario's filter."""
+    if scenario.filter.type not in BATCH_FILTERS:
+        raise ModelError(
+            f"filter.type: the batched engine runs {', '.join(BATCH_FILTERS)}, "
+            f"got {scenario.filter.type!r}"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Draws:
+    """The standard normals of a chunk, time-major: e0 (n, N), w (K, nw, N), z[j] (M_j, m, N)."""
+
+    e0: Array
+    w: Array
+    z: tuple[Array, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class TruthChunk:
+    """Truth x (K + 1, n, N) and measurements z[j] (M_j, m, N) of a chunk; the schedule."""
+
+    x: Array
+    z: tuple[Array, ...]
+    steps: tuple[NDArray[np.int64], ...]
+
+
+def draw_chunk(scenario: Scenario, seeds: NDArray[np.uint64]) -> Draws:
+    """Each run's normals from its own streams, in the one-run path's order and shapes.
+
+    Drawn BLOCK runs at a time into a reused staging buffer, then copied
+    time-major into place: page faults and cache misses stay off the hot path.
+    """
+    N = len(seeds)
+    K = scenario.steps
+    motion = scenario.truth_motion()
+    n, nw = motion.n, motion.nw
+    sensors = scenario.truth_sensors()
+    S = len(sensors)
+    counts = [len(schedule(K, s.every)) for s in scenario.sensors]
+    e0 = np.empty((n, N))
+    w = np.empty((K, nw, N))
+    z = [np.empty((c, s.m, N)) for c, s in zip(counts, sensors, strict=True)]
+    stage_w = np.empty((min(N, BLOCK), K, nw))
+    stage_z = [np.empty((min(N, BLOCK), c, s.m)) for c, s in zip(counts, sensors, strict=True)]
+    stage_0 = np.empty((min(N, BLOCK), n))
+    seed_list = seeds.tolist()
+    for r0 in range(0, N, BLOCK):
+        r1 = min(N, r0 + BLOCK)
+        for r in range(r0, r1):
+            st = make_streams(int(seed_list[r]), S)
+            st.initial.standard_normal(out=stage_0[r - r0])
+            st.process.standard_normal(out=stage_w[r - r0])
+            for j in range(S):
+                st.sensors[j].standard_normal(out=stage_z[j][r - r0])
+        b = r1 - r0
+        e0[:, r0:r1] = stage_0[:b].T
+        _into_time_major(stage_w[:b], w[..., r0:r1])
+        for j in range(S):
+            _into_time_major(stage_z[j][:b], z[j][..., r0:r1])
+    return Draws(e0=e0, w=w, z=tuple(z))
+
+
+def simulate_chunk(scenario: Scenario, draws: Draws) -> TruthChunk:
+    """Truth and measurements of a chunk (sim.truth for many runs at once)."""
+    K = scenario.steps
+    motion = scenario.truth_motion()
+    n, nw = motion.n, motion.nw
+    N = draws.e0.shape[1]
+    L0 = en.const_mat(noise_factor(np.array(scenario.initial_cov)))
+    Lw = en.const_mat(noise_factor(motion.noise_cov))
+    u = (float(scenario.control[0]), float(scenario.control[1]))
+    X = np.empty((K + 1, n, N))
+    # x_0 = state + L0 e (one-run: state + L0 @ e)
+    x: en.Vec = [
+        en.add(float(m0), en.dot(L0[i], list(draws.e0)))
+        for i, m0 in enumerate(scenario.initial_state)
+    ]
+    for i in range(n):
+        X[0, i] = x[i]
+    for k in range(1, K + 1):
+        w = en.matvec(Lw, [draws.w[k - 1, c] for c in range(nw)])
+        x = motion.f_entries(x, u, w)
+        for i in range(n):
+            X[k, i] = x[i]
+    zs = []
+    steps = []
+    for spec, model, e in zip(scenario.sensors, scenario.truth_sensors(), draws.z, strict=True):
+        ks = schedule(K, spec.every)
+        Lz = en.const_mat(noise_factor(model.noise_cov))
+        Z = np.empty((len(ks), model.m, N))
+        for i, k in enumerate(ks.tolist()):
+            noise = en.matvec(Lz, list(e[i]))
+            z = [en.add(h, v) for h, v in zip(model.h_entries(list(X[k])), noise, strict=True)]
+            for c, a in enumerate(model.angular):
+                Z[i, c] = wrap(np.asarray(z[c])) if a else z[c]
+        zs.append(Z)
+        steps.append(ks)
+    return TruthChunk(x=X, z=tuple(zs), steps=tuple(steps))
+
+
+def run_chunk(
+    scenario: Scenario, seeds: NDArray[np.uint64], first_run: int = 0, keep: bool = False
+) -> ChunkStats:
+    """Simulate and filter the runs with ``seeds`` (one per run), all at once."""
+    check_batchable(scenario)
+    truth = simulate_chunk(scenario, draw_chunk(scenario, seeds))
+    return filter_chunk(scenario, truth, seeds, first_run, keep)
+
+
+def filter_chunk(
+    scenario: Scenario,
+    truth: TruthChunk,
+    seeds: NDArray[np.uint64],
+    first_run: int = 0,
+    keep: bool = False,
+) -> ChunkStats:
+    """Filter a chunk whose truth and measurements are given, and gather its statistics."""
+    check_batchable(scenario)
+    K = scenario.steps
+    motion = scenario.filter_motion()
+    sensors = scenario.filter_sensors()
+    n = motion.n
+    N = truth.x.shape[2]
+    heading = "theta" in scenario.state_names
+    angular = motion.angular
+    Rf = [en.const_mat(s.noise_cov) for s in sensors]
+    mean: en.Vec = [float(v) for v in scenario.initial_state]
+    P: en.Mat = en.const_mat(scenario.initial_cov)
+    u = (float(scenario.control[0]), float(scenario.control[1]))
+    steps_of = truth.steps
+    due: dict[int, list[tuple[int, int]]] = {}
+    for j, ks in enumerate(steps_of):
+        for i, k in enumerate(ks.tolist()):
+            due.setdefault(k, []).append((j, i))
+    U = sum(len(ks) for ks in steps_of)
+
+    nb = (N + BLOCK - 1) // BLOCK
+    nees_sum = np.zeros((nb, K + 1))
+    nees_count = np.zeros((nb, K + 1), dtype=np.int64)
+    sq_pos_sum = np.zeros((nb, K + 1))
+    sq_head_sum = np.zeros((nb, K + 1))
+    nis_sum = np.zeros((nb, U))
+    nis_count = np.zeros((nb, U), dtype=np.int64)
+    run_nees_sum = np.zeros(N)
+    run_nees_cnt = np.zeros(N, dtype=np.int64)
+    run_nis_sum = np.zeros(N)
+    run_nis_cnt = np.zeros(N, dtype=np.int64)
+    run_sq_pos = np.zeros(N)
+    run_sq_head = np.zeros(N)
+    run_skipped = np.zeros(N, dtype=np.int64)
+    kept: dict[str, Array] = {}
+    if keep:
+        kept = {
+            "nees": np.full((N, K + 1), math.nan),
+            "nis": np.full((N, U), math.nan),
+            "mean": np.empty((N, K + 1, n)),
+            "cov": np.empty((N, K + 1, n, n)),
+            "truth": np.empty((N, K + 1, n)),
+        }
+
+    def step_end(k: int) -> None:
+        x = truth.x[k]
+        err = [x[i] - mean[i] for i in range(n)]
+        for i, a in enumerate(angular):
+            if a:
+                err[i] = wrap(np.asarray(err[i]))
+        q, ok = en.ldl_quadratic(P, err, NEES_RTOL)
+        nees = np.array(_full(en.select(ok, q, math.nan), N))
+        good = ~np.isnan(nees)
+        nees_z = np.where(good, nees, 0.0)
+        nees_sum[:, k] = _block_sums(nees_z, nb)
+        nees_count[:, k] = _block_sums(good.astype(np.int64), nb)
+        sq_pos = err[0] * err[0] + err[1] * err[1]
+        sq_pos_sum[:, k] = _block_sums(np.array(_full(sq_pos, N)), nb)
+        if heading:
+            sq_h = np.array(_full(err[2] * err[2], N))
+            sq_head_sum[:, k] = _block_sums(sq_h, nb)
+        if k > 0:
+            run_nees_sum[:] += nees_z
+            run_nees_cnt[:] += good
+            run_sq_pos[:] += sq_pos
+            if heading:
+                run_sq_head[:] += err[2] * err[2]
+        if keep:
+            kept["nees"][:, k] = nees
+            kept["truth"][:, k] = np.stack([_full(v, N) for v in x], axis=-1)
+            kept["mean"][:, k] = np.stack([_full(v, N) for v in mean], axis=-1)
+            for r in range(n):
+                for c in range(n):
+                    kept["cov"][:, k, r, c] = _full(P[r][c], N)
+
+    step_end(0)
+    u_idx = 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for k in range(1, K + 1):
+            mean, P = motion.moments_entries(mean, P, u)
+            for j, i in due.get(k, ()):
+                z = list(truth.z[j][i])
+                mean, P, nis, ok = _update(mean, P, z, sensors[j], Rf[j], angular)
+                nis_full = np.array(_full(en.select(ok, nis, math.nan), N))
+                good = ~np.isnan(nis_full)
+                nis_z = np.where(good, nis_full, 0.0)
+                nis_sum[:, u_idx] = _block_sums(nis_z, nb)
+                nis_count[:, u_idx] = _block_sums(good.astype(np.int64), nb)
+                run_nis_sum += nis_z
+                run_nis_cnt += good
+                run_skipped += ~good
+                if keep:
+                    kept["nis"][:, u_idx] = nis_full
+                u_idx += 1
+            step_end(k)
+
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return ChunkStats(
+            first_run=first_run,
+            seeds=seeds,
+            nees_sum=nees_sum,
+            nees_count=nees_count,
+            sq_pos_sum=sq_pos_sum,
+            sq_head_sum=sq_head_sum,
+            nis_sum=nis_sum,
+            nis_count=nis_count,
+            run_mean_nees=np.where(run_nees_cnt > 0, run_nees_sum / run_nees_cnt, math.nan),
+            run_mean_nis=np.where(run_nis_cnt > 0, run_nis_sum / run_nis_cnt, math.nan),
+            run_rmse_position=np.sqrt(run_sq_pos / K),
+            run_rmse_heading=np.sqrt(run_sq_head / K) if heading else np.full(N, math.nan),
+            run_skipped=run_skipped,
+            kept=kept,
+        )
+
+
+def _update(
+    mean: en.Vec,
+    P: en.Mat,
+    z: en.Vec,
+    sensor: MeasurementModel,
+    R: en.Mat,
+    angular: tuple[bool, ...],
+) -> tuple[en.Vec, en.Mat, en.Entry, en.Mask]:
+    """The EKF update of a batch (SPEC): Joseph form, gain from a Cholesky solve.
+
+    Returns the posterior (the prior kept where the update is skipped: the
+    estimate on the landmark, S not positive definite), the NIS and the mask of
+    runs where the update was applied.
+    """
+    n = len(mean)
+    sing = sensor.singular_entries(mean)
+    z_hat = sensor.h_entries(mean)
+    H = sensor.H_entries(mean)
+    m = len(z_hat)
+    nu = [en.sub(zi, hi) for zi, hi in zip(z, z_hat, strict=True)]
+    nu = [wrap(np.asarray(v)) if a else v for v, a in zip(nu, sensor.angular, strict=True)]
+    PHt = en.matmul(P, en.transpose(H))  # (n, m)
+    Sm: en.Mat = [[0.0] * m for _ in range(m)]
+    for a in range(m):
+        for b in range(a, m):
+            Sm[a][b] = Sm[b][a] = en.add(en.dot(H[a], [PHt[r][b] for r in range(n)]), R[a][b])
+    L, ok = en.cholesky(Sm)
+    ok = en.both(ok, np.logical_not(sing))
+    K = [en.backward(L, en.forward(L, PHt[r])) for r in range(n)]  # K[r][j]
+    y = en.forward(L, nu)
+    nis = en.dot(y, y)
+    new_mean = [en.add(mean[r], en.dot(K[r], nu)) for r in range(n)]
+    new_mean = [wrap(np.asarray(v)) if a else v for v, a in zip(new_mean, angular, strict=True)]
+    A: en.Mat = [
+        [
+            en.sub(1.0 if r == c else 0.0, en.dot(K[r], [H[j][c] for j in range(m)]))
+            for c in range(n)
+        ]
+        for r in range(n)
+    ]
+    P_new = en.madd(en.congruence(A, P), en.congruence(K, R))
+    if isinstance(ok, bool | np.bool_):
+        if not ok:
+            return mean, P, nis, ok
+        return new_mean, P_new, nis, ok
+    out_mean = [en.select(ok, a, b) for a, b in zip(new_mean, mean, strict=True)]
+    out_P: en.Mat = [[0.0] * n for _ in range(n)]
+    for a in range(n):
+        for b in range(a, n):
+            out_P[a][b] = out_P[b][a] = en.select(ok, P_new[a][b], P[a][b])
+    return out_mean, out_P, nis, ok

@@ -1,0 +1,72 @@
+"""The Monte Carlo record: scenario.toml, summary.json, results.npz (and figures).
+
+``results.npz`` arrays (K steps, U updates, N runs; README "Monte Carlo"):
+seeds (N,) uint64, t (K+1,), anees / anees_lo / anees_hi / anees_runs (K+1,),
+rmse_position / rmse_heading (K+1,), update_k / update_sensor / nis_dof (U,),
+anis / anis_lo / anis_hi / anis_runs (U,), run_mean_nees / run_mean_nis /
+run_rmse_position / run_rmse_heading / run_skipped (N,), and with --keep-runs
+kept_nees (N, K+1) and kept_nis (N, U).
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from beliefsim.analysis.montecarlo import MonteCarloResult
+from beliefsim.errors import RecordError
+from beliefsim.record.npz import npz_bytes
+from beliefsim.record.writer import write_files
+from beliefsim.scenarios import dumps
+
+MC_FILES = ("scenario.toml", "summary.json", "results.npz")
+
+#: Per-run arrays --keep-runs adds beyond the statistics (the engine's trace is for tests).
+KEEP = ("kept_nees", "kept_nis")
+
+
+def write_mc(result: MonteCarloResult, out: Path | str, figures: bool = True) -> Path:
+    """Write the record of a Monte Carlo batch to ``out`` atomically."""
+    arrays = {k: v for k, v in result.arrays.items() if not k.startswith("kept_") or k in KEEP}
+    files: dict[str, str | bytes] = {
+        "scenario.toml": dumps(result.scenario),
+        "summary.json": json.dumps(_plain(result.summary()), indent=2) + "\n",
+        "results.npz": npz_bytes(arrays),
+    }
+    if figures:
+        from beliefsim.viz.mc_figures import mc_figures
+
+        files.update(mc_figures(result.scenario, arrays, result.verdict))
+    return write_files(Path(out), files)
+
+
+def _plain(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def load_mc(path: Path | str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """summary.json and the arrays of results.npz of a Monte Carlo record."""
+    path = Path(path)
+    for name in MC_FILES:
+        if not (path / name).is_file():
+            raise RecordError(f"{path}: not a Monte Carlo record: missing {name}")
+    try:
+        summary = json.loads((path / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise RecordError(f"{path}/summary.json: unreadable: {e}") from None
+    try:
+        with np.load(path / "results.npz", allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except (OSError, ValueError, zipfile.BadZipFile) as e:
+        raise RecordError(f"{path}/results.npz: unreadable: {e}") from None
+    return summary, arrays

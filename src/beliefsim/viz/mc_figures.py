@@ -1,0 +1,92 @@
+"""The figures of a Monte Carlo record: ANEES, ANIS with their chi-square bands, RMSE."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from beliefsim.scenarios.schema import Scenario
+from beliefsim.viz._mpl import BAND, ESTIMATE, MEASURE, figure_bytes, new_figure
+
+
+def mc_figures(
+    scenario: Scenario, a: dict[str, np.ndarray], verdict: dict[str, Any], fmt: str = "png"
+) -> dict[str, bytes]:
+    """{file name: bytes} of anees, anis and rmse figures."""
+    n = len(scenario.state_names)
+    runs = len(a["seeds"])
+    out: dict[str, bytes] = {}
+
+    fig = new_figure(9, 4.5)
+    ax = fig.add_subplot()
+    t = a["t"]
+    ok = np.isfinite(a["anees"])
+    ax.fill_between(
+        t,
+        a["anees_lo"],
+        a["anees_hi"],
+        color=BAND,
+        alpha=0.25,
+        label=f"95% band of chi2({runs}·{n})/{runs}",
+    )
+    ax.plot(t[ok], a["anees"][ok], color=ESTIMATE, lw=1.0, label="ANEES per step")
+    ax.axhline(n, color="k", lw=0.8, ls="--", label=f"n = {n}")
+    inside = np.mean((a["anees"][ok] >= a["anees_lo"][ok]) & (a["anees"][ok] <= a["anees_hi"][ok]))
+    ax.set(
+        xlabel="time t (s)",
+        ylabel="average NEES over runs",
+        title=f"{scenario.name} {scenario.filter.type}: ANEES over {runs} runs "
+        f"({100 * inside:.1f}% of steps inside the band) — {verdict.get('verdict', '')}",
+    )
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(alpha=0.3)
+    out[f"anees.{fmt}"] = figure_bytes(fig, fmt)
+
+    if len(a["anis"]):
+        fig = new_figure(9, 4.5)
+        ax = fig.add_subplot()
+        tk = a["update_k"] * scenario.dt
+        okn = np.isfinite(a["anis"])
+        m = int(a["nis_dof"][0])
+        ax.fill_between(
+            tk,
+            a["anis_lo"],
+            a["anis_hi"],
+            color=BAND,
+            alpha=0.25,
+            step="mid",
+            label=f"95% band of chi2({runs}·{m})/{runs}",
+        )
+        ax.plot(
+            tk[okn], a["anis"][okn], "o-", ms=2.5, lw=0.8, color=MEASURE, label="ANIS per update"
+        )
+        ax.axhline(m, color="k", lw=0.8, ls="--", label=f"m = {m}")
+        ax.set(
+            xlabel="time t (s)",
+            ylabel="average NIS over runs",
+            title=f"{scenario.name} {scenario.filter.type}: ANIS over {runs} runs",
+        )
+        ax.legend(loc="upper left", fontsize=8)
+        ax.grid(alpha=0.3)
+        out[f"anis.{fmt}"] = figure_bytes(fig, fmt)
+
+    fig = new_figure(9, 4.5)
+    ax = fig.add_subplot()
+    ax.plot(t, a["rmse_position"], color=ESTIMATE, lw=1.0, label="position (m)")
+    ax.set(
+        xlabel="time t (s)",
+        ylabel="RMSE of position (m)",
+        title=f"{scenario.name} {scenario.filter.type}: RMSE over {runs} runs",
+    )
+    ax.grid(alpha=0.3)
+    if np.isfinite(a["rmse_heading"]).any():
+        ax2 = ax.twinx()
+        ax2.plot(t, a["rmse_heading"], color=MEASURE, lw=1.0, label="heading (rad)")
+        ax2.set_ylabel("RMSE of heading (rad)")
+        lines = ax.get_lines() + ax2.get_lines()
+        ax.legend(lines, [str(x.get_label()) for x in lines], loc="upper left", fontsize=8)
+    else:
+        ax.legend(loc="upper left", fontsize=8)
+    out[f"rmse.{fmt}"] = figure_bytes(fig, fmt)
+    return out
