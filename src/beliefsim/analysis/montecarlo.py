@@ -44,6 +44,9 @@ Array = NDArray[np.float64]
 #: operations to dominate, small enough to keep a chunk's arrays in a few hundred MB.
 DEFAULT_CHUNK = 4 * BLOCK
 
+#: A verdict off by less than this fraction of n is called a small mismatch in its words.
+SLIGHT = 0.10
+
 #: Two-sided z for the verdict's 95% interval.
 Z95 = 1.959963984540054
 
@@ -160,6 +163,9 @@ def verdict_of(per_run_mean_nees: Array, dof: int) -> dict[str, Any]:
         word, why = "pessimistic", "the filter's covariance is larger than its errors"
     else:
         word, why = "consistent", "its covariance matches its errors"
+    ratio = mean / dof
+    if word != "consistent" and abs(ratio - 1.0) < SLIGHT:
+        why += f" by {100 * abs(ratio - 1.0):.1f}%, a small but detectable mismatch"
     return {
         "verdict": word,
         "statistic": "time-averaged NEES per run, mean over runs",
@@ -168,7 +174,7 @@ def verdict_of(per_run_mean_nees: Array, dof: int) -> dict[str, Any]:
         "ci95": [lo, hi],
         "standard_error": se,
         "runs": N,
-        "ratio": mean / dof,
+        "ratio": ratio,
         "words": (
             f"{word}: time-averaged NEES {mean:.3f} (95% interval {lo:.3f} to {hi:.3f}, "
             f"{N} runs) against n = {dof}: {why}"

@@ -1,0 +1,112 @@
+"""The batched engine against the one-run path, and its entry algebra against numpy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from beliefsim.engine import entries as en
+from beliefsim.engine.batch import run_chunk
+from beliefsim.scenarios import load
+from beliefsim.sim import run
+
+ON_LANDMARK = [
+    "initial.state=[10.0, 10.0, 0.0]",
+    "control.u_r=0.0",
+    "control.u_l=0.0",
+    "steps=80",
+]
+
+
+def _rel(a: np.ndarray, b: np.ndarray) -> float:
+    d = np.abs(a - b) / np.maximum(1.0, np.abs(b))
+    return float(d[np.isfinite(d)].max(initial=0.0))
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [
+        ("q1", []),
+        ("q2a", []),
+        ("q2b", []),
+        ("q2b", ["filter.process_noise_scale=0.1", "filter.measurement_noise_scale=3"]),
+        ("q2b", ON_LANDMARK),
+        ("q2a", ["initial.cov=[[0.01, 0.0, 0.0], [0.0, 0.02, 0.0], [0.0, 0.0, 0.001]]"]),
+    ],
+)
+def test_run_i_of_a_batch_equals_the_one_run_path(name: str, overrides: list[str]) -> None:
+    sc = load(name, overrides)
+    seeds = np.array([3, 99, 2**63 + 12345], dtype=np.uint64)
+    ch = run_chunk(sc, seeds, keep=True)
+    for r, seed in enumerate(seeds.tolist()):
+        rec = run(sc.with_seed(int(seed)))
+        ends = rec.step_end()
+        # the truth is the same arithmetic on the same draws: bit for bit
+        np.testing.assert_array_equal(ch.kept["truth"][r], rec.truth[ends])
+        assert _rel(ch.kept["mean"][r], rec.mean[ends]) < 1e-12
+        assert _rel(ch.kept["cov"][r], rec.cov[ends]) < 1e-12
+        a, b = ch.kept["nees"][r], rec.nees[ends]
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b))  # undefined at the same steps
+        assert _rel(a, b) < 1e-10
+        nis = rec.nis[rec.updates()]
+        np.testing.assert_array_equal(np.isnan(ch.kept["nis"][r]), np.isnan(nis))
+        if np.isfinite(nis).any():
+            assert _rel(ch.kept["nis"][r], nis) < 1e-10
+        assert ch.run_skipped[r] == len(rec.skipped)
+
+
+def test_landmark_skips_are_counted_without_nan() -> None:
+    ch = run_chunk(load("q2b", ON_LANDMARK), np.arange(4, dtype=np.uint64), keep=True)
+    assert (ch.run_skipped == 10).all()
+    assert np.isfinite(ch.kept["mean"]).all() and np.isfinite(ch.kept["cov"]).all()
+
+
+def _random_spd(rng: np.random.Generator, n: int, N: int) -> np.ndarray:
+    G = rng.standard_normal((N, n, n))
+    return G @ G.transpose(0, 2, 1) + 0.1 * np.eye(n)
+
+
+def _entries(M: np.ndarray) -> en.Mat:
+    return [
+        [np.ascontiguousarray(M[:, i, j]) for j in range(M.shape[2])] for i in range(M.shape[1])
+    ]
+
+
+def _stack(E: en.Mat, N: int) -> np.ndarray:
+    return np.stack([np.stack([np.broadcast_to(e, (N,)) for e in row], -1) for row in E], -2)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_entry_algebra_matches_numpy(n: int) -> None:
+    rng = np.random.default_rng(n)
+    N = 64
+    A = rng.standard_normal((N, n, n))
+    P = _random_spd(rng, n, N)
+    e = rng.standard_normal((N, n))
+    np.testing.assert_allclose(_stack(en.matmul(_entries(A), _entries(P)), N), A @ P, rtol=1e-12)
+    cong = _stack(en.congruence(_entries(A), _entries(P)), N)
+    np.testing.assert_allclose(cong, A @ P @ A.transpose(0, 2, 1), rtol=1e-11, atol=1e-12)
+    np.testing.assert_array_equal(cong, cong.transpose(0, 2, 1))
+    L, ok = en.cholesky(_entries(P))
+    assert np.all(ok)
+    np.testing.assert_allclose(_stack(L, N), np.linalg.cholesky(P), rtol=1e-11, atol=1e-12)
+    y = en.forward(L, list(e.T))
+    x = en.backward(L, y)
+    np.testing.assert_allclose(np.stack(x, -1), np.linalg.solve(P, e[..., None])[..., 0], rtol=1e-9)
+    q, ok = en.ldl_quadratic(_entries(P), list(e.T), 1e-12)
+    want = np.einsum("ni,ni->n", e, np.linalg.solve(P, e[..., None])[..., 0])
+    np.testing.assert_allclose(q, want, rtol=1e-10)
+    # constants: a float-only computation stays float (computed once for the batch)
+    Pc = en.const_mat(P[0])
+    out = en.congruence(en.const_mat(A[0]), Pc)
+    assert all(isinstance(v, float) for row in out for v in row)
+    np.testing.assert_allclose(np.array(out), A[0] @ P[0] @ A[0].T, rtol=1e-12)
+
+
+def test_cholesky_flags_what_is_not_positive_definite() -> None:
+    S = np.array([[[1.0, 0.0], [0.0, 1.0]], [[1.0, 2.0], [2.0, 1.0]], [[0.0, 0.0], [0.0, 0.0]]])
+    L, ok = en.cholesky(_entries(S))
+    np.testing.assert_array_equal(ok, [True, False, False])
+    assert all(np.isfinite(v).all() for row in L for v in row)
+    _, ok = en.ldl_quadratic(_entries(S), [np.ones(3), np.ones(3)], 1e-12)
+    np.testing.assert_array_equal(ok, [True, False, False])

@@ -1,0 +1,137 @@
+"""Monte Carlo: per-run statistics equal `beliefsim run --seed`, exact reproducibility
+whatever the chunking or workers, verdicts on mistuned filters, bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from beliefsim.analysis.montecarlo import MonteCarloError, monte_carlo, run_seeds
+from beliefsim.record.mc import load_mc
+from beliefsim.record.npz import npz_bytes
+from beliefsim.record.summary import summarize
+from beliefsim.scenarios import load
+from beliefsim.sim import run
+
+
+def test_seeds_are_a_prefix_stable_sequence() -> None:
+    a = run_seeds(0, 10)
+    np.testing.assert_array_equal(run_seeds(0, 4), a[:4])
+    assert len(set(a.tolist())) == 10 and a.dtype == np.uint64
+    assert not np.array_equal(run_seeds(1, 4), a[:4])
+
+
+def test_run_i_statistics_equal_beliefsim_run_with_its_seed() -> None:
+    sc = load("q2b")
+    res = monte_carlo(sc, 1100, 5, chunk=1024)  # two chunks: run 1050 is in the second
+    a = res.arrays
+    for i in (0, 17, 1050):
+        s = summarize(run(sc.with_seed(int(a["seeds"][i]))))
+        assert a["run_mean_nees"][i] == pytest.approx(s["mean_nees"], rel=1e-11)
+        assert a["run_mean_nis"][i] == pytest.approx(s["mean_nis"], rel=1e-11)
+        assert a["run_rmse_position"][i] == pytest.approx(s["rmse_position_m"], rel=1e-11)
+        assert a["run_rmse_heading"][i] == pytest.approx(s["rmse_heading_rad"], rel=1e-11)
+
+
+def test_results_do_not_depend_on_chunking_or_workers() -> None:
+    sc = load("q2a", ["steps=200"])
+    ref = npz_bytes(monte_carlo(sc, 2500, 11, chunk=1024).arrays)
+    assert npz_bytes(monte_carlo(sc, 2500, 11, chunk=2048).arrays) == ref
+    assert npz_bytes(monte_carlo(sc, 2500, 11, chunk=1024, workers=2).arrays) == ref
+    assert npz_bytes(monte_carlo(sc, 2500, 12, chunk=1024).arrays) != ref
+
+
+def test_statistics_against_a_direct_computation() -> None:
+    # ANEES per step and RMSE per step recomputed from every run kept in full
+    sc = load("q2b", ["steps=120"])
+    res = monte_carlo(sc, 300, 2, keep_runs=True)
+    a = res.arrays
+    kept = a["kept_nees"]
+    with pytest.warns(RuntimeWarning, match="empty slice"):  # k = 0: P_0 = 0, no NEES
+        direct = np.nanmean(kept, axis=0)
+    np.testing.assert_allclose(a["anees"], direct, rtol=1e-12)
+    np.testing.assert_allclose(a["anis"], np.nanmean(a["kept_nis"], axis=0), rtol=1e-12)
+    np.testing.assert_array_equal(a["anees_runs"], np.isfinite(kept).sum(axis=0))
+    np.testing.assert_allclose(a["run_mean_nees"], np.nanmean(kept[:, 1:], axis=1), rtol=1e-12)
+
+
+# The verdicts rest on the per-run time-averaged NEES over 2048 runs (two chunks):
+# its standard error is then about 0.3% of n for q1, so a factor 10 mistuning
+# (NEES 5x too large or 2.5x too small) sits hundreds of standard errors away:
+# these verdicts cannot flip with the seed. The consistent cases are within about
+# one standard error of n at this fixed seed.
+@pytest.mark.parametrize(
+    ("name", "scale", "verdict"),
+    [
+        ("q1", "1", "consistent"),
+        ("q1", "0.1", "overconfident"),
+        ("q1", "10", "pessimistic"),
+        ("q2a", "0.1", "overconfident"),
+        ("q2a", "10", "pessimistic"),
+    ],
+)
+def test_mistuned_filters_are_judged(name: str, scale: str, verdict: str) -> None:
+    sc = load(name, [f"filter.process_noise_scale={scale}"])
+    v = monte_carlo(sc, 2048, 0).verdict
+    assert v["verdict"] == verdict, v["words"]
+    assert v["runs"] == 2048 and v["ci95"][0] < v["value"] < v["ci95"][1]
+
+
+def test_q2b_ekf_is_overconfident() -> None:
+    # the finding of the README: q2b's EKF is overconfident, by far more than chance
+    v = monte_carlo(load("q2b"), 1024, 0).verdict
+    assert v["verdict"] == "overconfident" and v["ci95"][0] > 3.2
+
+
+def test_mc_cli_writes_the_record_and_replays_run_i(cli, tmp_path: Path) -> None:
+    out = tmp_path / "mc"
+    r = cli("mc", "q1", "--runs", "300", "--seed", "4", "--out", str(out), "--quiet")
+    assert r.code == 0, r.err
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["scenario.toml", "summary.json", "results.npz", "anees.png", "anis.png", "rmse.png"]
+    )
+    summary, arrays = load_mc(out)
+    assert summary["runs"] == 300 and summary["verdict"]["verdict"] in (
+        "consistent", "overconfident", "pessimistic"
+    )  # fmt: skip
+    assert arrays["anees"].shape == (801,) and arrays["anis"].shape == (100,)
+    first = (out / "results.npz").read_bytes()
+    r = cli("mc", "q1", "--runs", "300", "--seed", "4", "--out", str(out), "--quiet")
+    assert (out / "results.npz").read_bytes() == first  # the same seed, the same bytes
+    seed = str(int(arrays["seeds"][7]))
+    r = cli("run", "q1", "--seed", seed, "--out", str(tmp_path / "one"))
+    one = json.loads((tmp_path / "one" / "summary.json").read_text())
+    assert one["mean_nees"] == pytest.approx(arrays["run_mean_nees"][7], rel=1e-11)
+    assert math.isfinite(summary["mean_anees"])
+
+
+@pytest.mark.parametrize("runs", ["0", "-3"])
+def test_mc_rejects_bad_runs(cli, tmp_path: Path, runs: str) -> None:
+    out = tmp_path / "bad"
+    r = cli("mc", "q1", "--runs", runs, "--out", str(out), "--quiet")
+    assert r.code == 2 and r.err.count("\n") == 1 and "--runs" in r.err
+    assert "expected a positive integer" in r.err
+    assert not out.exists()
+
+
+def test_mc_rejects_bad_chunk_and_unbatchable_filters() -> None:
+    with pytest.raises(MonteCarloError, match="--chunk"):
+        monte_carlo(load("q1"), 10, 0, chunk=1000)
+    with pytest.raises(MonteCarloError, match="--workers"):
+        monte_carlo(load("q1"), 10, 0, workers=0)
+
+
+def test_dask_without_the_extra_says_how_to_install(cli, tmp_path: Path) -> None:
+    try:
+        import dask.distributed  # noqa: F401
+    except ImportError:
+        r = cli("mc", "q1", "--runs", "10", "--dask", "tcp://127.0.0.1:1",
+                "--out", str(tmp_path / "d"), "--quiet")  # fmt: skip
+        assert r.code == 2 and "beliefsim[distributed]" in r.err
+        assert not (tmp_path / "d").exists()
+    else:
+        pytest.skip("dask.distributed is installed: the message is not reachable")
