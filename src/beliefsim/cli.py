@@ -120,7 +120,80 @@ def _build_parser() -> argparse.ArgumentParser:
         "--keep-runs", action="store_true", help="also keep every run's NEES/NIS per step"
     )
     mc.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    pl = sub.add_parser(
+        "plot",
+        help="figures of one or several run records (same truth overlays)",
+        description="Draw the figures of run records: trajectory and measurements, predicted "
+        "trajectory, covariance ellipses, errors with 3-sigma bands, trace(P) and ellipse "
+        "area, NEES and NIS with their chi-square bands.",
+        epilog="examples:\n  beliefsim plot out/q2b --out figs/\n"
+        "  beliefsim plot out/q2b out/q2b-mistuned --out figs/cmp --format svg\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    pl.add_argument("records", nargs="+", help="run record directories (same scenario and seed)")
+    pl.add_argument("--out", help="directory for the figures (default: <first record>/figures)")
+    pl.add_argument("--format", default="png", help="png (default), svg or pdf")
+    pl.add_argument(
+        "--scale", type=float, default=1.0, help="exaggerate the ellipse axes (shown in the title)"
+    )
+
+    rp = sub.add_parser(
+        "report",
+        help="an HTML report (figures embedded) and Markdown beside it",
+        description="Report on run records (one, or several over the same truth, side by side) "
+        "or on a Monte Carlo record: the scenario, the summary numbers, what every update does, "
+        "the steady state (linear scenarios), the figures and the consistency verdict.",
+        epilog="examples:\n  beliefsim report out/q1 --out out/q1/report.html\n"
+        "  beliefsim report out/q2b out/q2b-mistuned --out cmp.html\n"
+        "  beliefsim report out/mc-q2b --out out/mc-q2b/report.html\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    rp.add_argument("records", nargs="+", help="run record or Monte Carlo record directories")
+    rp.add_argument("--out", help="the HTML file (default: <first record>/report.html)")
     return p
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from beliefsim.report import write_report
+
+    out = args.out or f"{args.records[0]}/report.html"
+    for path in write_report(args.records, out):
+        if path.suffix in (".html", ".md"):
+            print(path)
+    return 0
+
+
+def _load_records(paths: Sequence[str]) -> list[tuple[str, object]]:
+    from beliefsim.record.reader import load_run
+    from beliefsim.viz.plots import label_of
+
+    out: list[tuple[str, object]] = []
+    for p in paths:
+        rec = load_run(p)
+        out.append((label_of(rec, p), rec))
+    labels = [lab for lab, _ in out]
+    if len(set(labels)) < len(labels):  # same filter twice: tell them apart by directory
+        from pathlib import Path
+
+        out = [(f"{lab} ({Path(p).name})", rec) for (lab, rec), p in zip(out, paths, strict=True)]
+    return out
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from beliefsim.viz._mpl import FORMATS
+    from beliefsim.viz.plots import render_all, write_figures
+
+    if args.format not in FORMATS:
+        raise BeliefsimError(f"--format: expected one of {', '.join(FORMATS)}, got {args.format!r}")
+    if not args.scale > 0:
+        raise BeliefsimError(f"--scale: expected a positive number, got {args.scale}")
+    records = _load_records(args.records)
+    files = render_all(records, args.format, args.scale)  # type: ignore[arg-type]
+    out = args.out or f"{args.records[0]}/figures"
+    for path in write_figures(files, out):
+        print(path)
+    return 0
 
 
 def _cmd_mc(args: argparse.Namespace) -> int:
@@ -227,7 +300,14 @@ def _cmd_presets(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"run": _cmd_run, "validate": _cmd_validate, "presets": _cmd_presets, "mc": _cmd_mc}
+COMMANDS = {
+    "run": _cmd_run,
+    "validate": _cmd_validate,
+    "presets": _cmd_presets,
+    "mc": _cmd_mc,
+    "plot": _cmd_plot,
+    "report": _cmd_report,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

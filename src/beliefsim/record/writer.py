@@ -113,6 +113,9 @@ def write_files(out: Path, files: dict[str, str | bytes]) -> Path:
     try:
         parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o777 & ~mask)  # mkdtemp makes it private; a record is an ordinary dir
     except OSError as e:
         raise RecordError(f"--out {out}: cannot write there: {e.strerror or e}") from None
     try:

@@ -1,0 +1,566 @@
+"""`beliefsim report`: one self-contained HTML file (figures embedded) and Markdown beside it.
+
+From run records (one, or several over the same truth, side by side) or from a
+Monte Carlo record. Every number comes from the records: summary.json, the
+arrays of steps.csv, or results.npz. Tables carry ids (``summary``,
+``updates-<i>``, ``update-stats-<i>``, ``steady-state``, ``verdict``, ``mc``) and
+each numeric cell its exact value in ``data-value``, so a test can parse them.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from beliefsim._version import __version__
+from beliefsim.analysis.metrics import chi2_band
+from beliefsim.errors import RecordError
+from beliefsim.record.model import RunRecord
+
+Cell = str | float | int | None
+
+
+@dataclass
+class Table:
+    id: str
+    caption: str
+    header: list[str]
+    rows: list[list[Cell]] = field(default_factory=list)
+
+
+@dataclass
+class Section:
+    title: str
+    text: list[str] = field(default_factory=list)
+    tables: list[Table] = field(default_factory=list)
+    figures: list[tuple[str, bytes]] = field(default_factory=list)  # (file name, png)
+
+
+def _fmt(v: Cell) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return "—"
+        if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
+            return f"{v:.4e}"
+        return f"{v:.4g}"
+    return str(v)
+
+
+# --------------------------------------------------------------------------- sections
+
+
+def _scenario_table(records: Sequence[tuple[str, RunRecord]]) -> Table:
+    t = Table("scenario", "The scenario", ["parameter"] + [lab for lab, _ in records])
+    rows: dict[str, list[Cell]] = {}
+
+    def put(name: str, values: list[Cell]) -> None:
+        rows.setdefault(name, []).extend(values)
+
+    for _, rec in records:
+        sc = rec.scenario
+        m = sc.motion
+        put("scenario", [sc.name])
+        put("seed", [sc.seed])
+        put("filter", [sc.filter.type])
+        put("steps (T each)", [f"{sc.steps} × {sc.dt:g} s = {sc.steps * sc.dt:g} s"])
+        if m.type == "linear":
+            put("motion", [f"linear: A = {list(map(list, m.A))}, B = {list(map(list, m.B))}"])
+        else:
+            put("motion", [f"differential drive: r = {m.wheel_radius:g} m, L = {m.wheelbase:g} m"])
+        put("truth Σw", [str([list(r) for r in m.noise_cov])])
+        f = sc.filter
+        put("filter Σw", [f"{f.process_noise_scale:g} × {[list(r) for r in f.process_noise_cov]}"])
+        put("controls (u_r, u_l)", [f"{sc.control[0]:g}, {sc.control[1]:g} rad/s"])
+        put("initial state, P0", [f"{list(sc.initial_state)}, {[list(r) for r in sc.initial_cov]}"])
+        for j, s in enumerate(sc.sensors):
+            what = (
+                f"linear C = {[list(r) for r in s.C]}"
+                if s.type == "linear"
+                else f"range/bearing to {list(s.landmark)}"
+            )
+            put(
+                f"sensor {j}",
+                [f"{what}, every {s.every} steps, R = {[list(r) for r in s.noise_cov]}"],
+            )
+            R = f.measurement_noise_cov[j]
+            put(
+                f"filter R (sensor {j})",
+                [f"{f.measurement_noise_scale:g} × {[list(r) for r in R]}"],
+            )
+    t.rows = [[name, *vals] for name, vals in rows.items()]
+    return t
+
+
+def _summary_table(records: Sequence[tuple[str, RunRecord, dict[str, Any]]]) -> Table:
+    t = Table(
+        "summary",
+        "Summary numbers (from summary.json)",
+        ["quantity"] + [lab for lab, _, _ in records],
+    )
+    keys = [
+        ("RMSE position (m)", "rmse_position_m"),
+        ("RMSE heading (rad)", "rmse_heading_rad"),
+        ("mean NEES", "mean_nees"),
+        ("NEES dof n", "nees_dof"),
+        ("mean NIS", "mean_nis"),
+        ("updates applied", "updates_applied"),
+        ("updates skipped", "updates_skipped"),
+    ]
+    for name, key in keys:
+        t.rows.append([name, *[s.get(key) for _, _, s in records]])
+    for name, key in (
+        ("trace(P) before update", "trace_before"),
+        ("trace(P) after update", "trace_after"),
+        ("95% area before (m²)", "area_before_m2"),
+        ("95% area after (m²)", "area_after_m2"),
+    ):
+        t.rows.append(
+            [f"{name}, mean", *[s["covariance_change"][key]["mean"] for _, _, s in records]]
+        )
+    return t
+
+
+def _verdict_one_run(rec: RunRecord) -> tuple[Table, str]:
+    """NIS over the updates of one run: innovations of a consistent filter are white,
+    so the sum over U updates is chi2(U m) and the mean NIS has a chi-square band."""
+    ups = rec.updates()
+    nis = rec.nis[ups]
+    nis = nis[np.isfinite(nis)]
+    m = len(rec.scenario.sensors[0].measurement_names) if rec.scenario.sensors else 0
+    t = Table(
+        "verdict",
+        "Verdict from the innovations of this run",
+        ["statistic", "value", "expected", "95% lower", "95% upper", "updates", "verdict"],
+    )
+    if len(nis) == 0 or m == 0:
+        t.rows.append(["mean NIS", None, None, None, None, 0, "undetermined"])
+        return t, "No update was applied: no verdict."
+    U = len(nis)
+    lo, hi = chi2_band(m, U)
+    mean = float(nis.mean())
+    word = "consistent" if lo <= mean <= hi else ("overconfident" if mean > hi else "pessimistic")
+    t.rows.append(["mean NIS", mean, m, lo, hi, U, word])
+    words = (
+        f"**{word}**: the mean NIS over {U} updates is {mean:.3f}; a consistent filter's lies in "
+        f"[{lo:.3f}, {hi:.3f}] with 95% probability (chi-square({U}·{m})/{U}). "
+        "One run's NEES is correlated in time, so its mean has no chi-square band: use "
+        "`beliefsim mc` for the NEES verdict over many runs."
+    )
+    return t, words
+
+
+def _updates_sections(i: int, label: str, rec: RunRecord) -> Section:
+    from beliefsim.analysis.updates import effect_statistics, update_effects
+
+    effects = update_effects(rec)
+    mnames = rec.measurement_names
+    sec = Section(f"What happens when a measurement arrives — {label}")
+    st = effect_statistics(effects)
+    if effects:
+        tr = st["trace reduction (%)"]
+        ar = st["area reduction (%)"]
+        tw = st.get("fraction of the way to the measurement", {"mean": math.nan})
+        sec.text.append(
+            f"Over {len(effects)} updates, trace(P) falls by {tr['mean']:.1f}% on average "
+            f"(from {st['trace before']['mean']:.4g} to {st['trace after']['mean']:.4g}), "
+            f"and the 95% position ellipse's area by {ar['mean']:.1f}% "
+            f"(min {ar['min']:.1f}%, max {ar['max']:.1f}%): every update shrinks the "
+            "uncertainty (P+ ≤ P- in the Loewner order, a test checks it). "
+            f"The position estimate moves on average {st['mean moved (m)']['mean']:.3g} m, "
+            f"{100 * tw['mean']:.0f}% of the way toward the position the measurement implies; "
+            f"the mean NIS is {st['NIS']['mean']:.3f}."
+        )
+    stats_t = Table(
+        f"update-stats-{i}",
+        "Statistics over all updates",
+        ["quantity", "mean", "median", "min", "max"],
+    )
+    for name, d in st.items():
+        stats_t.rows.append([name, d["mean"], d["median"], d["min"], d["max"]])
+    sec.tables.append(stats_t)
+    header = (
+        ["k", "t (s)"]
+        + [f"z_{n}" for n in mnames]
+        + [f"ν_{n}" for n in mnames]
+        + [
+            "NIS",
+            "gain K",
+            "trace before",
+            "trace after",
+            "trace −%",
+            "area before (m²)",
+            "area after (m²)",
+            "area −%",
+            "moved (m)",
+            "toward z",
+        ]
+    )
+    t = Table(f"updates-{i}", "Every update", header)
+    offsets = np.cumsum([0] + [len(s.measurement_names) for s in rec.scenario.sensors])
+    for u in effects:
+        zs: list[Cell] = [None] * len(mnames)
+        nus: list[Cell] = [None] * len(mnames)
+        for c, (zv, nv) in enumerate(zip(u.z, u.innovation, strict=True)):
+            zs[offsets[u.sensor] + c] = zv
+            nus[offsets[u.sensor] + c] = nv
+        gain = "[" + "; ".join(" ".join(f"{g:.3g}" for g in row) for row in u.gain) + "]"
+        t.rows.append(
+            [
+                u.k,
+                u.t,
+                *zs,
+                *nus,
+                u.nis,
+                gain,
+                u.trace_before,
+                u.trace_after,
+                u.trace_reduction_pct,
+                u.area_before,
+                u.area_after,
+                u.area_reduction_pct,
+                u.moved_m,
+                u.toward_measurement,
+            ]
+        )
+    sec.tables.append(t)
+    sec.figures.append((f"updates-{i}.png", _update_figure(label, effects)))
+    return sec
+
+
+def _update_figure(label: str, effects: list[Any]) -> bytes:
+    from beliefsim.viz._mpl import MEASURE, PRIOR, figure_bytes, new_figure
+
+    fig = new_figure(9, 4.2)
+    ax1, ax2 = fig.subplots(1, 2)
+    t = [u.t for u in effects]
+    ax1.plot(
+        t, [u.area_before for u in effects], "v-", ms=3, lw=0.8, color=PRIOR, label="before update"
+    )
+    ax1.plot(
+        t,
+        [u.area_after for u in effects],
+        "^-",
+        ms=3,
+        lw=0.8,
+        color="#1f77b4",
+        label="after update",
+    )
+    ax1.set(
+        xlabel="time t (s)", ylabel="95% ellipse area (m²)", title=f"{label}: area at each update"
+    )
+    ax1.legend(fontsize=8)
+    ax1.grid(alpha=0.3)
+    ax2.hist([u.area_reduction_pct for u in effects], bins=20, color=MEASURE, alpha=0.7)
+    ax2.set(xlabel="area reduction (%)", ylabel="updates", title="reduction per update")
+    ax2.grid(alpha=0.3)
+    return figure_bytes(fig)
+
+
+def _steady_state_section(rec: RunRecord) -> Section | None:
+    from beliefsim.analysis.riccati import lifted_steady_state
+    from beliefsim.errors import ModelError
+
+    try:
+        prior, post = lifted_steady_state(rec.scenario)
+    except ModelError:
+        return None
+    ups = rec.updates()
+    last = int(ups[-1])
+    names = rec.state_names
+    t = Table(
+        "steady-state",
+        "Converged covariances against the Riccati solution of the lifted system",
+        ["entry", "P- recorded (last update)", "P- Riccati", "P+ recorded", "P+ Riccati"],
+    )
+    for a in range(len(names)):
+        for b in range(a, len(names)):
+            t.rows.append(
+                [
+                    f"P_{names[a]}_{names[b]}",
+                    float(rec.cov[last - 1, a, b]),
+                    float(prior[a, b]),
+                    float(rec.cov[last, a, b]),
+                    float(post[a, b]),
+                ]
+            )
+    err = max(
+        float(np.abs(rec.cov[last - 1] - prior).max()), float(np.abs(rec.cov[last] - post).max())
+    )
+    return Section(
+        "Periodic steady state (linear time-invariant scenario)",
+        text=[
+            f"The covariance converges to a periodic steady state: the prior just before the last "
+            f"update and the posterior just after it equal the solution of the discrete algebraic "
+            f"Riccati equation of the {rec.scenario.sensors[0].every}-step lifted system to "
+            f"{err:.1e} (largest entry difference)."
+        ],
+        tables=[t],
+    )
+
+
+# --------------------------------------------------------------------------- builders
+
+
+def _is_mc(path: Path) -> bool:
+    return (path / "results.npz").is_file()
+
+
+def build(paths: Sequence[str | Path]) -> tuple[str, list[Section]]:
+    """The title and sections of the report of the records at ``paths``."""
+    ps = [Path(p) for p in paths]
+    if not ps:
+        raise RecordError("report: expected at least one record directory")
+    for p in ps:
+        if not p.is_dir():
+            raise RecordError(f"{p}: expected a run record directory, got no such directory")
+    if any(_is_mc(p) for p in ps):
+        if len(ps) != 1:
+            raise RecordError(f"{ps[0]}: a Monte Carlo record is reported alone")
+        return _build_mc(ps[0])
+    return _build_runs(ps)
+
+
+def _build_runs(ps: list[Path]) -> tuple[str, list[Section]]:
+    from beliefsim.record.reader import load_run
+    from beliefsim.viz.plots import label_of, render_all
+
+    recs = [(label_of(r, p), r, p) for p, r in ((p, load_run(p)) for p in ps)]
+    if len({lab for lab, _, _ in recs}) < len(recs):
+        recs = [(f"{lab} ({p.name})", r, p) for lab, r, p in recs]
+    summaries = []
+    for lab, r, p in recs:
+        summaries.append((lab, r, json.loads((p / "summary.json").read_text("utf-8"))))
+    labelled = [(lab, r) for lab, r, _ in recs]
+    sc = recs[0][1].scenario
+    title = f"beliefsim report: {sc.name}, seed {sc.seed}" + (
+        f", {len(recs)} records" if len(recs) > 1 else ""
+    )
+    intro = Section("Scenario", tables=[_scenario_table(labelled)])
+    summary = Section("Summary", tables=[_summary_table(summaries)])
+    verdicts = Section("Verdict")
+    for lab, r in labelled:
+        t, words = _verdict_one_run(r)
+        if len(recs) > 1:
+            t.id = f"verdict-{len(verdicts.tables)}"
+            t.caption += f" — {lab}"
+            words = f"{lab}: {words}"
+        verdicts.tables.append(t)
+        verdicts.text.append(words)
+    figs = Section("Figures")
+    figs.figures = list(render_all(labelled, "png").items())
+    sections = [intro, summary, verdicts, figs]
+    ss = _steady_state_section(recs[0][1])
+    if ss is not None:
+        sections.append(ss)
+    for i, (lab, r) in enumerate(labelled):
+        sections.append(_updates_sections(i, lab, r))
+    return title, sections
+
+
+def _build_mc(p: Path) -> tuple[str, list[Section]]:
+    from beliefsim.record.mc import load_mc
+    from beliefsim.scenarios import load
+    from beliefsim.viz.mc_figures import mc_figures
+
+    summary, arrays = load_mc(p)
+    scenario = load(str(p / "scenario.toml"))
+    v = summary["verdict"]
+    title = (
+        f"beliefsim Monte Carlo report: {summary['scenario']}, {summary['runs']} runs "
+        f"from seed {summary['seed']}"
+    )
+    t = Table("mc", "Monte Carlo summary (from summary.json)", ["quantity", "value"])
+    for name, key in (
+        ("runs", "runs"),
+        ("seed", "seed"),
+        ("filter", "filter"),
+        ("steps", "steps"),
+        ("updates per run", "updates"),
+        ("mean ANEES over steps", "mean_anees"),
+        ("NEES dof n", "nees_dof"),
+        ("mean ANIS over updates", "mean_anis"),
+        ("NIS dof m", "nis_dof"),
+        ("RMSE position (m)", "rmse_position_m"),
+        ("RMSE heading (rad)", "rmse_heading_rad"),
+        ("fraction of steps with ANEES inside its band", "fraction_steps_anees_inside_band"),
+        ("fraction of updates with ANIS inside its band", "fraction_updates_anis_inside_band"),
+        ("skipped updates", "skipped_updates"),
+    ):
+        t.rows.append([name, summary.get(key)])
+    vt = Table(
+        "verdict",
+        "Verdict",
+        ["statistic", "value", "expected", "95% lower", "95% upper", "runs", "verdict"],
+    )
+    if "value" in v:
+        vt.rows.append(
+            [
+                v["statistic"],
+                v["value"],
+                v["expected"],
+                v["ci95"][0],
+                v["ci95"][1],
+                v["runs"],
+                v["verdict"],
+            ]
+        )
+    nis_lo, nis_hi = (
+        chi2_band(int(summary["nis_dof"]), int(arrays["anis_runs"].sum()))
+        if summary.get("nis_dof")
+        else (None, None)
+    )
+    if summary.get("mean_anis") is not None:
+        vt.rows.append(
+            [
+                "NIS over all runs and updates",
+                summary["mean_anis"],
+                summary["nis_dof"],
+                nis_lo,
+                nis_hi,
+                summary["runs"],
+                "—",
+            ]
+        )
+    sections = [
+        Section(
+            "Scenario", tables=[_scenario_table([(scenario.filter.type, _stub_record(scenario))])]
+        ),
+        Section("Summary", tables=[t]),
+        Section("Verdict", text=[v.get("words", v["verdict"])], tables=[vt]),
+        Section("Figures", figures=list(mc_figures(scenario, arrays, v).items())),
+    ]
+    return title, sections
+
+
+def _stub_record(scenario: Any) -> Any:
+    class _R:  # the scenario table reads only .scenario
+        pass
+
+    r = _R()
+    r.scenario = scenario  # type: ignore[attr-defined]
+    return r
+
+
+# --------------------------------------------------------------------------- output
+
+
+_CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;max-width:1100px;
+margin:2em auto;padding:0 1em;color:#222}
+h1{font-size:1.6em}h2{border-bottom:1px solid #ddd;padding-bottom:.2em;margin-top:2em}
+table{border-collapse:collapse;margin:1em 0;font-size:.85em}
+caption{text-align:left;font-weight:600;padding:.3em 0}
+th,td{border:1px solid #ccc;padding:.25em .5em;text-align:right}th{background:#f3f3f3}
+td:first-child,th:first-child{text-align:left}
+.scroll{max-height:480px;overflow:auto}img{max-width:100%;border:1px solid #eee;margin:.5em 0}
+footer{color:#777;font-size:.8em;margin-top:3em}
+"""
+
+
+def _html_table(t: Table) -> str:
+    out = [
+        f'<div class="scroll"><table id="{html.escape(t.id)}">'
+        f"<caption>{html.escape(t.caption)}</caption>"
+    ]
+    out.append("<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in t.header) + "</tr>")
+    for row in t.rows:
+        cells = []
+        for v in row:
+            if isinstance(v, float) and not isinstance(v, bool):
+                cells.append(f'<td data-value="{v!r}">{html.escape(_fmt(v))}</td>')
+            elif isinstance(v, int) and not isinstance(v, bool):
+                cells.append(f'<td data-value="{v}">{v}</td>')
+            else:
+                cells.append(f"<td>{html.escape(_fmt(v))}</td>")
+        out.append("<tr>" + "".join(cells) + "</tr>")
+    out.append("</table></div>")
+    return "\n".join(out)
+
+
+def _md_text(s: str) -> str:
+    return s
+
+
+def to_html(title: str, sections: list[Section]) -> str:
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>",
+        f"<h1>{html.escape(title)}</h1>",
+    ]
+    for sec in sections:
+        parts.append(f"<h2>{html.escape(sec.title)}</h2>")
+        for para in sec.text:
+            esc = html.escape(para)
+            # **bold** and `code` from the Markdown-flavoured text
+            while "**" in esc:
+                esc = esc.replace("**", "<strong>", 1).replace("**", "</strong>", 1)
+            while esc.count("`") >= 2:
+                esc = esc.replace("`", "<code>", 1).replace("`", "</code>", 1)
+            parts.append(f"<p>{esc}</p>")
+        for t in sec.tables:
+            parts.append(_html_table(t))
+        for name, png in sec.figures:
+            data = base64.b64encode(png).decode("ascii")
+            parts.append(
+                f'<figure><img alt="{html.escape(name)}" '
+                f'src="data:image/png;base64,{data}"></figure>'
+            )
+    parts.append(
+        f"<footer>beliefsim {__version__}: every number above comes from the records.</footer>"
+    )
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def to_markdown(title: str, sections: list[Section], figure_dir: str) -> str:
+    lines = [f"# {title}", ""]
+    for sec in sections:
+        lines += [f"## {sec.title}", ""]
+        for para in sec.text:
+            lines += [_md_text(para), ""]
+        for t in sec.tables:
+            lines += [f"**{t.caption}**", ""]
+            lines.append("| " + " | ".join(t.header) + " |")
+            lines.append("|" + "---|" * len(t.header))
+            for row in t.rows:
+                lines.append("| " + " | ".join(_fmt(v).replace("|", "\\|") for v in row) + " |")
+            lines.append("")
+        for name, _ in sec.figures:
+            lines += [f"![{name}]({figure_dir}/{name})", ""]
+    lines.append(f"beliefsim {__version__}")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(paths: Sequence[str | Path], out: str | Path) -> list[Path]:
+    """Write out (HTML), out with .md beside it, and the Markdown's figures; atomically each."""
+    from beliefsim.viz.plots import write_figures
+
+    out = Path(out)
+    if out.suffix.lower() not in (".html", ".htm"):
+        raise RecordError(f"--out {out}: expected a file name ending in .html, got {out.name!r}")
+    title, sections = build(paths)
+    fig_dir = f"{out.stem}_figures"
+    md = to_markdown(title, sections, fig_dir)
+    page = to_html(title, sections)
+    figures = {name: png for sec in sections for name, png in sec.figures}
+    written = write_figures(figures, out.parent / fig_dir)
+    written += write_figures(
+        {out.name: page.encode("utf-8"), out.with_suffix(".md").name: md.encode("utf-8")},
+        out.parent,
+    )
+    return written

@@ -1,0 +1,69 @@
+"""Geometry shared by the figures and the animation: ellipses, implied measurement points.
+
+Pure functions of record arrays (SPEC, "Covariance ellipses").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beliefsim.analysis.metrics import ellipse_scale
+from beliefsim.record.model import UPDATE, RunRecord
+from beliefsim.scenarios.schema import SensorSpec
+
+Array = NDArray[np.float64]
+
+
+def ellipse_axes(P2: Array, confidence: float = 0.95) -> tuple[float, float, float]:
+    """Semi-axes (a >= b) and the angle (rad) of a's axis, of {p : p^T P2^-1 p = c}.
+
+    c = chi2.ppf(confidence, 2); semi-axes sqrt(c l_i) along P2's eigenvectors.
+    """
+    c = ellipse_scale(confidence, 2)
+    w, V = np.linalg.eigh(0.5 * (P2 + P2.T))
+    w = np.clip(w, 0.0, None)
+    a, b = math.sqrt(c * w[1]), math.sqrt(c * w[0])
+    return a, b, math.atan2(V[1, 1], V[0, 1])
+
+
+def ellipse_points(
+    mean2: Array, P2: Array, confidence: float = 0.95, scale: float = 1.0, n: int = 72
+) -> Array:
+    """(n, 2) points of the confidence ellipse about mean2, semi-axes times ``scale``."""
+    a, b, ang = ellipse_axes(P2, confidence)
+    t = np.linspace(0.0, 2.0 * math.pi, n)
+    ca, sa = math.cos(ang), math.sin(ang)
+    x = scale * (a * np.cos(t) * ca - b * np.sin(t) * sa)
+    y = scale * (a * np.cos(t) * sa + b * np.sin(t) * ca)
+    return np.stack([mean2[0] + x, mean2[1] + y], axis=1)
+
+
+def measurement_points(record: RunRecord) -> list[tuple[int, int, Array, Array | None]]:
+    """For each update row: (row, sensor, the point the measurement implies, ray origin).
+
+    Linear sensor: the least-squares position from C (for C = [[1, 0], [0, 2]]:
+    (z_x, z_y / 2)); no ray. Range/bearing: the point at the measured range along
+    the measured bearing from the estimated robot just before the update (the ray
+    origin).
+    """
+    sc = record.scenario
+    offsets = np.cumsum([0] + [len(s.measurement_names) for s in sc.sensors])
+    out: list[tuple[int, int, Array, Array | None]] = []
+    for e in np.flatnonzero(record.event == UPDATE).tolist():
+        j = int(record.sensor[e])
+        spec: SensorSpec = sc.sensors[j]
+        z = record.z[e, offsets[j] : offsets[j + 1]]
+        prior = record.mean[e - 1]
+        if spec.type == "linear":
+            C = np.array(spec.C)
+            pos = np.linalg.lstsq(C, z, rcond=None)[0][:2]
+            out.append((e, j, pos, None))
+        else:
+            rho, beta = float(z[0]), float(z[1])
+            th = float(prior[2])
+            p = prior[:2] + rho * np.array([math.cos(th + beta), math.sin(th + beta)])
+            out.append((e, j, p, prior[:2].copy()))
+    return out

@@ -1,0 +1,354 @@
+"""The figures of one or several run records (matplotlib, object-oriented API).
+
+The seed's three (measurement trajectory, predicted trajectory, covariance
+trajectory) and: per-state errors with +-3 sigma bands, trace(P) and ellipse
+area over time, NEES per step and NIS per update with their chi-square bands.
+Several records (same truth, other filters or tunings) overlay, one colour each.
+Every figure is a function of records only.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy import stats
+
+from beliefsim.angles import wrap
+from beliefsim.errors import RecordError
+from beliefsim.gaussian import ellipse_area
+from beliefsim.record.model import PREDICT, UPDATE, RunRecord
+from beliefsim.viz._mpl import (
+    FORMATS,
+    MEASURE,
+    PRIOR,
+    SERIES,
+    TRUTH,
+    figure_bytes,
+    new_figure,
+)
+from beliefsim.viz.geometry import ellipse_points, measurement_points
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+Labelled = Sequence[tuple[str, RunRecord]]
+
+UNITS = {"x": "m", "y": "m", "theta": "rad"}
+
+
+def label_of(record: RunRecord, path: str | Path | None = None) -> str:
+    """A legend label: the filter and its tuning when it is not the truth's."""
+    f = record.scenario.filter
+    parts = [f.type]
+    if f.process_noise_scale != 1.0:
+        parts.append(f"Q x{f.process_noise_scale:g}")
+    if f.measurement_noise_scale != 1.0:
+        parts.append(f"R x{f.measurement_noise_scale:g}")
+    if path is not None and len(parts) == 1:
+        parts.append(f"({Path(path).name})")
+    return " ".join(parts)
+
+
+def _colour(i: int) -> str:
+    return SERIES[i % len(SERIES)]
+
+
+def _title(records: Labelled, what: str) -> str:
+    sc = records[0][1].scenario
+    return f"{sc.name} (seed {sc.seed}): {what}"
+
+
+def _world_axes(fig: Figure, records: Labelled) -> Axes:
+    ax = fig.add_subplot()
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set(xlabel="x (m)", ylabel="y (m)")
+    ax.grid(alpha=0.3)
+    for spec in records[0][1].scenario.sensors:
+        if spec.type == "range_bearing":
+            ax.plot(
+                *spec.landmark,
+                marker="*",
+                ms=16,
+                color="gold",
+                mec="k",
+                ls="",
+                label="landmark M",
+                zorder=5,
+            )
+    return ax
+
+
+def _truth(ax: Axes, rec: RunRecord) -> None:
+    ends = rec.step_end()
+    ax.plot(rec.truth[ends, 0], rec.truth[ends, 1], color=TRUTH, lw=1.6, label="ground truth")
+    ax.plot(*rec.truth[0, :2], "o", color=TRUTH, ms=5, label="start")
+
+
+def trajectory_figure(records: Labelled) -> Figure:
+    """Truth, each estimate, and the positions the measurements imply."""
+    fig = new_figure(8, 7)
+    ax = _world_axes(fig, records)
+    _truth(ax, records[0][1])
+    rec0 = records[0][1]
+    pts = measurement_points(rec0)
+    if pts:
+        P = np.array([p for _, _, p, _ in pts])
+        ax.plot(
+            P[:, 0],
+            P[:, 1],
+            "x",
+            color=MEASURE,
+            ms=5,
+            mew=1.2,
+            label="measurement (implied position)",
+        )
+        for _, _, p, origin in pts:
+            if origin is not None:
+                ax.plot([origin[0], p[0]], [origin[1], p[1]], color=MEASURE, lw=0.4, alpha=0.35)
+    for i, (label, rec) in enumerate(records):
+        ends = rec.step_end()
+        ax.plot(
+            rec.mean[ends, 0],
+            rec.mean[ends, 1],
+            color=_colour(i),
+            lw=1.2,
+            label=f"estimate: {label}",
+        )
+    ax.set_title(_title(records, "trajectory and measurements"))
+    ax.legend(loc="best", fontsize=8)
+    return fig
+
+
+def prior_figure(records: Labelled) -> Figure:
+    """The predicted (prior) trajectory: means after each predict, jumps at updates."""
+    fig = new_figure(8, 7)
+    ax = _world_axes(fig, records)
+    _truth(ax, records[0][1])
+    for i, (label, rec) in enumerate(records):
+        pr = np.flatnonzero(rec.event == PREDICT)
+        ax.plot(
+            rec.mean[pr, 0],
+            rec.mean[pr, 1],
+            ".",
+            ms=2.5,
+            color=_colour(i),
+            label=f"prior mean after each predict: {label}",
+        )
+        for e in np.flatnonzero(rec.event == UPDATE).tolist():
+            ax.annotate(
+                "",
+                xy=(float(rec.mean[e, 0]), float(rec.mean[e, 1])),
+                xytext=(float(rec.mean[e - 1, 0]), float(rec.mean[e - 1, 1])),
+                arrowprops={"arrowstyle": "->", "color": _colour(i), "lw": 0.8},
+            )
+    ax.set_title(_title(records, "predicted trajectory (arrows: the jump at each update)"))
+    ax.legend(loc="best", fontsize=8)
+    return fig
+
+
+def covariance_figure(records: Labelled, confidence: float = 0.95, scale: float = 1.0) -> Figure:
+    """95% position ellipses along the path: before (prior) and after each update."""
+    fig = new_figure(8, 7)
+    ax = _world_axes(fig, records)
+    _truth(ax, records[0][1])
+    for i, (label, rec) in enumerate(records):
+        ends = rec.step_end()
+        ax.plot(rec.mean[ends, 0], rec.mean[ends, 1], color=_colour(i), lw=0.8, alpha=0.6)
+        first = True
+        for e in np.flatnonzero(rec.event == UPDATE).tolist():
+            for row, style, col in ((e - 1, "--", PRIOR), (e, "-", _colour(i))):
+                pts = ellipse_points(rec.mean[row, :2], rec.cov[row, :2, :2], confidence, scale)
+                ax.plot(
+                    pts[:, 0],
+                    pts[:, 1],
+                    style,
+                    color=col,
+                    lw=0.8,
+                    label=(f"{label}: before update" if style == "--" else f"{label}: after update")
+                    if first
+                    else None,
+                )
+            first = False
+    what = f"{100 * confidence:g}% covariance ellipses at every update"
+    if scale != 1.0:
+        what += f" (axes exaggerated x{scale:g})"
+    ax.set_title(_title(records, what))
+    ax.legend(loc="best", fontsize=8)
+    return fig
+
+
+def errors_figure(records: Labelled) -> Figure:
+    """Per-state error truth - estimate with the +-3 sigma band from the recorded P."""
+    names = records[0][1].state_names
+    fig = new_figure(9, 2.4 * len(names) + 0.6)
+    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    for i, (label, rec) in enumerate(records):
+        ends = rec.step_end()
+        t = rec.t[ends]
+        for s, name in enumerate(names):
+            err = rec.truth[ends, s] - rec.mean[ends, s]
+            if name == "theta":
+                err = wrap(err)
+            sd = np.sqrt(np.clip(rec.cov[ends, s, s], 0.0, None))
+            ax = axes[s]
+            ax.plot(t, err, color=_colour(i), lw=0.9, label=f"error: {label}")
+            ax.fill_between(
+                t, -3 * sd, 3 * sd, color=_colour(i), alpha=0.15, label=f"±3σ from P: {label}"
+            )
+    for s, name in enumerate(names):
+        axes[s].set_ylabel(f"{name} error ({UNITS.get(name, '')})")
+        axes[s].axhline(0.0, color="k", lw=0.5)
+        axes[s].grid(alpha=0.3)
+    axes[0].legend(loc="upper left", fontsize=8, ncol=2)
+    axes[-1].set_xlabel("time t (s)")
+    axes[0].set_title(_title(records, "estimation error and its ±3σ band (heading wrapped)"))
+    return fig
+
+
+def uncertainty_figure(records: Labelled, confidence: float = 0.95) -> Figure:
+    """trace(P) and the 95% position-ellipse area at every event: the sawtooth."""
+    from beliefsim.analysis.metrics import ellipse_scale
+
+    c = ellipse_scale(confidence, 2)
+    fig = new_figure(9, 6)
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    for i, (label, rec) in enumerate(records):
+        t = rec.t
+        tr = np.trace(rec.cov, axis1=1, axis2=2)
+        area = np.array([ellipse_area(P[:2, :2], c) for P in rec.cov])
+        ax1.plot(t, tr, color=_colour(i), lw=0.9, label=label)
+        ax2.plot(t, area, color=_colour(i), lw=0.9, label=label)
+        up = rec.event == UPDATE
+        ax1.plot(t[up], tr[up], "v", ms=3, color=_colour(i))
+        ax2.plot(t[up], area[up], "v", ms=3, color=_colour(i))
+    ax1.set(
+        ylabel="trace(P)",
+        title=_title(records, "uncertainty: grows at each predict, drops at each update (▼)"),
+    )
+    ax2.set(ylabel=f"{100 * confidence:g}% ellipse area (m²)", xlabel="time t (s)")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    return fig
+
+
+def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
+    """NEES per step and NIS per update of each run, with the two-sided chi-square band."""
+    fig = new_figure(9, 6)
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    q = (1.0 - confidence) / 2.0
+    n = len(records[0][1].state_names)
+    lo, hi = stats.chi2.ppf(q, n), stats.chi2.ppf(1 - q, n)
+    ax1.axhspan(
+        lo, hi, color="#2ca02c", alpha=0.15, label=f"{100 * confidence:g}% band of chi2({n})"
+    )
+    ms: set[int] = set()
+    for i, (label, rec) in enumerate(records):
+        ends = rec.step_end()
+        ok = np.isfinite(rec.nees[ends])
+        ax1.plot(
+            rec.t[ends][ok],
+            rec.nees[ends][ok],
+            color=_colour(i),
+            lw=0.6,
+            label=f"NEES: {label} (mean {np.mean(rec.nees[ends][ok]):.2f})",
+        )
+        up = np.flatnonzero((rec.event == UPDATE) & np.isfinite(rec.nis))
+        ax2.plot(
+            rec.t[up],
+            rec.nis[up],
+            "o-",
+            ms=2.5,
+            lw=0.6,
+            color=_colour(i),
+            label=f"NIS: {label} (mean {np.mean(rec.nis[up]):.2f})" if len(up) else label,
+        )
+        for j in set(rec.sensor[up].tolist()):
+            ms.add(len(rec.scenario.sensors[j].measurement_names))
+    for m in sorted(ms):
+        ax2.axhspan(
+            stats.chi2.ppf(q, m),
+            stats.chi2.ppf(1 - q, m),
+            color="#2ca02c",
+            alpha=0.15,
+            label=f"{100 * confidence:g}% band of chi2({m})",
+        )
+    ax1.axhline(n, color="k", lw=0.6, ls="--")
+    ax1.set(
+        ylabel="NEES",
+        title=_title(records, "consistency of one run: NEES per step, NIS per update"),
+    )
+    ax1.set_yscale("log")
+    ax2.set(ylabel="NIS", xlabel="time t (s)")
+    for ax in (ax1, ax2):
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    return fig
+
+
+FIGURES = {
+    "trajectory": trajectory_figure,
+    "prior": prior_figure,
+    "covariance": covariance_figure,
+    "errors": errors_figure,
+    "uncertainty": uncertainty_figure,
+    "consistency": consistency_figure,
+}
+
+
+def same_truth(records: Labelled) -> None:
+    """RecordError unless every record has the truth of the first (one seed, one scenario)."""
+    base = records[0][1]
+    for label, rec in records[1:]:
+        if rec.truth.shape != base.truth.shape or not np.array_equal(
+            rec.truth[rec.step_end()], base.truth[base.step_end()]
+        ):
+            raise RecordError(
+                f"{label}: expected the same truth as {records[0][0]} (same scenario and seed), "
+                "got a different one"
+            )
+
+
+def render_all(records: Labelled, fmt: str = "png", scale: float = 1.0) -> dict[str, bytes]:
+    """{file name: bytes} of every figure."""
+    if fmt not in FORMATS:
+        raise RecordError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+    same_truth(records)
+    out = {}
+    for name, make in FIGURES.items():
+        fig = covariance_figure(records, scale=scale) if name == "covariance" else make(records)
+        out[f"{name}.{fmt}"] = figure_bytes(fig, fmt)
+    return out
+
+
+def write_figures(files: dict[str, bytes], out_dir: Path | str) -> list[Path]:
+    """Write each file atomically (temporary name, then rename) into ``out_dir``."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise RecordError(f"--out {out}: cannot write there: {e.strerror or e}") from None
+    written = []
+    for name, data in files.items():
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=out)
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+            os.chmod(tmp, 0o666 & ~_umask())
+            os.replace(tmp, out / name)
+        except OSError as e:
+            raise RecordError(f"--out {out}: cannot write {name}: {e.strerror or e}") from None
+        written.append(out / name)
+    return written
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
