@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 OUT    ?= out
 
-.PHONY: demo test lint typecheck unit bench clean
+.PHONY: demo test lint typecheck unit bench clean xvfb
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -40,7 +40,17 @@ typecheck: $(VENV)/.installed-dev
 unit: $(VENV)/.installed-dev
 	SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
-test: lint typecheck unit
+# The window test runs the real pygame window under Xvfb; install it when missing
+# (as root through apt, the way CI runs), otherwise that one test says it is skipped.
+xvfb:
+	@command -v Xvfb >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+	    echo "installing xvfb (apt)"; \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb >/dev/null) \
+	      || echo "warning: could not install xvfb: the window test will be skipped"; \
+	  else echo "warning: Xvfb not found and not root: the window test will be skipped"; fi; }
+
+test: lint typecheck xvfb unit
 
 bench: $(VENV)/.installed-bench
 	$(BIN)/python bench/bench_filter_step.py

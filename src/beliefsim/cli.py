@@ -149,6 +149,23 @@ def _build_parser() -> argparse.ArgumentParser:
         "  beliefsim report out/mc-q2b --out out/mc-q2b/report.html\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    an = sub.add_parser(
+        "animate",
+        help="play run records in a pygame window, or export them to GIF/MP4",
+        description="Animate ground truth against the estimate(s) with covariance ellipses. "
+        "Several records over the same truth play together, one colour each.",
+        epilog="examples:\n  beliefsim animate out/q2b\n"
+        "  beliefsim animate out/q2b --save q2b.gif\n"
+        "  beliefsim animate out/q2b --save q2b.mp4 --fps 30 --speed 4\n"
+        "  beliefsim animate out/q2b out/q2b-mistuned\n\n"
+        "keys: space pause, right/left one event, +/- speed, 1-9 layers (1 truth, 2 estimate,\n"
+        "3 measurements, 4 ellipse, 5 trail, 6 grid, 7 HUD, 8 legend, 9 particles),\n"
+        "r restart, s screenshot, q/Esc quit\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    an.add_argument("records", nargs="+", help="run record directories (same scenario and seed)")
+    _animation_options(an)
+
     rp.add_argument("records", nargs="+", help="run record or Monte Carlo record directories")
     rp.add_argument("--out", help="the HTML file (default: <first record>/report.html)")
     return p
@@ -162,6 +179,66 @@ def _cmd_report(args: argparse.Namespace) -> int:
         if path.suffix in (".html", ".md"):
             print(path)
     return 0
+
+
+def _animation_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--save", metavar="FILE", help="export to FILE (.gif, .mp4; .png: last frame)")
+    p.add_argument("--fps", type=float, default=15.0, help="frames per second of an export")
+    p.add_argument(
+        "--speed", type=float, default=None, help="simulated seconds per second (default 5)"
+    )
+    p.add_argument(
+        "--exaggerate", type=float, default=1.0, help="scale the ellipse axes (shown in the legend)"
+    )
+    p.add_argument("--size", default="1000x760", help="window or frame size WxH (default 1000x760)")
+    p.add_argument("--keys", default="", help=argparse.SUPPRESS)  # scripted session (tests, demos)
+    p.add_argument("--screenshots", default=".", help="directory for [s] screenshots")
+    p.add_argument("--quiet", action="store_true", help="no progress bar while encoding")
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise BeliefsimError(
+            f"--size: expected WIDTHxHEIGHT such as 1000x760, got {text!r}"
+        ) from None
+    if w < 320 or h < 240:
+        raise BeliefsimError(f"--size: expected at least 320x240, got {text!r}")
+    return w, h
+
+
+def _animate(records: list[tuple[str, object]], args: argparse.Namespace) -> int:
+    import os
+
+    from beliefsim.viz.scene import DEFAULT_SPEED, Scene, ViewState, require_pygame
+
+    size = _parse_size(args.size)
+    speed = DEFAULT_SPEED if args.speed is None else args.speed
+    if not speed > 0:
+        raise BeliefsimError(f"--speed: expected a positive number, got {speed}")
+    require_pygame()
+    scene = Scene(records, exaggerate=args.exaggerate, size=size)  # type: ignore[arg-type]
+    state = ViewState(speed=speed)
+    if args.save:
+        from beliefsim.viz.export import export
+
+        path = export(scene, args.save, fps=args.fps, speed=speed, state=state, quiet=args.quiet)
+        print(path)
+        return 0
+    headless = os.environ.get("SDL_VIDEODRIVER") in ("dummy", "offscreen")
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and not headless:
+        raise BeliefsimError("animate: no display to open a window on; use --save FILE.gif")
+    from beliefsim.viz.window import play
+
+    keys = [k for k in args.keys.split(",") if k]
+    for shot in play(scene, state, keys=keys, screenshots=args.screenshots):
+        print(shot)
+    return 0
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    return _animate(_load_records(args.records), args)
 
 
 def _load_records(paths: Sequence[str]) -> list[tuple[str, object]]:
@@ -307,6 +384,7 @@ COMMANDS = {
     "mc": _cmd_mc,
     "plot": _cmd_plot,
     "report": _cmd_report,
+    "animate": _cmd_animate,
 }
 
 

@@ -6,7 +6,9 @@ For update row e (prior = row e - 1, the belief just before it):
   recorded P- (K nu then reproduces the recorded change of the mean, which is
   checked); trace(P) and the 95% position-ellipse area before and after, and
   their reduction in percent; how far the position estimate moved, and what
-  fraction of the way to the position the measurement implies.
+  fraction of the way to the robot position the measurement implies (linear
+  sensor: the least-squares position; range/bearing: the landmark minus the
+  measured range along the measured bearing, with the prior heading).
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ def update_effects(record: RunRecord, confidence: float = 0.95) -> list[UpdateEf
     sensors = sc.filter_sensors()
     offsets = np.cumsum([0] + [len(s.measurement_names) for s in sc.sensors])
     c = ellipse_scale(confidence, 2)
-    implied = {e: p for e, _, p, _ in measurement_points(record)}
+    implied = {m.row: m.robot for m in measurement_points(record)}
     out = []
     for e in record.updates().tolist():
         if not math.isfinite(record.nis[e]):

@@ -6,6 +6,7 @@ Pure functions of record arrays (SPEC, "Covariance ellipses").
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,17 +42,33 @@ def ellipse_points(
     return np.stack([mean2[0] + x, mean2[1] + y], axis=1)
 
 
-def measurement_points(record: RunRecord) -> list[tuple[int, int, Array, Array | None]]:
-    """For each update row: (row, sensor, the point the measurement implies, ray origin).
+class MeasurementPoint(NamedTuple):
+    """What one update row's measurement shows.
+
+    point: where to draw it (linear sensor: the position it implies; range/bearing:
+    the landmark as measured, at the measured range along the measured bearing
+    from the estimated robot); origin: the ray's start (the estimated robot before
+    the update) or None; robot: the robot position the measurement implies (for
+    range/bearing: M minus the measured range along the measured bearing, with the
+    estimated heading).
+    """
+
+    row: int
+    sensor: int
+    point: Array
+    origin: Array | None
+    robot: Array
+
+
+def measurement_points(record: RunRecord) -> list[MeasurementPoint]:
+    """For each update row, in time order, what its measurement shows (MeasurementPoint).
 
     Linear sensor: the least-squares position from C (for C = [[1, 0], [0, 2]]:
-    (z_x, z_y / 2)); no ray. Range/bearing: the point at the measured range along
-    the measured bearing from the estimated robot just before the update (the ray
-    origin).
+    (z_x, z_y / 2)).
     """
     sc = record.scenario
     offsets = np.cumsum([0] + [len(s.measurement_names) for s in sc.sensors])
-    out: list[tuple[int, int, Array, Array | None]] = []
+    out: list[MeasurementPoint] = []
     for e in np.flatnonzero(record.event == UPDATE).tolist():
         j = int(record.sensor[e])
         spec: SensorSpec = sc.sensors[j]
@@ -60,10 +77,11 @@ def measurement_points(record: RunRecord) -> list[tuple[int, int, Array, Array |
         if spec.type == "linear":
             C = np.array(spec.C)
             pos = np.linalg.lstsq(C, z, rcond=None)[0][:2]
-            out.append((e, j, pos, None))
+            out.append(MeasurementPoint(e, j, pos, None, pos))
         else:
             rho, beta = float(z[0]), float(z[1])
             th = float(prior[2])
-            p = prior[:2] + rho * np.array([math.cos(th + beta), math.sin(th + beta)])
-            out.append((e, j, p, prior[:2].copy()))
+            d = rho * np.array([math.cos(th + beta), math.sin(th + beta)])
+            robot = np.array(spec.landmark) - d
+            out.append(MeasurementPoint(e, j, prior[:2] + d, prior[:2].copy(), robot))
     return out

@@ -97,8 +97,20 @@ def trajectory_figure(records: Labelled) -> Figure:
     _truth(ax, records[0][1])
     rec0 = records[0][1]
     pts = measurement_points(rec0)
-    if pts:
-        P = np.array([p for _, _, p, _ in pts])
+    lin = np.array([m.point for m in pts if m.origin is None])
+    rb = [m for m in pts if m.origin is not None]
+    if len(lin):
+        ax.plot(
+            lin[:, 0],
+            lin[:, 1],
+            "x",
+            color=MEASURE,
+            ms=5,
+            mew=1.2,
+            label="measurement (the position it implies)",
+        )
+    if rb:
+        P = np.array([m.point for m in rb])
         ax.plot(
             P[:, 0],
             P[:, 1],
@@ -106,11 +118,17 @@ def trajectory_figure(records: Labelled) -> Figure:
             color=MEASURE,
             ms=5,
             mew=1.2,
-            label="measurement (implied position)",
+            label="range/bearing: the landmark as measured from the estimate",
         )
-        for _, _, p, origin in pts:
-            if origin is not None:
-                ax.plot([origin[0], p[0]], [origin[1], p[1]], color=MEASURE, lw=0.4, alpha=0.35)
+        for m in rb:
+            assert m.origin is not None
+            ax.plot(
+                [m.origin[0], m.point[0]],
+                [m.origin[1], m.point[1]],
+                color=MEASURE,
+                lw=0.4,
+                alpha=0.35,
+            )
     for i, (label, rec) in enumerate(records):
         ends = rec.step_end()
         ax.plot(

@@ -1,0 +1,143 @@
+"""GIF (Pillow, fast octree quantizer) and MP4 (imageio-ffmpeg, extra ``video``) export.
+
+The frames are the window's frames (``Scene.draw``), at ``fps`` frames per
+second of the output and ``speed`` simulated seconds per second. Written to a
+temporary name and renamed into place when complete; a progress bar while
+encoding. GIF stores frame durations in hundredths of a second, so durations
+are spread so that their running sum stays exact: frame i lasts
+round(100 (i + 1) / fps) - round(100 i / fps) centiseconds.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from beliefsim.errors import BeliefsimError
+from beliefsim.progress import Progress
+from beliefsim.viz.scene import Scene, ViewState, require_pygame
+
+FORMATS = (".gif", ".mp4", ".png")
+
+
+def gif_durations_ms(n: int, fps: float) -> list[int]:
+    """Per-frame durations (ms, multiples of 10) whose running sum tracks i / fps exactly."""
+    cs = [round(100 * (i + 1) / fps) - round(100 * i / fps) for i in range(n)]
+    return [10 * max(c, 1) for c in cs]
+
+
+def _frames(scene: Scene, fps: float, speed: float, state: ViewState, quiet: bool):  # type: ignore[no-untyped-def]
+    pygame = require_pygame()
+    times = scene.frame_times(fps, speed)
+    surf = pygame.Surface(scene.view.size)
+    with Progress(len(times), "frames", label="encoding", quiet=quiet) as bar:
+        for t in times.tolist():
+            state.play_time = t
+            scene.draw(surf, scene.event_at(t), state)
+            yield np.ascontiguousarray(pygame.surfarray.array3d(surf).swapaxes(0, 1))
+            bar.advance()
+
+
+def export(
+    scene: Scene,
+    path: str | Path,
+    fps: float = 15.0,
+    speed: float | None = None,
+    state: ViewState | None = None,
+    quiet: bool = False,
+) -> Path:
+    """Write the animation to ``path`` (.gif or .mp4; .png: the last frame)."""
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext not in FORMATS:
+        raise BeliefsimError(f"--save {path}: expected a .gif, .mp4 or .png file name, got {ext!r}")
+    if not fps > 0:
+        raise BeliefsimError(f"--fps: expected a positive number, got {fps}")
+    state = state or ViewState()
+    speed = speed if speed is not None else state.speed
+    if not speed > 0:
+        raise BeliefsimError(f"--speed: expected a positive number, got {speed}")
+    state.speed = speed
+    parent = path.parent if str(path.parent) else Path(".")
+    if ext == ".mp4":
+        try:
+            import imageio_ffmpeg
+        except ImportError:
+            raise BeliefsimError(
+                "MP4 export needs imageio-ffmpeg: pip install 'beliefsim[video]'"
+            ) from None
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=ext, dir=parent)
+        os.close(fd)
+    except OSError as err:
+        raise BeliefsimError(f"--save {path}: cannot write there: {err.strerror or err}") from None
+    tmp = Path(tmp_name)
+    try:
+        if ext == ".gif":
+            _gif(scene, tmp, fps, speed, state, quiet)
+        elif ext == ".mp4":
+            _mp4(imageio_ffmpeg, scene, tmp, fps, speed, state, quiet)
+        else:
+            from PIL import Image
+
+            e = scene.n_events - 1
+            state.play_time = float(scene.t_disp[e])
+            Image.fromarray(scene.render(e, state)).save(tmp, format="PNG")
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _gif(scene: Scene, tmp: Path, fps: float, speed: float, state: ViewState, quiet: bool) -> None:
+    from PIL import Image
+
+    images = [
+        Image.fromarray(f).quantize(
+            colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE
+        )
+        for f in _frames(scene, fps, speed, state, quiet)
+    ]
+    durations = gif_durations_ms(len(images), fps)
+    images[0].save(
+        tmp,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=durations,
+        loop=0,
+        optimize=False,
+        disposal=1,
+    )
+
+
+def _mp4(
+    ff: object, scene: Scene, tmp: Path, fps: float, speed: float, state: ViewState, quiet: bool
+) -> None:
+    W, H = scene.view.size
+    W2, H2 = W - W % 2, H - H % 2  # yuv420p needs even sizes
+    writer = ff.write_frames(  # type: ignore[attr-defined]
+        str(tmp),
+        (W2, H2),
+        fps=fps,
+        codec="libx264",
+        pix_fmt_out="yuv420p",
+        quality=7,
+        macro_block_size=1,
+        output_params=["-movflags", "+faststart"],
+        ffmpeg_log_level="error",
+    )
+    writer.send(None)
+    try:
+        for f in _frames(scene, fps, speed, state, quiet):
+            writer.send(np.ascontiguousarray(f[:H2, :W2]))
+    finally:
+        writer.close()
