@@ -23,12 +23,27 @@ $(VENV)/.installed-bench: pyproject.toml $(VENV)/.installed
 	$(BIN)/python -m pip install --quiet -e '.[bench]'
 	touch $@
 
-demo: $(VENV)/.installed
+$(VENV)/.installed-demo: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[viz,video]'
+	touch $@ $(VENV)/.installed
+
+# The seed experiments, seen and judged: records, figures, GIFs, reports, a Monte Carlo
+# batch; then, when there is a display, the window plays q2b.
+demo: $(VENV)/.installed-demo
 	$(BIN)/beliefsim presets
-	$(BIN)/beliefsim run q1  --seed 7 --out $(OUT)/q1  
-	$(BIN)/beliefsim run q2a --seed 7 --out $(OUT)/q2a 
-	$(BIN)/beliefsim run q2b --seed 7 --out $(OUT)/q2b 
-	@echo "wrote:"; find $(OUT)/q1 $(OUT)/q2a $(OUT)/q2b -type f | sort
+	@for s in q1 q2a q2b; do \
+	  $(BIN)/beliefsim run $$s --seed 7 --out $(OUT)/$$s || exit 1; \
+	  $(BIN)/beliefsim plot $(OUT)/$$s --out $(OUT)/$$s/figures >/dev/null || exit 1; \
+	  $(BIN)/beliefsim animate $(OUT)/$$s --save $(OUT)/$$s/$$s.gif --fps 10 || exit 1; \
+	  $(BIN)/beliefsim report $(OUT)/$$s --out $(OUT)/$$s/report.html || exit 1; \
+	done
+	$(BIN)/beliefsim run q2b --seed 7 --set filter.process_noise_scale=4 --out $(OUT)/q2b-mistuned
+	$(BIN)/beliefsim report $(OUT)/q2b $(OUT)/q2b-mistuned --out $(OUT)/q2b-compare.html
+	$(BIN)/beliefsim mc q2b --runs 1000 --seed 0 --out $(OUT)/mc-q2b
+	$(BIN)/beliefsim report $(OUT)/mc-q2b --out $(OUT)/mc-q2b/report.html
+	@echo "wrote:"; find $(OUT) -maxdepth 2 -type f \( -name '*.gif' -o -name '*.html' -o -name '*.json' \) | sort
+	@if [ -n "$$DISPLAY$$WAYLAND_DISPLAY" ]; then $(BIN)/beliefsim animate $(OUT)/q2b $(OUT)/q2b-mistuned; \
+	 else echo "no display: skipping the window (open $(OUT)/q2b/q2b.gif instead)"; fi
 
 lint: $(VENV)/.installed-dev
 	$(BIN)/ruff check src tests bench

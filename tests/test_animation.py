@@ -178,3 +178,28 @@ def test_the_real_window_plays_under_xvfb(xvfb: str, recs: dict[str, Path], tmp_
     with Image.open(shots[0]) as im:
         assert im.size == (800, 600)
         assert len(im.convert("RGB").getcolors(maxcolors=1 << 20) or []) > 20
+
+
+def test_drive_without_steering_is_beliefsim_run(cli, tmp_path: Path) -> None:
+    # the live session draws step by step from the run's streams: same bytes as `run`
+    keys = ",".join(["wait"] * 40)
+    r = cli("drive", "q2b", "--seed", "5", "--keys", keys, "--out", str(tmp_path / "d"))
+    assert r.code == 0, r.err
+    r = cli("run", "q2b", "--seed", "5", "--set", "steps=40", "--out", str(tmp_path / "r"))
+    assert r.code == 0, r.err
+    for name in ("steps.csv", "summary.json"):
+        assert (tmp_path / "d" / name).read_bytes() == (tmp_path / "r" / name).read_bytes(), name
+
+
+def test_drive_keys_change_the_wheels_and_the_truth(cli, tmp_path: Path) -> None:
+    keys = ",".join(["wait"] * 5 + ["up"] + ["wait"] * 5 + ["left"] + ["wait"] * 5 + ["q"])
+    r = cli("drive", "q2a", "--keys", keys, "--out", str(tmp_path / "d"))
+    assert r.code == 0, r.err
+    rec = load_run(tmp_path / "d")
+    pred = rec.event == 1
+    u = rec.u[pred]
+    assert rec.k[-1] == 17
+    np.testing.assert_allclose(u[0], [5.075, 4.925])
+    np.testing.assert_allclose(u[6], [5.575, 5.425])  # up: both wheels +0.5
+    np.testing.assert_allclose(u[-1], [5.825, 5.175])  # left: a turn
+    assert len(rec.updates()) == 2  # the sensor still reports every 8 steps

@@ -72,6 +72,7 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, help="the run's seed (default: the scenario's)")
     r.add_argument("--out", help="output directory (default: out/<scenario name>)")
     r.add_argument("--filter", help="the filter to run (sets filter.type)")
+    r.add_argument("--animate", action="store_true", help="then play the record in a window")
     r.add_argument(
         "--set",
         dest="overrides",
@@ -166,6 +167,24 @@ def _build_parser() -> argparse.ArgumentParser:
     an.add_argument("records", nargs="+", help="run record directories (same scenario and seed)")
     _animation_options(an)
 
+    dr = sub.add_parser(
+        "drive",
+        help="drive the robot with the keyboard; truth and filter run live, saved as a record",
+        description="Steer with the arrow keys (up/down: faster/slower, left/right: turn, "
+        "space: the scenario's controls); Esc ends the session and saves it as a run record.",
+        epilog="examples:\n  beliefsim drive q2b\n  beliefsim drive q2a --out out/my-drive\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    dr.add_argument("scenario", help="preset name or path to a .toml")
+    dr.add_argument("--seed", type=int, help="the run's seed (default: the scenario's)")
+    dr.add_argument("--out", help="output directory (default: out/drive-<scenario name>)")
+    dr.add_argument("--filter", help="the filter to run (sets filter.type)")
+    dr.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    dr.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second")
+    dr.add_argument("--size", default="1000x760", help="window size WxH")
+    dr.add_argument("--keys", default="", help=argparse.SUPPRESS)
+    dr.add_argument("--max-steps", type=int, default=None, help=argparse.SUPPRESS)
+
     rp.add_argument("records", nargs="+", help="run record or Monte Carlo record directories")
     rp.add_argument("--out", help="the HTML file (default: <first record>/report.html)")
     return p
@@ -234,6 +253,34 @@ def _animate(records: list[tuple[str, object]], args: argparse.Namespace) -> int
     keys = [k for k in args.keys.split(",") if k]
     for shot in play(scene, state, keys=keys, screenshots=args.screenshots):
         print(shot)
+    return 0
+
+
+def _cmd_drive(args: argparse.Namespace) -> int:
+    import os
+
+    from beliefsim.record.writer import check_writable, write_run
+    from beliefsim.scenarios import load
+    from beliefsim.viz.drive import drive
+    from beliefsim.viz.scene import require_pygame
+
+    overrides = list(args.overrides)
+    if args.filter:
+        overrides.append(f"filter.type={args.filter}")
+    scenario = load(args.scenario, overrides, seed=args.seed)
+    out = args.out or f"out/drive-{scenario.name}"
+    check_writable(out)
+    if not args.speed > 0:
+        raise BeliefsimError(f"--speed: expected a positive number, got {args.speed}")
+    size = _parse_size(args.size)
+    require_pygame()
+    headless = os.environ.get("SDL_VIDEODRIVER") in ("dummy", "offscreen")
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and not headless:
+        raise BeliefsimError("drive: no display to open a window on")
+    keys = [k for k in args.keys.split(",") if k]
+    record = drive(scenario, args.speed, size, keys=keys, max_steps=args.max_steps)
+    path = write_run(record, out)
+    print(f"{scenario.name} driven for {int(record.k[-1])} steps -> {path}")
     return 0
 
 
@@ -344,6 +391,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print("  " + ", ".join(parts))
     if s["updates_skipped"]:
         print(f"  {s['updates_skipped']} update(s) skipped: see {path}/summary.json")
+    if args.animate:
+        ns = argparse.Namespace(save=None, fps=15.0, speed=None, exaggerate=1.0, size="1000x760",
+                                keys="", screenshots=".", quiet=False)  # fmt: skip
+        return _animate(_load_records([str(path)]), ns)
     return 0
 
 
@@ -385,6 +436,7 @@ COMMANDS = {
     "plot": _cmd_plot,
     "report": _cmd_report,
     "animate": _cmd_animate,
+    "drive": _cmd_drive,
 }
 
 
