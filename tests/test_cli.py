@@ -137,7 +137,7 @@ BAD_FILES = [
     (
         "q2b",
         ('type = "ekf"', 'type = "magic"'),
-        "filter.type: expected one of ekf, kf, got 'magic'",
+        "filter.type: expected one of ekf, kf, pf, ukf, got 'magic'",
     ),
     (
         "q1",

@@ -10,7 +10,7 @@ import argparse
 import logging
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from beliefsim._version import __version__
 from beliefsim.errors import BeliefsimError
@@ -74,6 +74,9 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument("--filter", help="the filter to run (sets filter.type)")
     r.add_argument("--animate", action="store_true", help="then play the record in a window")
     r.add_argument(
+        "--smooth", action="store_true", help="add the RTS smoother's estimate (smoothed.csv)"
+    )
+    r.add_argument(
         "--set",
         dest="overrides",
         action="append",
@@ -106,6 +109,9 @@ def _build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--seed", type=int, help="the batch's seed (default: the scenario's)")
     mc.add_argument("--out", help="output directory (default: out/mc-<scenario name>)")
     mc.add_argument("--filter", help="the filter to run (sets filter.type)")
+    mc.add_argument(
+        "--filters", help="compare filters: comma-separated names, one record each in OUT/<name>"
+    )
     mc.add_argument(
         "--set",
         dest="overrides",
@@ -166,6 +172,23 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     an.add_argument("records", nargs="+", help="run record directories (same scenario and seed)")
     _animation_options(an)
+
+    cp = sub.add_parser(
+        "compare",
+        help="run several filters on the same truth and measurements, side by side",
+        description="Run every named filter on one simulated truth (same seed): one run record "
+        "per filter under OUT/<filter>/, a table (compare.json, compare.md) with RMSE, mean "
+        "NEES, mean NIS and time per step, and overlaid figures in OUT/figures/.",
+        epilog="examples:\n  beliefsim compare q2b --filters ekf,ukf,pf --seed 3 --out out/cmp\n"
+        "  beliefsim animate out/cmp/ekf out/cmp/ukf out/cmp/pf\n"
+        "  beliefsim report out/cmp/ekf out/cmp/ukf out/cmp/pf --out out/cmp/report.html\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    cp.add_argument("scenario", help="preset name or path to a .toml")
+    cp.add_argument("--filters", required=True, help="comma-separated filter names")
+    cp.add_argument("--seed", type=int, help="the run's seed (default: the scenario's)")
+    cp.add_argument("--out", help="output directory (default: out/compare-<scenario name>)")
+    cp.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
 
     dr = sub.add_parser(
         "drive",
@@ -256,6 +279,31 @@ def _animate(records: list[tuple[str, object]], args: argparse.Namespace) -> int
     return 0
 
 
+def _filters_arg(text: str) -> list[str]:
+    from beliefsim.filters import registry
+
+    names = [f.strip() for f in text.split(",") if f.strip()]
+    if not names:
+        raise BeliefsimError(f"--filters: expected comma-separated filter names, got {text!r}")
+    for f in names:
+        if f not in registry.names():
+            raise BeliefsimError(
+                f"--filters: expected names from {', '.join(registry.names())}, got {f!r}"
+            )
+    if len(set(names)) < len(names):
+        raise BeliefsimError(f"--filters: expected each filter once, got {text!r}")
+    return names
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from beliefsim.compare import compare
+
+    names = _filters_arg(args.filters)
+    out = compare(args.scenario, names, args.overrides, args.seed, args.out)
+    print(f"-> {out}")
+    return 0
+
+
 def _cmd_drive(args: argparse.Namespace) -> int:
     import os
 
@@ -321,22 +369,70 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_mc(args: argparse.Namespace) -> int:
-    from beliefsim.analysis.montecarlo import DEFAULT_CHUNK, MonteCarloError, monte_carlo
-    from beliefsim.progress import Progress
-    from beliefsim.record.mc import write_mc
     from beliefsim.scenarios import load
 
     if args.runs <= 0:
+        from beliefsim.analysis.montecarlo import MonteCarloError
+
         raise MonteCarloError(f"--runs: expected a positive integer, got {args.runs}")
     overrides = list(args.overrides)
+    if args.filters:
+        from pathlib import Path
+
+        from beliefsim.compare import scenario_for
+        from beliefsim.record.writer import check_writable
+
+        names = _filters_arg(args.filters)
+        scenarios = [scenario_for(args.scenario, overrides, args.seed, n) for n in names]
+        base = scenarios[0]
+        root = args.out or f"out/mc-{base.name}"
+        for name in names:
+            check_writable(Path(root) / name)
+        rows = []
+        for name, sc in zip(names, scenarios, strict=True):
+            s = _mc_one(sc, args, str(Path(root) / name))
+            rows.append((name, s))
+        lines = [
+            f"# {base.name}: {args.runs} runs from seed {base.seed}",
+            "",
+            "| filter | verdict | time-avg NEES (n) | 95% interval | mean ANIS "
+            "| RMSE position (m) |",
+            "|---|---|---|---|---|---|",
+        ]
+        for name, s in rows:
+            v = s["verdict"]
+            ci = f"{v['ci95'][0]:.3f} to {v['ci95'][1]:.3f}" if "ci95" in v else "—"
+            val = f"{v.get('value', float('nan')):.3f} ({s['nees_dof']})"
+            anis = "—" if s["mean_anis"] is None else f"{s['mean_anis']:.3f}"
+            lines.append(
+                f"| {name} | {v['verdict']} | {val} | {ci} | {anis} | {s['rmse_position_m']:.4g} |"
+            )
+        import json
+
+        Path(root, "compare.md").write_text("\n".join(lines) + "\n")
+        Path(root, "compare.json").write_text(
+            json.dumps(dict(rows), indent=2, default=float) + "\n"
+        )
+        print("\n".join(lines[2:]))
+        return 0
     if args.filter:
         overrides.append(f"filter.type={args.filter}")
     scenario = load(args.scenario, overrides, seed=args.seed)
-    out = args.out or f"out/mc-{scenario.name}"
-    from beliefsim.record.writer import check_writable
+    _mc_one(scenario, args, args.out or f"out/mc-{scenario.name}")
+    return 0
 
+
+def _mc_one(scenario: object, args: argparse.Namespace, out: str) -> dict[str, Any]:
+    from beliefsim.analysis.montecarlo import DEFAULT_CHUNK, monte_carlo
+    from beliefsim.progress import Progress
+    from beliefsim.record.mc import write_mc
+    from beliefsim.record.writer import check_writable
+    from beliefsim.scenarios import Scenario
+
+    assert isinstance(scenario, Scenario)
     check_writable(out)
-    with Progress(args.runs, "runs", label=f"mc {scenario.name}", quiet=args.quiet) as bar:
+    label = f"mc {scenario.name} {scenario.filter.type}"
+    with Progress(args.runs, "runs", label=label, quiet=args.quiet) as bar:
         result = monte_carlo(
             scenario,
             args.runs,
@@ -359,7 +455,7 @@ def _cmd_mc(args: argparse.Namespace) -> int:
             f"  mean ANIS {s['mean_anis']:.3f} (m={s['nis_dof']}); ANEES inside its band at "
             f"{100 * (s['fraction_steps_anees_inside_band'] or 0):.1f}% of steps"
         )
-    return 0
+    return s
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -370,6 +466,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     overrides = list(args.overrides)
     if args.filter:
         overrides.append(f"filter.type={args.filter}")
+    if args.smooth:
+        overrides.append("filter.smooth=true")
     scenario = load(args.scenario, overrides, seed=args.seed)
     out = args.out or f"out/{scenario.name}"
     record = run(scenario)
@@ -391,6 +489,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print("  " + ", ".join(parts))
     if s["updates_skipped"]:
         print(f"  {s['updates_skipped']} update(s) skipped: see {path}/summary.json")
+    if s.get("smoother"):
+        sm = s["smoother"]
+        print(f"  smoothed (RTS, smoothed.csv): rmse position {sm['rmse_position_m']:.4g} m")
+    if s.get("filter_notes"):
+        print(f"  {len(s['filter_notes'])} filter note(s): see {path}/summary.json")
     if args.animate:
         ns = argparse.Namespace(save=None, fps=15.0, speed=None, exaggerate=1.0, size="1000x760",
                                 keys="", screenshots=".", quiet=False)  # fmt: skip
@@ -437,6 +540,7 @@ COMMANDS = {
     "report": _cmd_report,
     "animate": _cmd_animate,
     "drive": _cmd_drive,
+    "compare": _cmd_compare,
 }
 
 

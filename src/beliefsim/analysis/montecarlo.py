@@ -33,7 +33,13 @@ from numpy.typing import NDArray
 
 from beliefsim._version import __version__
 from beliefsim.analysis.metrics import chi2_band
-from beliefsim.engine.batch import BLOCK, ChunkStats, check_batchable, run_chunk
+from beliefsim.engine.batch import (
+    BATCH_FILTERS,
+    BLOCK,
+    ChunkStats,
+    run_chunk,
+    run_chunk_onerun,
+)
 from beliefsim.errors import BeliefsimError
 from beliefsim.scenarios.schema import Scenario
 from beliefsim.sim.truth import schedule
@@ -189,7 +195,9 @@ def _chunks(runs: int, chunk: int) -> Iterator[tuple[int, int]]:
 
 def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool]) -> ChunkStats:
     scenario, seeds, first, keep = args
-    return run_chunk(scenario, seeds, first, keep)
+    if scenario.filter.type in BATCH_FILTERS:
+        return run_chunk(scenario, seeds, first, keep)
+    return run_chunk_onerun(scenario, seeds, first, keep)  # UKF, PF: run by run
 
 
 def monte_carlo(
@@ -210,7 +218,6 @@ def monte_carlo(
         raise MonteCarloError(f"--chunk: expected a positive multiple of {BLOCK}, got {chunk}")
     if workers <= 0:
         raise MonteCarloError(f"--workers: expected a positive integer, got {workers}")
-    check_batchable(scenario)
     seeds = run_seeds(seed, runs)
     K = scenario.steps
     steps_of = [schedule(K, s.every) for s in scenario.sensors]

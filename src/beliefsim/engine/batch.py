@@ -319,6 +319,87 @@ def filter_chunk(
         )
 
 
+def run_chunk_onerun(
+    scenario: Scenario, seeds: NDArray[np.uint64], first_run: int = 0, keep: bool = False
+) -> ChunkStats:
+    """The statistics of a chunk from the one-run path, run by run.
+
+    For the filters the batched engine does not run (UKF, PF): the same
+    ChunkStats, from ``beliefsim run`` records, so Monte Carlo treats every
+    filter alike (and the engine can be checked against it).
+    """
+    from beliefsim.record.summary import errors
+    from beliefsim.sim.runner import run
+
+    N = len(seeds)
+    K = scenario.steps
+    n = len(scenario.state_names)
+    heading = "theta" in scenario.state_names
+    U = sum(len(schedule(K, s.every)) for s in scenario.sensors)
+    nees = np.full((N, K + 1), math.nan)
+    nis = np.full((N, U), math.nan)
+    sq_pos = np.zeros((N, K + 1))
+    sq_head = np.zeros((N, K + 1))
+    kept: dict[str, Array] = {}
+    if keep:
+        kept = {
+            "mean": np.empty((N, K + 1, n)),
+            "cov": np.empty((N, K + 1, n, n)),
+            "truth": np.empty((N, K + 1, n)),
+        }
+    for r, seed in enumerate(seeds.tolist()):
+        rec = run(scenario.with_seed(int(seed)))
+        ends = rec.step_end()
+        err = errors(rec)[ends]
+        nees[r] = rec.nees[ends]
+        nis[r] = rec.nis[rec.updates()]
+        sq_pos[r] = err[:, 0] ** 2 + err[:, 1] ** 2
+        if heading:
+            sq_head[r] = err[:, 2] ** 2
+        if keep:
+            kept["mean"][r] = rec.mean[ends]
+            kept["cov"][r] = rec.cov[ends]
+            kept["truth"][r] = rec.truth[ends]
+    good = ~np.isnan(nees)
+    nees_z = np.where(good, nees, 0.0)
+    gnis = ~np.isnan(nis)
+    nis_z = np.where(gnis, nis, 0.0)
+    starts = np.arange(0, N, BLOCK)
+
+    def blocks(a: Array) -> Array:
+        out: Array = np.add.reduceat(a, starts, axis=0)
+        return out
+
+    def iblocks(a: NDArray[np.bool_]) -> NDArray[np.int64]:
+        out: NDArray[np.int64] = np.add.reduceat(a.astype(np.int64), starts, axis=0)
+        return out
+
+    if keep:
+        kept["nees"] = nees
+        kept["nis"] = nis
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cnt = good[:, 1:].sum(axis=1)
+        ncnt = gnis.sum(axis=1)
+        return ChunkStats(
+            first_run=first_run,
+            seeds=seeds,
+            nees_sum=blocks(nees_z),
+            nees_count=iblocks(good),
+            sq_pos_sum=blocks(sq_pos),
+            sq_head_sum=blocks(sq_head),
+            nis_sum=blocks(nis_z),
+            nis_count=iblocks(gnis),
+            run_mean_nees=np.where(cnt > 0, nees_z[:, 1:].sum(axis=1) / cnt, math.nan),
+            run_mean_nis=np.where(ncnt > 0, nis_z.sum(axis=1) / ncnt, math.nan),
+            run_rmse_position=np.sqrt(sq_pos[:, 1:].sum(axis=1) / K),
+            run_rmse_heading=np.sqrt(sq_head[:, 1:].sum(axis=1) / K)
+            if heading
+            else np.full(N, math.nan),
+            run_skipped=(~gnis).sum(axis=1),
+            kept=kept,
+        )
+
+
 def _update(
     mean: en.Vec,
     P: en.Mat,

@@ -48,6 +48,9 @@ class Belief(NamedTuple):
     mean: Array
     cov: Array
     angular: tuple[bool, ...] = ()
+    #: a sampling filter's state: particles (N, n) and their log-weights (N,)
+    particles: Array | None = None
+    log_weights: Array | None = None
 
     @staticmethod
     def of(mean: Array, cov: Array, angular: tuple[bool, ...] = ()) -> Belief:
@@ -112,6 +115,8 @@ class UpdateInfo(NamedTuple):
     K: Array | None
     nis: float
     skipped: str | None = None
+    #: something the filter did that changes results without skipping (a PF recovery)
+    note: str | None = None
 
     @staticmethod
     def skip(z: Array, reason: str) -> UpdateInfo:

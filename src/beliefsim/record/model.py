@@ -52,6 +52,12 @@ class RunRecord:
     nis: Array
     nees: Array
     skipped: tuple[Skip, ...]
+    #: what the filter did that changes results without skipping (a PF recovery)
+    notes: tuple[Skip, ...] = ()
+    #: a particle filter's cloud per event (E, P, n) float32, or None
+    particles: NDArray[np.float32] | None = None
+    #: the RTS smoother's mean (K + 1, n) and covariance (K + 1, n, n) per step, or None
+    smoothed: tuple[Array, Array] | None = None
 
     @property
     def t(self) -> Array:

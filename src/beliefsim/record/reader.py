@@ -130,6 +130,25 @@ def load_run(path: Path | str) -> RunRecord:
         Skip(k=int(s["k"]), sensor=int(s["sensor"]), reason=str(s["reason"]))
         for s in summary.get("skipped_updates", [])
     )
+    notes = tuple(
+        Skip(k=int(s["k"]), sensor=int(s["sensor"]), reason=str(s["note"]))
+        for s in summary.get("filter_notes", [])
+    )
+    particles = None
+    if (root / "particles.npz").is_file():
+        try:
+            with np.load(root / "particles.npz", allow_pickle=False) as zf:
+                particles = zf["particles"]
+        except (OSError, ValueError, KeyError) as e:
+            raise RecordError(f"{root / 'particles.npz'}: unreadable: {e}") from None
+        if particles.ndim != 3 or len(particles) != len(k):
+            raise RecordError(
+                f"{root / 'particles.npz'}: expected one cloud per row ({len(k)}), "
+                f"got shape {particles.shape}"
+            )
+    smoothed = (
+        _read_smoothed(root, scenario.state_names, k) if (root / "smoothed.csv").is_file() else None
+    )
     return RunRecord(
         scenario=scenario,
         k=k,
@@ -144,4 +163,31 @@ def load_run(path: Path | str) -> RunRecord:
         nis=nis,
         nees=nees,
         skipped=skipped,
+        notes=notes,
+        particles=particles,
+        smoothed=smoothed,
     )
+
+
+def _read_smoothed(
+    root: Path, names: tuple[str, ...], k: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    from beliefsim.record.writer import smoothed_columns
+
+    path = root / "smoothed.csv"
+    rows = list(csv.reader(io.StringIO(path.read_text("utf-8"))))
+    want = smoothed_columns(names)
+    if not rows or rows[0] != want:
+        raise RecordError(f"{path}: expected the columns {', '.join(want)}")
+    n = len(names)
+    K = int(k[-1])
+    if len(rows) - 1 != K + 1:
+        raise RecordError(f"{path}: expected {K + 1} rows (k = 0..{K}), got {len(rows) - 1}")
+    data = np.array(
+        [[_float(c, f"{path}: row {i + 2}") for c in r[2:]] for i, r in enumerate(rows[1:])]
+    )
+    ms = data[:, :n]
+    Ps = np.empty((K + 1, n, n))
+    for c, (a, b) in enumerate(cov_pairs(n)):
+        Ps[:, a, b] = Ps[:, b, a] = data[:, n + c]
+    return ms, Ps

@@ -41,6 +41,29 @@ def errors(record: RunRecord) -> np.ndarray:
     return err
 
 
+def _smoother_summary(record: RunRecord) -> dict[str, Any] | None:
+    """RMSE and mean NEES of the RTS estimate over k = 1..K, like the filter's."""
+    if record.smoothed is None:
+        return None
+    from beliefsim.analysis.metrics import nees
+
+    ms, Ps = record.smoothed
+    sc = record.scenario
+    truth = record.truth[record.step_end()]
+    err = sc.filter_motion().residual(truth, ms)[1:]
+    e = nees(err, Ps[1:])
+    ok = np.isfinite(e)
+    return {
+        "type": "rts",
+        "rmse_position_m": math.sqrt(float(np.mean(np.sum(err[:, :2] ** 2, axis=1)))),
+        "rmse_heading_rad": math.sqrt(float(np.mean(err[:, 2] ** 2)))
+        if "theta" in sc.state_names
+        else None,
+        "mean_nees": float(np.mean(e[ok])) if ok.any() else None,
+        "file": "smoothed.csv",
+    }
+
+
 def summarize(record: RunRecord) -> dict[str, Any]:
     """The summary.json document of ``record``."""
     sc = record.scenario
@@ -104,6 +127,10 @@ def summarize(record: RunRecord) -> dict[str, Any]:
         "skipped_updates": [
             {"k": s.k, "t": s.k * sc.dt, "sensor": s.sensor, "reason": s.reason}
             for s in record.skipped
+        ],
+        "smoother": _smoother_summary(record),
+        "filter_notes": [
+            {"k": s.k, "t": s.k * sc.dt, "sensor": s.sensor, "note": s.reason} for s in record.notes
         ],
         "version": __version__,
     }

@@ -141,6 +141,37 @@ def write_files(out: Path, files: dict[str, str | bytes]) -> Path:
     return out
 
 
+def smoothed_columns(state_names: tuple[str, ...]) -> list[str]:
+    """smoothed.csv: k, t, smooth_<s>, Ps_<a>_<b> (upper triangle), nees_smooth."""
+    n = len(state_names)
+    return (
+        ["k", "t"]
+        + [f"smooth_{s}" for s in state_names]
+        + [f"Ps_{state_names[a]}_{state_names[b]}" for a, b in cov_pairs(n)]
+        + ["nees_smooth"]
+    )
+
+
+def smoothed_csv(record: RunRecord) -> str:
+    """The smoother's estimate at the end of each step k = 0..K, with its NEES."""
+    from beliefsim.analysis.metrics import nees
+
+    assert record.smoothed is not None
+    ms, Ps = record.smoothed
+    sc = record.scenario
+    ends = record.step_end()
+    truth = record.truth[ends]
+    motion = sc.filter_motion()
+    e = nees(motion.residual(truth, ms), Ps)
+    iu = np.array(cov_pairs(len(sc.state_names)))
+    block = np.concatenate([ms, Ps[:, iu[:, 0], iu[:, 1]], e[:, None]], axis=1)
+    lines = [",".join(smoothed_columns(sc.state_names))]
+    ks = record.k[ends]
+    for k, row in zip(ks.tolist(), block.tolist(), strict=True):
+        lines.append(f"{k},{_cell(k * sc.dt)}," + ",".join(_cell(x) for x in row))
+    return "\n".join(lines) + "\n"
+
+
 def write_run(record: RunRecord, out: Path | str) -> Path:
     """Write ``record`` to directory ``out`` as scenario.toml, steps.csv and summary.json."""
     files: dict[str, str | bytes] = {
@@ -148,4 +179,12 @@ def write_run(record: RunRecord, out: Path | str) -> Path:
         "steps.csv": steps_csv(record),
         "summary.json": summary_json(record),
     }
+    if record.smoothed is not None:
+        files["smoothed.csv"] = smoothed_csv(record)
+    if record.particles is not None:
+        from beliefsim.record.npz import npz_bytes
+
+        files["particles.npz"] = npz_bytes(
+            {"particles": record.particles, "k": record.k, "event": record.event}
+        )
     return write_files(Path(out), files)

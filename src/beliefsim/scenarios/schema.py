@@ -83,6 +83,10 @@ class FilterSpec:
     measurement_noise_cov: tuple[Matrix, ...]
     process_noise_scale: float = 1.0
     measurement_noise_scale: float = 1.0
+    #: the filter's own options (UKF alpha/beta/kappa, PF particles...), defaults filled in
+    params: tuple[tuple[str, float], ...] = ()
+    #: add the RTS smoother's estimate (smoothed.csv) to the record
+    smooth: bool = False
 
 
 @dataclass(frozen=True)
@@ -131,6 +135,11 @@ class Scenario:
             self.motion, self.dt, f.process_noise_scale * np.array(f.process_noise_cov)
         )
 
+    @property
+    def filter_params(self) -> dict[str, float]:
+        """The filter's own options (empty for KF and EKF)."""
+        return dict(self.filter.params)
+
     def filter_sensors(self) -> tuple[MeasurementModel, ...]:
         """The sensor models the filter assumes (its own R for each sensor)."""
         f = self.filter
@@ -175,6 +184,11 @@ class Scenario:
                 "measurement_noise_scale": f.measurement_noise_scale,
                 "process_noise_cov": f.process_noise_cov,
                 "measurement_noise_cov": list(f.measurement_noise_cov),
+                "smooth": f.smooth,
+                **{
+                    k: (int(v) if registry.options(f.type)[k].kind == "int" else v)
+                    for k, v in f.params
+                },
             },
             "sensors": sensors,
         }
@@ -255,6 +269,12 @@ def _check_seed(value: Any, path: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < 0:
         raise _fail(path, "a non-negative integer", value)
     return int(value)
+
+
+def _flag(value: Any, path: str) -> bool:
+    if not isinstance(value, bool):
+        raise _fail(path, "true or false", value)
+    return value
 
 
 def _string(value: Any, path: str) -> str:
@@ -441,6 +461,9 @@ def _parse_sensor(raw: Any, path: str, motion: MotionSpec) -> SensorSpec:
 
 
 def _parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...]) -> FilterSpec:
+    kind_raw = raw.get("type") if isinstance(raw, Mapping) else None
+    known = isinstance(kind_raw, str) and kind_raw in registry.names()
+    opts = registry.options(kind_raw) if known else {}  # type: ignore[arg-type]
     t = _table(
         raw,
         "filter",
@@ -450,11 +473,28 @@ def _parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...])
             "measurement_noise_scale",
             "process_noise_cov",
             "measurement_noise_cov",
+            "smooth",
+            *opts,
         ),
     )
     kind = _string(t["type"], "filter.type")
     if kind not in registry.names():
         raise _fail("filter.type", f"one of {', '.join(registry.names())}", kind)
+    params = []
+    for key, opt in sorted(opts.items()):
+        path = f"filter.{key}"
+        v = t.get(key, opt.default)
+        if opt.kind == "int":
+            params.append((key, float(_positive_int(v, path))))
+        elif opt.kind == "positive":
+            params.append((key, _positive(v, path)))
+        elif opt.kind == "fraction":
+            x = _number(v, path)
+            if not 0.0 <= x <= 1.0:
+                raise _fail(path, "a number from 0 to 1", v)
+            params.append((key, x))
+        else:
+            params.append((key, _number(v, path)))
     if registry.is_linear_only(kind):
         if motion.type != "linear":
             raise ScenarioError(
@@ -499,4 +539,15 @@ def _parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...])
         measurement_noise_scale=_positive(
             t.get("measurement_noise_scale", 1.0), "filter.measurement_noise_scale"
         ),
+        params=tuple(params),
+        smooth=_smooth(t.get("smooth", False), kind),
     )
+
+
+def _smooth(value: Any, kind: str) -> bool:
+    flag = _flag(value, "filter.smooth")
+    if flag and kind not in ("kf", "ekf", "ukf"):
+        raise ScenarioError(
+            "filter.smooth", f"expected a filter with a smoother (kf, ekf, ukf), got {kind!r}"
+        )
+    return flag

@@ -86,5 +86,7 @@ class LiveSession:
             process_noise=np.array(self.noise),
             sensors=tracks,
         )
-        filt = registry.make(sc.filter.type, make_streams(sc.seed, len(sc.sensors)).filter)
+        filt = registry.make(
+            sc.filter.type, make_streams(sc.seed, len(sc.sensors)).filter, sc.filter_params
+        )
         return run_filter(sc, sim, filt)

@@ -28,8 +28,15 @@ def run(scenario: Scenario) -> RunRecord:
     """Simulate ``scenario`` from its seed and run its filter: the whole run."""
     streams = make_streams(scenario.seed, len(scenario.sensors))
     sim = simulate(scenario, streams)
-    filt = registry.make(scenario.filter.type, streams.filter)
-    return run_filter(scenario, sim, filt)
+    filt = registry.make(scenario.filter.type, streams.filter, scenario.filter_params)
+    record = run_filter(scenario, sim, filt)
+    if scenario.filter.smooth:
+        from dataclasses import replace
+
+        from beliefsim.filters.smoother import rts
+
+        record = replace(record, smoothed=rts(record))
+    return record
 
 
 def event_table(
@@ -81,15 +88,23 @@ def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
     belief = Belief.of(
         np.array(scenario.initial_state), np.array(scenario.initial_cov), motion.angular
     )
+    initialize = getattr(filt, "initialize", None)
+    if initialize is not None:  # a sampling filter draws its prior (a PF's particles) here
+        belief = initialize(belief)
     mean_l: list[np.ndarray] = [belief.mean]
     cov_l: list[np.ndarray] = [belief.cov]
     infos: list[UpdateInfo] = []
     skipped: list[Skip] = []
+    notes: list[Skip] = []
+    keep = int(scenario.filter_params.get("cloud", 0))
+    clouds: list[np.ndarray] = [] if belief.particles is None else [_cloud(belief.particles, keep)]
     predict = filt.predict
     for k, uk in enumerate(list(sim.controls), start=1):
         belief, _ = predict(belief, uk, motion)
         mean_l.append(belief.mean)
         cov_l.append(belief.cov)
+        if belief.particles is not None:
+            clouds.append(_cloud(belief.particles, keep))
         if k in due:
             for j, i in due[k]:
                 belief, info = filt.update(belief, sim.sensors[j].z[i], sensors[j])
@@ -97,8 +112,13 @@ def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
                 if info.skipped is not None:
                     log.warning("k=%d sensor %d: update skipped: %s", k, j, info.skipped)
                     skipped.append(Skip(k=k, sensor=j, reason=info.skipped))
+                if info.note is not None:
+                    log.warning("k=%d sensor %d: %s", k, j, info.note)
+                    notes.append(Skip(k=k, sensor=j, reason=info.note))
                 mean_l.append(belief.mean)
                 cov_l.append(belief.cov)
+                if belief.particles is not None:
+                    clouds.append(_cloud(belief.particles, keep))
 
     E = len(k_rows)
     mean = np.array(mean_l)
@@ -139,4 +159,14 @@ def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
         nis=nis,
         nees=nees,
         skipped=tuple(skipped),
+        notes=tuple(notes),
+        particles=np.array(clouds, dtype=np.float32) if clouds else None,
     )
+
+
+def _cloud(X: np.ndarray, keep: int) -> np.ndarray:
+    """Up to ``keep`` particles, evenly strided (what particles.npz stores per event)."""
+    if keep <= 0 or len(X) <= keep:
+        return np.asarray(X, dtype=np.float32)
+    step = len(X) / keep
+    return np.asarray(X[(np.arange(keep) * step).astype(int)], dtype=np.float32)

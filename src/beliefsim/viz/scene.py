@@ -172,7 +172,9 @@ class Scene:
         self.confidence = confidence
         self.exaggerate = exaggerate
         self.c = ellipse_scale(confidence, 2)
-        self.particles = list(particles) if particles is not None else [None] * len(records)
+        self.particles = (
+            list(particles) if particles is not None else [rec.particles for _, rec in records]
+        )
         sc = base.scenario
         self.dt = sc.dt
         self.heading = "theta" in sc.state_names
@@ -354,8 +356,8 @@ class Scene:
 
     def _particles(self, surf: pygame.Surface, cloud: Any, e: int, col: RGB) -> None:
         pygame = require_pygame()
-        pts = cloud(e) if callable(cloud) else None
-        if pts is None:
+        pts = cloud(e) if callable(cloud) else cloud[e]
+        if pts is None or len(pts) == 0:
             return
         c = _mix(col, BG, 0.45)
         for p in self.view.pts(np.asarray(pts)[:, :2]):

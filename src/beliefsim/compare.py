@@ -1,0 +1,127 @@
+"""`beliefsim compare`: several filters on one truth, one run record each, and a table.
+
+The truth and measurements are simulated once from the seed (the streams of the
+SPEC make them independent of the filter); each filter runs over them through
+the one runner. Its time per step is measured on that run (best of a few for
+the fast filters). Writes OUT/<filter>/ (run records), OUT/compare.json,
+OUT/compare.md and the overlaid figures in OUT/figures/.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from beliefsim.errors import RecordError
+from beliefsim.filters import registry
+from beliefsim.record.model import RunRecord
+from beliefsim.record.summary import summarize
+from beliefsim.record.writer import check_writable, write_run
+from beliefsim.scenarios import load
+from beliefsim.scenarios.schema import Scenario
+from beliefsim.sim.runner import run_filter
+from beliefsim.sim.streams import make_streams
+from beliefsim.sim.truth import simulate
+
+
+def run_filters(scenarios: Sequence[Scenario]) -> list[tuple[str, RunRecord, float]]:
+    """Each scenario's filter over the truth of the first: (name, record, seconds per step)."""
+    sim = simulate(scenarios[0])
+    out = []
+    for sc in scenarios:
+        name = sc.filter.type
+        best = float("inf")
+        record = None
+        for _ in range(3 if name in ("kf", "ekf", "ukf") else 1):
+            filt = registry.make(
+                name, make_streams(sc.seed, len(sc.sensors)).filter, sc.filter_params
+            )
+            t0 = time.perf_counter()
+            record = run_filter(sc, sim, filt)
+            best = min(best, time.perf_counter() - t0)
+        assert record is not None
+        if sc.filter.smooth:
+            from beliefsim.filters.smoother import rts
+
+            record = replace(record, smoothed=rts(record))
+        out.append((name, record, best / sc.steps))
+    return out
+
+
+def scenario_for(spec: str, overrides: Sequence[str], seed: int | None, name: str) -> Scenario:
+    """The scenario with filter.type = name, keeping the overrides that apply to it.
+
+    An override of another filter's option (filter.particles for the UKF) is
+    dropped, so one command line can tune each filter of a comparison.
+    """
+    others = {k for f in registry.names() for k in registry.options(f)}
+    mine = set(registry.options(name))
+    keep = []
+    for o in overrides:
+        key = o.split("=", 1)[0].strip()
+        opt = key[len("filter.") :] if key.startswith("filter.") else ""
+        if opt in others and opt not in mine:
+            continue
+        if opt == "smooth" and name not in ("kf", "ekf", "ukf"):
+            continue
+        keep.append(o)
+    return load(spec, [*keep, f"filter.type={name}"], seed=seed)
+
+
+def compare(
+    spec: str,
+    names: Sequence[str],
+    overrides: Sequence[str] = (),
+    seed: int | None = None,
+    out: str | Path | None = None,
+) -> Path:
+    scenarios = [scenario_for(spec, overrides, seed, name) for name in names]
+    scenario = scenarios[0]
+    root = Path(out or f"out/compare-{scenario.name}")
+    if root.exists() and any(
+        p.name not in (*names, "figures", "compare.json", "compare.md") for p in root.iterdir()
+    ):
+        raise RecordError(f"--out {root}: expected a new directory or a compare output")
+    for name in names:
+        check_writable(root / name)
+    results = run_filters(scenarios)
+    rows: list[dict[str, Any]] = []
+    for name, record, per_step in results:
+        write_run(record, root / name)
+        s = summarize(record)
+        rows.append(
+            {
+                "filter": name,
+                "rmse_position_m": s["rmse_position_m"],
+                "rmse_heading_rad": s["rmse_heading_rad"],
+                "mean_nees": s["mean_nees"],
+                "mean_nis": s["mean_nis"],
+                "updates_skipped": s["updates_skipped"],
+                "us_per_step": 1e6 * per_step,
+                "record": name,
+            }
+        )
+    table = {"scenario": scenario.name, "seed": scenario.seed, "filters": rows}
+    (root / "compare.json").write_text(json.dumps(table, indent=2) + "\n")
+    lines = [
+        f"# {scenario.name}, seed {scenario.seed}: {', '.join(names)} on one truth",
+        "",
+        "| filter | RMSE position (m) | RMSE heading (rad) | mean NEES | mean NIS | us/step |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        h = "—" if r["rmse_heading_rad"] is None else f"{r['rmse_heading_rad']:.4g}"
+        lines.append(
+            f"| {r['filter']} | {r['rmse_position_m']:.4g} | {h} | {r['mean_nees']:.3f} | "
+            f"{r['mean_nis']:.3f} | {r['us_per_step']:.1f} |"
+        )
+    (root / "compare.md").write_text("\n".join(lines) + "\n")
+    from beliefsim.viz.plots import label_of, render_all, write_figures
+
+    write_figures(render_all([(label_of(r), r) for _, r, _ in results]), root / "figures")
+    print("\n".join(lines[2:]))
+    return root

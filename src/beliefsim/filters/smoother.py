@@ -1,0 +1,88 @@
+"""Rauch-Tung-Striebel smoothing of a run record (KF, EKF; the unscented RTS for the UKF).
+
+Over the beliefs at the end of each step, k = K-1 down to 0:
+
+    C_k   = D_{k+1} (P-_{k+1})^+            D_{k+1} = Cov(x_k, x_{k+1} | z_1..k)
+    m^s_k = m_k + C_k (m^s_{k+1} (-) m-_{k+1})
+    P^s_k = P_k + C_k (P^s_{k+1} - P-_{k+1}) C_k^T
+
+with (P-)^+ the pseudo-inverse (a least-squares solve: the first priors of the
+seed scenarios are singular, P_0 = 0) and (-) the model's residual (heading
+wrapped). D = P_k F^T for the KF and EKF (F = df/dx at m_k); for the UKF it is the
+sigma-point cross-covariance of the augmented prediction. The smoothed mean and
+covariance go in smoothed.csv beside steps.csv (steps.csv stays the SPEC's).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from beliefsim.errors import ModelError
+from beliefsim.filters.base import Array
+from beliefsim.gaussian import noise_factor, psd_sqrt
+from beliefsim.record.model import PREDICT, RunRecord
+
+SMOOTHABLE = ("kf", "ekf", "ukf")
+
+
+def _cross_linear(motion, m: Array, P: Array, u: Array) -> Array:  # type: ignore[no-untyped-def]
+    F = motion.F_x(m, u)
+    out: Array = P @ F.T
+    return out
+
+
+def _cross_unscented(motion, m: Array, P: Array, u: Array, params: dict[str, float]) -> Array:  # type: ignore[no-untyped-def]
+    from beliefsim.filters.ukf import sigma_points, sigma_weights
+
+    n, nw = motion.n, motion.nw
+    L = n + nw
+    Wm, Wc, gamma = sigma_weights(L, params["alpha"], params["beta"], params["kappa"])
+    S = np.zeros((L, L))
+    S[:n, :n] = psd_sqrt(P)
+    S[n:, n:] = noise_factor(motion.noise_cov)
+    X = sigma_points(np.concatenate([m, np.zeros(nw)]), S, gamma)
+    Y = motion.f(X[:, :n], u, X[:, n:])
+    ref = Y[0]
+    y_mean = ref + Wm @ motion.residual(Y, np.broadcast_to(ref, Y.shape).copy())
+    dy = motion.residual(Y, np.broadcast_to(y_mean, Y.shape).copy())
+    dx = motion.residual(X[:, :n], np.broadcast_to(m, (len(X), n)).copy())
+    out: Array = (dx.T * Wc) @ dy
+    return out
+
+
+def rts(record: RunRecord) -> tuple[Array, Array]:
+    """Smoothed means (K + 1, n) and covariances (K + 1, n, n) at the end of each step."""
+    sc = record.scenario
+    kind = sc.filter.type
+    if kind not in SMOOTHABLE:
+        raise ModelError(
+            f"--smooth: expected filter.type one of {', '.join(SMOOTHABLE)}, got {kind!r}"
+        )
+    motion = sc.filter_motion()
+    ends = record.step_end()
+    pred = np.flatnonzero(record.event == PREDICT)  # the prior of step k is pred[k - 1]
+    K = len(ends) - 1
+    ms = np.empty((K + 1, len(sc.state_names)))
+    Ps = np.empty((K + 1, ms.shape[1], ms.shape[1]))
+    ms[K] = record.mean[ends[K]]
+    Ps[K] = record.cov[ends[K]]
+    params = sc.filter_params
+    for k in range(K - 1, -1, -1):
+        m, P = record.mean[ends[k]], record.cov[ends[k]]
+        mp, Pp = record.mean[pred[k]], record.cov[pred[k]]
+        u = record.u[pred[k]]
+        D = (
+            _cross_unscented(motion, m, P, u, params)
+            if kind == "ukf"
+            else _cross_linear(motion, m, P, u)
+        )
+        C = np.linalg.lstsq(Pp, D.T, rcond=1e-12)[0].T  # D Pp^+ (Pp symmetric)
+        dm = motion.residual(ms[k + 1][None, :], mp[None, :])[0]
+        mk = m + C @ dm
+        for i, a in enumerate(motion.angular):
+            if a:
+                mk[i] = (mk[i] + np.pi) % (2 * np.pi) - np.pi
+        ms[k] = mk
+        Pk = P + C @ (Ps[k + 1] - Pp) @ C.T
+        Ps[k] = 0.5 * (Pk + Pk.T)
+    return ms, Ps
