@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from beliefsim.engine import entries as en
 from beliefsim.engine.batch import run_chunk
@@ -110,3 +112,18 @@ def test_cholesky_flags_what_is_not_positive_definite() -> None:
     assert all(np.isfinite(v).all() for row in L for v in row)
     _, ok = en.ldl_quadratic(_entries(S), [np.ones(3), np.ones(3)], 1e-12)
     np.testing.assert_array_equal(ok, [True, False, False])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.integers(0, 2**64 - 1), min_size=1, max_size=8), st.integers(0, 6))
+def test_vectorised_seeding_equals_numpy(seeds: list[int], child: int) -> None:
+    # the engine's streams are numpy's SeedSequence(seed).spawn(...)[child] -> PCG64, exactly
+    from beliefsim.engine.seeding import StreamFactory, pcg64_states
+
+    states = pcg64_states(np.array(seeds, dtype=np.uint64), child)
+    factory = StreamFactory()
+    for s, state in zip(seeds, states, strict=True):
+        ref = np.random.PCG64(np.random.SeedSequence(s).spawn(child + 1)[child])
+        assert (ref.state["state"]["state"], ref.state["state"]["inc"]) == state
+        a = factory.use(state).standard_normal(7)
+        np.testing.assert_array_equal(a, np.random.Generator(ref).standard_normal(7))

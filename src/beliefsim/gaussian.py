@@ -10,7 +10,6 @@ from functools import cache
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dposv
 
 Array = NDArray[np.float64]
 
@@ -73,21 +72,71 @@ def kalman_gain(
 ) -> tuple[Array, float]:
     """K = P H^T S^-1 and NIS nu^T S^-1 nu, from one Cholesky solve (never an explicit inverse).
 
-    LAPACK's dposv factors S = L L^T and solves S X = [H P | nu] in one call.
-    Raises ``np.linalg.LinAlgError`` when S is not positive definite. The NIS is
-    NaN when nu is None. ``HP``, when given, is H @ P already computed by the caller.
+    S = L L^T is factored and S X = [H P | nu] solved by forward and back
+    substitution, in Python floats: for the m <= 3 of a robot's sensors that is
+    cheaper than any LAPACK call from Python (and keeps scipy.linalg, slow to
+    import, off the one-run path). Raises ``np.linalg.LinAlgError`` when S is not
+    positive definite. The NIS is NaN when nu is None. ``HP``, when given, is
+    H @ P already computed by the caller.
     """
     if HP is None:
         HP = H.dot(P)
-    m = HP.shape[0]
-    rhs = np.empty((m, HP.shape[1] + 1))
-    rhs[:, :-1] = HP
-    rhs[:, -1] = 0.0 if nu is None else nu
-    _, X, info = dposv(S, rhs, lower=1)
-    if info != 0:
+    Sl = S.tolist()
+    m = len(Sl)
+    if m == 2:  # the seed's sensors: the same substitution, written out
+        return _gain2(Sl, HP.tolist(), None if nu is None else nu.tolist())
+    L = [[0.0] * m for _ in range(m)]
+    for j in range(m):
+        d = Sl[j][j] - sum(L[j][k] * L[j][k] for k in range(j))
+        if not d > 0.0:
+            raise np.linalg.LinAlgError("innovation covariance S is not positive definite")
+        ljj = math.sqrt(d)
+        L[j][j] = ljj
+        for i in range(j + 1, m):
+            L[i][j] = (Sl[i][j] - sum(L[i][k] * L[j][k] for k in range(j))) / ljj
+    cols = [list(c) for c in zip(*HP.tolist(), strict=True)]  # the columns of H P
+    if nu is not None:
+        cols.append(nu.tolist())
+    out = []
+    for b in cols:  # S x = b: L y = b, then L^T x = y
+        y = [0.0] * m
+        for i in range(m):
+            y[i] = (b[i] - sum(L[i][k] * y[k] for k in range(i))) / L[i][i]
+        x = [0.0] * m
+        for i in reversed(range(m)):
+            x[i] = (y[i] - sum(L[k][i] * x[k] for k in range(i + 1, m))) / L[i][i]
+        out.append(x)
+    nis = math.nan
+    if nu is not None:
+        xn = out.pop()
+        nis = sum(a * b for a, b in zip(cols[-1], xn, strict=True))
+    return np.array(out), nis
+
+
+def _gain2(
+    S: list[list[float]], HP: list[list[float]], nu: list[float] | None
+) -> tuple[Array, float]:
+    a, b = S[0]
+    c = S[1][1]
+    if not a > 0.0:
         raise np.linalg.LinAlgError("innovation covariance S is not positive definite")
-    nis = math.nan if nu is None else float(rhs[:, -1].dot(X[:, -1]))
-    return X[:, :-1].T, nis
+    l00 = math.sqrt(a)
+    l10 = b / l00
+    d = c - l10 * l10
+    if not d > 0.0:
+        raise np.linalg.LinAlgError("innovation covariance S is not positive definite")
+    l11 = math.sqrt(d)
+    rows = []
+    for b0, b1 in zip(HP[0], HP[1], strict=True):
+        y0 = b0 / l00
+        x1 = (b1 - l10 * y0) / l11 / l11
+        rows.append(((y0 - l10 * x1) / l00, x1))
+    nis = math.nan
+    if nu is not None:
+        y0 = nu[0] / l00
+        y1 = (nu[1] - l10 * y0) / l11
+        nis = y0 * y0 + y1 * y1
+    return np.array(rows), nis
 
 
 def is_positive_definite(S: Array) -> bool:

@@ -9,9 +9,10 @@ so its two-sided 95% band is [chi2.ppf(0.025, N n), chi2.ppf(0.975, N n)] / N.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
 
 Array = NDArray[np.float64]
 
@@ -68,6 +69,8 @@ def chi2_band(dof: int, runs: int = 1, confidence: float = 0.95) -> tuple[float,
     """
     if dof <= 0 or runs <= 0:
         raise ValueError(f"chi2_band: expected positive dof and runs, got {dof}, {runs}")
+    from scipy import stats  # lazily: scipy.stats costs half a second to import
+
     lo_q = (1.0 - confidence) / 2.0
     total = dof * runs
     return (
@@ -79,6 +82,11 @@ def chi2_band(dof: int, runs: int = 1, confidence: float = 0.95) -> tuple[float,
 def ellipse_scale(confidence: float = 0.95, dof: int = 2) -> float:
     """c = chi2.ppf(confidence, dof): the ellipse {p : p^T P^-1 p = c} holds ``confidence``.
 
-    5.991 for 95% in 2D (SPEC, "Covariance ellipses").
+    5.991 for 95% in 2D (SPEC, "Covariance ellipses"). In 2D the chi-square quantile
+    has the closed form -2 ln(1 - confidence); other dimensions ask scipy.
     """
+    if dof == 2:
+        return -2.0 * math.log1p(-confidence)
+    from scipy import stats
+
     return float(stats.chi2.ppf(confidence, dof))

@@ -25,11 +25,11 @@ from numpy.typing import NDArray
 from beliefsim.analysis.metrics import PIVOT_RTOL
 from beliefsim.angles import wrap
 from beliefsim.engine import entries as en
+from beliefsim.engine.seeding import StreamFactory, pcg64_states
 from beliefsim.errors import ModelError
 from beliefsim.gaussian import noise_factor
 from beliefsim.models.base import MeasurementModel
 from beliefsim.scenarios.schema import Scenario
-from beliefsim.sim.streams import make_streams
 from beliefsim.sim.truth import schedule
 
 Array = NDArray[np.float64]
@@ -114,7 +114,28 @@ class TruthChunk:
     steps: tuple[NDArray[np.int64], ...]
 
 
-def draw_chunk(scenario: Scenario, seeds: NDArray[np.uint64]) -> Draws:
+class Workspace:
+    """Large work arrays reused from chunk to chunk (a fresh 100 MB array costs more in
+    page faults than filling it). One per process; arrays handed out stay valid until
+    the same name is asked for again."""
+
+    def __init__(self) -> None:
+        self._arrays: dict[str, Array] = {}
+
+    def get(self, name: str, shape: tuple[int, ...]) -> Array:
+        a = self._arrays.get(name)
+        if a is None or a.shape != shape:
+            a = np.empty(shape)
+            self._arrays[name] = a
+        return a
+
+
+_WORKSPACE = Workspace()
+
+
+def draw_chunk(
+    scenario: Scenario, seeds: NDArray[np.uint64], work: Workspace | None = None
+) -> Draws:
     """Each run's normals from its own streams, in the one-run path's order and shapes.
 
     Drawn BLOCK runs at a time into a reused staging buffer, then copied
@@ -127,21 +148,26 @@ def draw_chunk(scenario: Scenario, seeds: NDArray[np.uint64]) -> Draws:
     sensors = scenario.truth_sensors()
     S = len(sensors)
     counts = [len(schedule(K, s.every)) for s in scenario.sensors]
-    e0 = np.empty((n, N))
-    w = np.empty((K, nw, N))
-    z = [np.empty((c, s.m, N)) for c, s in zip(counts, sensors, strict=True)]
+    new = work.get if work is not None else (lambda _name, shape: np.empty(shape))
+    e0 = new("e0", (n, N))
+    w = new("w", (K, nw, N))
+    z = [new(f"z{j}", (c, s.m, N)) for j, (c, s) in enumerate(zip(counts, sensors, strict=True))]
     stage_w = np.empty((min(N, BLOCK), K, nw))
     stage_z = [np.empty((min(N, BLOCK), c, s.m)) for c, s in zip(counts, sensors, strict=True)]
     stage_0 = np.empty((min(N, BLOCK), n))
-    seed_list = seeds.tolist()
+    # the streams of make_streams(seed, S): children 0 process, 2 initial, 3 + j sensors
+    factory = StreamFactory()
     for r0 in range(0, N, BLOCK):
         r1 = min(N, r0 + BLOCK)
-        for r in range(r0, r1):
-            st = make_streams(int(seed_list[r]), S)
-            st.initial.standard_normal(out=stage_0[r - r0])
-            st.process.standard_normal(out=stage_w[r - r0])
+        block = seeds[r0:r1]
+        process = pcg64_states(block, 0)
+        initial = pcg64_states(block, 2)
+        sensor_states = [pcg64_states(block, 3 + j) for j in range(S)]
+        for r in range(r1 - r0):
+            factory.use(initial[r]).standard_normal(out=stage_0[r])
+            factory.use(process[r]).standard_normal(out=stage_w[r])
             for j in range(S):
-                st.sensors[j].standard_normal(out=stage_z[j][r - r0])
+                factory.use(sensor_states[j][r]).standard_normal(out=stage_z[j][r])
         b = r1 - r0
         e0[:, r0:r1] = stage_0[:b].T
         _into_time_major(stage_w[:b], w[..., r0:r1])
@@ -150,7 +176,7 @@ def draw_chunk(scenario: Scenario, seeds: NDArray[np.uint64]) -> Draws:
     return Draws(e0=e0, w=w, z=tuple(z))
 
 
-def simulate_chunk(scenario: Scenario, draws: Draws) -> TruthChunk:
+def simulate_chunk(scenario: Scenario, draws: Draws, work: Workspace | None = None) -> TruthChunk:
     """Truth and measurements of a chunk (sim.truth for many runs at once)."""
     K = scenario.steps
     motion = scenario.truth_motion()
@@ -159,7 +185,7 @@ def simulate_chunk(scenario: Scenario, draws: Draws) -> TruthChunk:
     L0 = en.const_mat(noise_factor(np.array(scenario.initial_cov)))
     Lw = en.const_mat(noise_factor(motion.noise_cov))
     u = (float(scenario.control[0]), float(scenario.control[1]))
-    X = np.empty((K + 1, n, N))
+    X = work.get("x", (K + 1, n, N)) if work is not None else np.empty((K + 1, n, N))
     # x_0 = state + L0 e (one-run: state + L0 @ e)
     x: en.Vec = [
         en.add(float(m0), en.dot(L0[i], list(draws.e0)))
@@ -172,12 +198,13 @@ def simulate_chunk(scenario: Scenario, draws: Draws) -> TruthChunk:
         x = motion.f_entries(x, u, w)
         for i in range(n):
             X[k, i] = x[i]
-    zs = []
+    zs: list[Array] = []
     steps = []
     for spec, model, e in zip(scenario.sensors, scenario.truth_sensors(), draws.z, strict=True):
         ks = schedule(K, spec.every)
         Lz = en.const_mat(noise_factor(model.noise_cov))
-        Z = np.empty((len(ks), model.m, N))
+        shape = (len(ks), model.m, N)
+        Z = work.get(f"zt{len(zs)}", shape) if work is not None else np.empty(shape)
         for i, k in enumerate(ks.tolist()):
             noise = en.matvec(Lz, list(e[i]))
             z = [en.add(h, v) for h, v in zip(model.h_entries(list(X[k])), noise, strict=True)]
@@ -193,7 +220,7 @@ def run_chunk(
 ) -> ChunkStats:
     """Simulate and filter the runs with ``seeds`` (one per run), all at once."""
     check_batchable(scenario)
-    truth = simulate_chunk(scenario, draw_chunk(scenario, seeds))
+    truth = simulate_chunk(scenario, draw_chunk(scenario, seeds, _WORKSPACE), _WORKSPACE)
     return filter_chunk(scenario, truth, seeds, first_run, keep)
 
 
