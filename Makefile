@@ -20,11 +20,11 @@ $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
 	touch $@ $(VENV)/.installed
 
 $(VENV)/.installed-bench: pyproject.toml $(VENV)/.installed
-	$(BIN)/python -m pip install --quiet -e '.[bench]'
+	$(BIN)/python -m pip install --quiet -e '.[bench,fast]'
 	touch $@
 
 $(VENV)/.installed-demo: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[viz,video]'
+	$(BIN)/python -m pip install --quiet -e '.[viz,video,fast]'
 	touch $@ $(VENV)/.installed
 
 # The seed experiments, seen and judged: records, figures, GIFs, reports, a Monte Carlo
@@ -69,6 +69,7 @@ test: lint typecheck xvfb unit
 
 bench: $(VENV)/.installed-bench
 	$(BIN)/python bench/bench_filter_step.py
+	$(BIN)/python bench/bench_engine.py
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .mypy_cache .ruff_cache

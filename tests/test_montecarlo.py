@@ -135,3 +135,42 @@ def test_dask_without_the_extra_says_how_to_install(cli, tmp_path: Path) -> None
         assert not (tmp_path / "d").exists()
     else:
         pytest.skip("dask.distributed is installed: the message is not reachable")
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [
+        ("q1", []),
+        ("q2a", ["steps=300"]),
+        ("q2b", ["filter.process_noise_scale=0.3"]),
+        ("q2b", ["initial.state=[10.0, 10.0, 0.0]", "control.u_r=0.0", "control.u_l=0.0",
+                 "steps=80"]),
+    ],
+)  # fmt: skip
+def test_the_compiled_path_equals_the_numpy_reference(name: str, overrides: list[str]) -> None:
+    pytest.importorskip("numba")
+    sc = load(name, overrides)
+    fast = monte_carlo(sc, 1500, 3, engine="numba")
+    ref = monte_carlo(sc, 1500, 3, engine="numpy")
+    assert fast.engine == "numba" and ref.engine == "numpy"
+    for key, a in ref.arrays.items():
+        b = fast.arrays[key]
+        if a.dtype.kind in "iu":
+            np.testing.assert_array_equal(b, a, err_msg=key)
+        else:
+            np.testing.assert_allclose(b, a, rtol=1e-10, atol=1e-12, err_msg=key)
+    assert fast.verdict["verdict"] == ref.verdict["verdict"]
+    # and it is reproducible to the byte, whatever the chunking
+    assert npz_bytes(monte_carlo(sc, 1500, 3, engine="numba", chunk=1024).arrays) == npz_bytes(
+        fast.arrays
+    )
+
+
+def test_auto_falls_back_to_numpy_without_numba(monkeypatch) -> None:
+    from beliefsim.engine import fast
+
+    monkeypatch.setattr(fast, "available", lambda: False)
+    assert monte_carlo(load("q1", ["steps=40"]), 10, 0).engine == "numpy"
+    with pytest.raises(MonteCarloError, match=r"beliefsim\[fast\]"):
+        monte_carlo(load("q1", ["steps=40"]), 10, 0, engine="numba")
+    assert monte_carlo(load("q2a", ["steps=40", "filter.type=ukf"]), 3, 0).engine == "one-run"

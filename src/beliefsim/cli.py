@@ -126,6 +126,11 @@ def _build_parser() -> argparse.ArgumentParser:
     mc.add_argument(
         "--keep-runs", action="store_true", help="also keep every run's NEES/NIS per step"
     )
+    mc.add_argument(
+        "--engine",
+        default="auto",
+        help="auto (default: compiled when numba is installed), numba or numpy",
+    )
     mc.add_argument("--quiet", action="store_true", help="no progress bar")
 
     pl = sub.add_parser(
@@ -442,6 +447,7 @@ def _mc_one(scenario: object, args: argparse.Namespace, out: str) -> dict[str, A
             dask=args.dask,
             keep_runs=args.keep_runs,
             on_chunk=bar.advance,
+            engine=args.engine,
         )
     path = write_mc(result, out)
     s = result.summary()

@@ -105,6 +105,7 @@ class MonteCarloResult:
     runs: int
     arrays: dict[str, Array]
     verdict: dict[str, Any]
+    engine: str = "numpy"
 
     def summary(self) -> dict[str, Any]:
         """The summary.json document."""
@@ -118,6 +119,7 @@ class MonteCarloResult:
             "seed": self.seed,
             "runs": self.runs,
             "filter": sc.filter.type,
+            "engine": self.engine,
             "steps": sc.steps,
             "updates": len(a["update_k"]),
             "nees_dof": len(sc.state_names),
@@ -193,9 +195,52 @@ def _chunks(runs: int, chunk: int) -> Iterator[tuple[int, int]]:
         yield r0, min(runs, r0 + chunk)
 
 
-def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool]) -> ChunkStats:
-    scenario, seeds, first, keep = args
-    if scenario.filter.type in BATCH_FILTERS:
+ENGINES = ("auto", "numba", "numpy")
+
+
+def resolve_engine(engine: str, scenario: Scenario, keep_runs: bool = False) -> str:
+    """Which path runs: "numba" (compiled), "numpy" (batched) or "one-run" (UKF, PF)."""
+    from beliefsim.engine import fast
+
+    if engine not in ENGINES:
+        raise MonteCarloError(f"--engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
+    if scenario.filter.type not in BATCH_FILTERS:
+        return "one-run"
+    if engine == "numba":
+        if not fast.available():
+            raise MonteCarloError("--engine numba: needs numba: pip install 'beliefsim[fast]'")
+        if not fast.supports(scenario) or keep_runs:
+            raise MonteCarloError(
+                "--engine numba: runs KF/EKF with one linear or range/bearing sensor and no "
+                "--keep-runs; use --engine numpy"
+            )
+        return "numba"
+    if engine == "auto" and fast.available() and fast.supports(scenario) and not keep_runs:
+        return "numba"
+    return "numpy"
+
+
+def _worker_init(threads: int) -> None:
+    import os
+
+    os.environ["NUMBA_NUM_THREADS"] = str(threads)
+
+
+def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> ChunkStats:
+    scenario, seeds, first, keep, engine = args
+    if engine == "numba":
+        from beliefsim.engine.batch import _WORKSPACE, draw_chunk
+        from beliefsim.engine.fast import filter_chunk_fast
+
+        stats: ChunkStats = filter_chunk_fast(
+            scenario,
+            draw_chunk(scenario, seeds, _WORKSPACE, layout="run"),
+            seeds,
+            first,
+            _WORKSPACE,
+        )
+        return stats
+    if engine == "numpy":
         return run_chunk(scenario, seeds, first, keep)
     return run_chunk_onerun(scenario, seeds, first, keep)  # UKF, PF: run by run
 
@@ -210,6 +255,7 @@ def monte_carlo(
     dask: str | None = None,
     keep_runs: bool = False,
     on_chunk: Callable[[int], None] | None = None,
+    engine: str = "auto",
 ) -> MonteCarloResult:
     """Run ``runs`` seeded runs of ``scenario`` and return their statistics."""
     if isinstance(runs, bool) or not isinstance(runs, int) or runs <= 0:
@@ -218,6 +264,7 @@ def monte_carlo(
         raise MonteCarloError(f"--chunk: expected a positive multiple of {BLOCK}, got {chunk}")
     if workers <= 0:
         raise MonteCarloError(f"--workers: expected a positive integer, got {workers}")
+    path = resolve_engine(engine, scenario, keep_runs)
     seeds = run_seeds(seed, runs)
     K = scenario.steps
     steps_of = [schedule(K, s.every) for s in scenario.sensors]
@@ -231,7 +278,7 @@ def monte_carlo(
         "run_skipped": [],
     }
     kept: dict[str, list[Array]] = {}
-    jobs = [(scenario, seeds[a:b], a, keep_runs) for a, b in _chunks(runs, chunk)]
+    jobs = [(scenario, seeds[a:b], a, keep_runs, path) for a, b in _chunks(runs, chunk)]
     pending: dict[int, ChunkStats] = {}
     next_first = 0
 
@@ -252,9 +299,19 @@ def monte_carlo(
     if dask is not None:
         _run_dask(dask, jobs, take)
     elif workers > 1 and len(jobs) > 1:
+        import multiprocessing
+        import os
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        # spawn, not fork: a forked child of a process that ran the compiled kernel's
+        # thread pool can hang or die; each worker gets its share of the cores
+        threads = max(1, (os.cpu_count() or 1) // workers)
+        with ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_worker_init,
+            initargs=(threads,),
+        ) as pool:
             futures = [pool.submit(_chunk_job, j) for j in jobs]
             for f in as_completed(futures):
                 take(f.result())
@@ -264,12 +321,14 @@ def monte_carlo(
 
     arrays = _arrays(scenario, seeds, totals, steps_of, per_run, kept)
     verdict = verdict_of(arrays["run_mean_nees"], len(scenario.state_names))
-    return MonteCarloResult(scenario=scenario, seed=seed, runs=runs, arrays=arrays, verdict=verdict)
+    return MonteCarloResult(
+        scenario=scenario, seed=seed, runs=runs, arrays=arrays, verdict=verdict, engine=path
+    )
 
 
 def _run_dask(
     address: str,
-    jobs: list[tuple[Scenario, NDArray[np.uint64], int, bool]],
+    jobs: list[tuple[Scenario, NDArray[np.uint64], int, bool, str]],
     take: Callable[[ChunkStats], None],
 ) -> None:
     try:

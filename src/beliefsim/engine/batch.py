@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -134,7 +135,10 @@ _WORKSPACE = Workspace()
 
 
 def draw_chunk(
-    scenario: Scenario, seeds: NDArray[np.uint64], work: Workspace | None = None
+    scenario: Scenario,
+    seeds: NDArray[np.uint64],
+    work: Workspace | None = None,
+    layout: str = "time",
 ) -> Draws:
     """Each run's normals from its own streams, in the one-run path's order and shapes.
 
@@ -149,6 +153,8 @@ def draw_chunk(
     S = len(sensors)
     counts = [len(schedule(K, s.every)) for s in scenario.sensors]
     new = work.get if work is not None else (lambda _name, shape: np.empty(shape))
+    if layout == "run":  # run-major (N, T, c): what a per-run compiled loop reads best
+        return _draw_run_major(scenario, seeds, new, counts)
     e0 = new("e0", (n, N))
     w = new("w", (K, nw, N))
     z = [new(f"z{j}", (c, s.m, N)) for j, (c, s) in enumerate(zip(counts, sensors, strict=True))]
@@ -173,6 +179,31 @@ def draw_chunk(
         _into_time_major(stage_w[:b], w[..., r0:r1])
         for j in range(S):
             _into_time_major(stage_z[j][:b], z[j][..., r0:r1])
+    return Draws(e0=e0, w=w, z=tuple(z))
+
+
+def _draw_run_major(
+    scenario: Scenario, seeds: NDArray[np.uint64], new: Any, counts: list[int]
+) -> Draws:
+    """Draws with each run's block contiguous: e0 (N, n), w (N, K, nw), z[j] (N, M_j, m)."""
+    N = len(seeds)
+    motion = scenario.truth_motion()
+    sensors = scenario.truth_sensors()
+    S = len(sensors)
+    e0 = new("r_e0", (N, motion.n))
+    w = new("r_w", (N, scenario.steps, motion.nw))
+    z = [new(f"r_z{j}", (N, c, s.m)) for j, (c, s) in enumerate(zip(counts, sensors, strict=True))]
+    factory = StreamFactory()
+    for r0 in range(0, N, BLOCK):
+        block = seeds[r0 : r0 + BLOCK]
+        process = pcg64_states(block, 0)
+        initial = pcg64_states(block, 2)
+        sensor_states = [pcg64_states(block, 3 + j) for j in range(S)]
+        for i in range(len(block)):
+            factory.use(initial[i]).standard_normal(out=e0[r0 + i])
+            factory.use(process[i]).standard_normal(out=w[r0 + i])
+            for j in range(S):
+                factory.use(sensor_states[j][i]).standard_normal(out=z[j][r0 + i])
     return Draws(e0=e0, w=w, z=tuple(z))
 
 
@@ -387,6 +418,28 @@ def run_chunk_onerun(
             kept["mean"][r] = rec.mean[ends]
             kept["cov"][r] = rec.cov[ends]
             kept["truth"][r] = rec.truth[ends]
+    if keep:
+        kept["nees"] = nees
+        kept["nis"] = nis
+    return stats_from_runs(seeds, first_run, K, heading, nees, nis, sq_pos, sq_head, kept)
+
+
+def stats_from_runs(
+    seeds: NDArray[np.uint64],
+    first_run: int,
+    K: int,
+    heading: bool,
+    nees: Array,
+    nis: Array,
+    sq_pos: Array,
+    sq_head: Array,
+    kept: dict[str, Array] | None = None,
+) -> ChunkStats:
+    """ChunkStats from per-run arrays: NEES (N, K+1), NIS (N, U), squared errors (N, K+1).
+
+    Block sums over runs with np.add.reduceat (deterministic for a given block).
+    """
+    N = len(seeds)
     good = ~np.isnan(nees)
     nees_z = np.where(good, nees, 0.0)
     gnis = ~np.isnan(nis)
@@ -401,9 +454,6 @@ def run_chunk_onerun(
         out: NDArray[np.int64] = np.add.reduceat(a.astype(np.int64), starts, axis=0)
         return out
 
-    if keep:
-        kept["nees"] = nees
-        kept["nis"] = nis
     with np.errstate(invalid="ignore", divide="ignore"):
         cnt = good[:, 1:].sum(axis=1)
         ncnt = gnis.sum(axis=1)
@@ -423,7 +473,7 @@ def run_chunk_onerun(
             if heading
             else np.full(N, math.nan),
             run_skipped=(~gnis).sum(axis=1),
-            kept=kept,
+            kept=kept or {},
         )
 
 

@@ -1,0 +1,237 @@
+"""The batched Monte Carlo engine: throughput, the whole `mc`, memory and cold start.
+
+Every figure is a ratio against a baseline measured in this same run:
+
+1. Filtering throughput (truth and measurements given, filter steps per second):
+   one chunk's truth is simulated once and filtered repeatedly (`filter_chunk`).
+2. The floor: drawing the same number of normals in bulk from one generator, plus
+   the sin/cos of two angles per step (truth and filter), for N runs.
+3. The whole Monte Carlo (`monte_carlo`: draws from every run's own streams,
+   simulation, filtering, statistics) against a plain script doing the same work
+   the way a filterpy user would (numpy simulation step by step, filterpy's
+   KalmanFilter / ExtendedKalmanFilter), timed on a few runs and scaled to N.
+4. Peak memory of `beliefsim mc q2b --runs N` (a child process's max RSS).
+5. Cold start of `beliefsim run q1` against `python -c "import numpy"`.
+
+Run with `make bench` (or `python bench/bench_engine.py --runs 100000`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from beliefsim.analysis.montecarlo import monte_carlo
+from beliefsim.engine.batch import draw_chunk, filter_chunk, simulate_chunk
+from beliefsim.scenarios import load
+from beliefsim.sim.truth import schedule
+
+
+def filtering_rate_numba(name: str, runs: int, chunk: int) -> float | None:
+    """The compiled kernel (truth + filter fused: its truth costs a few % of the total)."""
+    from beliefsim.engine import fast
+
+    if not fast.available():
+        return None
+    sc = load(name)
+    seeds = np.arange(chunk, dtype=np.uint64)
+    d = draw_chunk(sc, seeds, layout="run")
+    fast.filter_chunk_fast(sc, d, seeds)  # compile / load the cache
+    reps = max(1, runs // chunk)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        fast.filter_chunk_fast(sc, d, seeds)
+    return reps * chunk * sc.steps / (time.perf_counter() - t0)
+
+
+def filtering_rate(name: str, runs: int, chunk: int) -> float:
+    sc = load(name)
+    seeds = np.arange(chunk, dtype=np.uint64)
+    truth = simulate_chunk(sc, draw_chunk(sc, seeds))
+    reps = max(1, runs // chunk)
+    filter_chunk(sc, truth, seeds)  # warm-up
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        filter_chunk(sc, truth, seeds)
+    dt = time.perf_counter() - t0
+    return reps * chunk * sc.steps / dt
+
+
+def floor_seconds(name: str, runs: int) -> float:
+    """Bulk normals for `runs` runs plus 2 sin/cos per step, measured on a slice, scaled."""
+    sc = load(name)
+    K = sc.steps
+    m = sc.truth_motion()
+    per_run = (
+        K * m.nw
+        + m.n
+        + sum(len(schedule(K, s.every)) * len(s.measurement_names) for s in sc.sensors)
+    )
+    g = np.random.default_rng(0)
+    sample = min(runs, 4096)
+    buf = np.empty(per_run * sample)
+    ang = np.random.default_rng(1).uniform(-3, 3, K * sample)
+    t0 = time.perf_counter()
+    g.standard_normal(out=buf)
+    t1 = time.perf_counter()
+    trig = 0.0
+    if "theta" in sc.state_names:
+        for _ in range(2):  # the truth's heading and the filter's
+            np.cos(ang)
+            np.sin(ang)
+        trig = time.perf_counter() - t1
+    return ((t1 - t0) + trig) * runs / sample
+
+
+def filterpy_script(name: str, runs: int) -> float:
+    """Seconds per run of the plain script (simulation + filterpy filter + NEES)."""
+    from filterpy.kalman import ExtendedKalmanFilter, KalmanFilter
+
+    sc = load(name)
+    K, T = sc.steps, sc.dt
+    every = sc.sensors[0].every
+    m = sc.filter_motion()
+    s = sc.filter_sensors()[0]
+    u = np.array(sc.control)
+    t0 = time.perf_counter()
+    for seed in range(runs):
+        rng = np.random.default_rng(seed)
+        if name == "q1":
+            kf = KalmanFilter(dim_x=2, dim_z=2, dim_u=2)
+            kf.F, kf.B, kf.H = np.asarray(m.A), np.asarray(m.B), np.asarray(s.C)
+            kf.Q, kf.R = m.dt**2 * m.noise_cov, s.noise_cov
+            kf.x, kf.P = np.zeros(2), np.zeros((2, 2))
+            x = np.zeros(2)
+            Lw, Lr = np.linalg.cholesky(m.noise_cov), np.linalg.cholesky(s.noise_cov)
+            nees = []
+            for k in range(1, K + 1):
+                x = x + m.B @ u + T * (Lw @ rng.standard_normal(2))
+                kf.predict(u=u)
+                if k % every == 0:
+                    kf.update(np.asarray(s.C) @ x + Lr @ rng.standard_normal(2))
+                e = x - kf.x
+                try:
+                    nees.append(e @ np.linalg.solve(kf.P, e))
+                except np.linalg.LinAlgError:
+                    nees.append(math.nan)
+        else:
+            r, L = m.wheel_radius, m.wheelbase
+            v = r * 0.5 * (u[0] + u[1])
+            om = r / L * (u[0] - u[1])
+            M = np.asarray(s.landmark)
+            ekf = ExtendedKalmanFilter(dim_x=3, dim_z=2)
+            ekf.R = s.noise_cov
+            ekf.x, ekf.P = np.array(sc.initial_state, float), np.zeros((3, 3))
+            x = np.array(sc.initial_state, float)
+            Lw, Lr = np.linalg.cholesky(m.noise_cov), np.linalg.cholesky(s.noise_cov)
+
+            def hx(p, M=M):  # type: ignore[no-untyped-def]
+                d = M - p[:2]
+                return np.array([math.hypot(*d), math.atan2(d[1], d[0]) - p[2]])
+
+            def Hj(p, M=M):  # type: ignore[no-untyped-def]
+                d = M - p[:2]
+                q = d @ d
+                return np.array([[-d[0] / q**0.5, -d[1] / q**0.5, 0], [d[1] / q, -d[0] / q, -1]])
+
+            nees = []
+            for k in range(1, K + 1):
+                w = Lw @ rng.standard_normal(2)
+                th = x[2]
+                vw = v + w[0]
+                x = x + T * np.array([vw * math.cos(th), vw * math.sin(th), om + w[1]])
+                th = ekf.x[2]
+                ekf.F = np.array(
+                    [[1, 0, -T * v * math.sin(th)], [0, 1, T * v * math.cos(th)], [0, 0, 1]]
+                )
+                W = np.array([[T * math.cos(th), 0], [T * math.sin(th), 0], [0, T]])
+                ekf.Q = W @ m.noise_cov @ W.T
+                ekf.x = ekf.x + T * np.array([v * math.cos(th), v * math.sin(th), om])
+                ekf.P = ekf.F @ ekf.P @ ekf.F.T + ekf.Q
+                if k % every == 0:
+                    z = hx(x) + Lr @ rng.standard_normal(2)
+                    ekf.update(z, Hj, hx)
+                e = x - ekf.x
+                try:
+                    nees.append(e @ np.linalg.solve(ekf.P, e))
+                except np.linalg.LinAlgError:
+                    nees.append(math.nan)
+    return (time.perf_counter() - t0) / runs
+
+
+def peak_rss_mib(name: str, runs: int) -> float:
+    with tempfile.TemporaryDirectory() as d:
+        subprocess.run(
+            [sys.executable, "-m", "beliefsim", "mc", name, "--runs", str(runs), "--quiet",
+             "--out", os.path.join(d, "mc")],
+            check=True, stdout=subprocess.DEVNULL,
+        )  # fmt: skip
+    return resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+
+
+def cold_start() -> tuple[float, float]:
+    def best(cmd: list[str]) -> float:
+        t = math.inf
+        for _ in range(5):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+            t = min(t, time.perf_counter() - t0)
+        return t
+
+    with tempfile.TemporaryDirectory() as d:
+        ours = best([sys.executable, "-m", "beliefsim", "run", "q1", "--out", os.path.join(d, "r")])
+    return ours, best([sys.executable, "-c", "import numpy"])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=100_000)
+    ap.add_argument("--chunk", type=int, default=4096)
+    ap.add_argument("--script-runs", type=int, default=10)
+    args = ap.parse_args()
+    N = args.runs
+    print(f"N = {N} runs; numpy {np.__version__}, {os.cpu_count()} CPUs")
+    for name, target, target_fast in (("q1", 40e6, 400e6), ("q2b", 15e6, 80e6)):
+        rate = filtering_rate(name, N, args.chunk)
+        print(f"{name}: filtering (numpy path) {rate / 1e6:8.1f} M steps/s   "
+              f"target {target / 1e6:.0f} M: {rate / target:5.2f}x of it")  # fmt: skip
+        fast_rate = filtering_rate_numba(name, N, args.chunk)
+        if fast_rate is None:
+            print(f"{name}: compiled path: numba not installed (pip install 'beliefsim[fast]')")
+        else:
+            print(f"{name}: filtering (numba, incl. truth) {fast_rate / 1e6:8.1f} M steps/s   "
+                  f"target {target_fast / 1e6:.0f} M: {fast_rate / target_fast:5.2f}x")  # fmt: skip
+    for name in ("q1", "q2b"):
+        sc = load(name)
+        floor = floor_seconds(name, N)
+        per_script = filterpy_script(name, args.script_runs)
+        for engine in ("numpy", "auto"):
+            t0 = time.perf_counter()
+            res = monte_carlo(sc, N, 0, chunk=args.chunk, engine=engine)
+            whole = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            monte_carlo(sc, N, 0, chunk=args.chunk, workers=2, engine=engine)
+            whole2 = time.perf_counter() - t0
+            print(
+                f"{name} [{res.engine}]: mc {whole:6.2f} s (2 workers {whole2:6.2f} s) | floor "
+                f"{floor:6.2f} s -> {whole / floor:4.2f}x floor (2 workers {whole2 / floor:4.2f}x)"
+                f" | filterpy script {per_script * 1e3:6.2f} ms/run -> "
+                f"{per_script * N / whole:7.1f}x faster (2 workers {per_script * N / whole2:7.1f}x)"
+            )
+    rss = peak_rss_mib("q2b", N)
+    print(f"q2b: peak memory of `beliefsim mc q2b --runs {N}`: {rss:.0f} MiB (target < 1024)")
+    ours, numpy_t = cold_start()
+    print(f"cold start: beliefsim run q1 {ours:.3f} s, import numpy {numpy_t:.3f} s -> "
+          f"{ours / numpy_t:.2f}x (target <= 2x)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
