@@ -59,6 +59,101 @@ def _compile() -> Any:
     return _KERNEL
 
 
+def is_lti(scenario: Scenario) -> bool:
+    """A linear motion model and linear sensors: the covariance does not depend on the data."""
+    return scenario.motion.type == "linear" and all(s.type == "linear" for s in scenario.sensors)
+
+
+def lti_sequence(scenario: Scenario) -> tuple[Array, Array, Array, Array, NDArray[np.bool_]]:
+    """The data-independent KF quantities of an LTI scenario, computed once.
+
+    Per update u: the gain K_u (U, n, m) and S_u^-1 (U, m, m); per step end k: P_k^-1
+    (K+1, n, n) and whether NEES is defined there (the pivot rule of the metrics).
+    """
+    from beliefsim.engine import entries as en
+
+    sc = scenario
+    m_ = sc.filter_motion()
+    s_ = sc.filter_sensors()[0]
+    A = np.asarray(m_.A)  # type: ignore[attr-defined]
+    Q = np.asarray(m_.Q_step)  # type: ignore[attr-defined]
+    C, R = np.asarray(s_.C), np.asarray(s_.noise_cov)  # type: ignore[attr-defined]
+    n = A.shape[0]
+    every = sc.sensors[0].every
+    P = np.array(sc.initial_cov, dtype=np.float64)
+    gains, sinv, pinv, ok = [], [], [np.zeros((n, n))], [False]
+    for k in range(1, sc.steps + 1):
+        P = A @ P @ A.T + Q
+        P = 0.5 * (P + P.T)
+        if k % every == 0:
+            S = C @ P @ C.T + R
+            S = 0.5 * (S + S.T)
+            Kg = np.linalg.solve(S, C @ P).T
+            IKH = np.eye(n) - Kg @ C
+            P = IKH @ P @ IKH.T + Kg @ R @ Kg.T
+            P = 0.5 * (P + P.T)
+            gains.append(Kg)
+            sinv.append(np.linalg.inv(S))
+        _, good = en.ldl_quadratic(en.const_mat(P), [0.0] * n, PIVOT_RTOL)
+        ok.append(bool(good))
+        pinv.append(np.linalg.inv(P) if good else np.zeros((n, n)))
+    pinv[0] = np.zeros((n, n))
+    _, good0 = en.ldl_quadratic(en.const_mat(np.array(sc.initial_cov)), [0.0] * n, PIVOT_RTOL)
+    if good0:
+        pinv[0] = np.linalg.inv(np.array(sc.initial_cov))
+        ok[0] = True
+    m = C.shape[0]
+    return (
+        np.array(gains).reshape(-1, n, m),
+        np.array(sinv).reshape(-1, m, m),
+        np.array(pinv),
+        np.array(ok),
+        np.array(A @ np.zeros(n)),
+    )
+
+
+def filter_chunk_lti(
+    scenario: Scenario,
+    draws: Draws,
+    seeds: NDArray[np.uint64],
+    first_run: int = 0,
+    work: Workspace | None = None,
+) -> ChunkStats:
+    """ChunkStats of an LTI chunk: only the means move per run; the rest computed once."""
+    from beliefsim.engine._kernel import kernel_lti
+
+    sc = scenario
+    K = sc.steps
+    N = len(seeds)
+    key = (sc.filter, sc.motion, sc.sensors, sc.steps, sc.dt, sc.initial_cov)
+    if _LTI_CACHE.get("key") != key:
+        _LTI_CACHE["key"] = key
+        _LTI_CACHE["seq"] = lti_sequence(sc)
+    Kg, Sinv, Pinv, ok, _ = _LTI_CACHE["seq"]
+    tm = sc.truth_motion()
+    ts = sc.truth_sensors()[0]
+    if not np.array_equal(tm.A, sc.filter_motion().A):  # type: ignore[attr-defined]
+        raise ValueError("fast path: the filter's A must be the truth's")
+    U = len(schedule(K, sc.sensors[0].every))
+    acc = _Acc(N, K, U)
+
+    def f64(a: Any) -> Array:
+        return np.array(a, dtype=np.float64, order="C")
+
+    Bu = f64(np.asarray(tm.B) @ np.asarray(sc.control, dtype=np.float64))  # type: ignore[attr-defined]
+    kernel_lti(
+        K, sc.sensors[0].every, float(sc.dt), f64(tm.A), Bu,  # type: ignore[attr-defined]
+        f64(noise_factor(tm.noise_cov)), f64(ts.C), f64(noise_factor(ts.noise_cov)),  # type: ignore[attr-defined]
+        f64(sc.initial_state), f64(noise_factor(np.array(sc.initial_cov))),
+        draws.e0, draws.w, draws.z[0], f64(Kg), f64(Sinv), f64(Pinv), np.array(ok),
+        *acc.args(),
+    )  # fmt: skip
+    return acc.stats(seeds, first_run, K, False)
+
+
+_LTI_CACHE: dict[str, Any] = {}
+
+
 def filter_chunk_fast(
     scenario: Scenario,
     draws: Draws,
@@ -67,6 +162,8 @@ def filter_chunk_fast(
     work: Workspace | None = None,
 ) -> Any:
     """The ChunkStats of a chunk from the compiled kernel (truth simulated inside)."""
+    if is_lti(scenario):
+        return filter_chunk_lti(scenario, draws, seeds, first_run, work)
     kernel = _compile()
     sc = scenario
     K = sc.steps
@@ -100,11 +197,7 @@ def filter_chunk_fast(
     )
     C = np.asarray(getattr(ts, "C", np.zeros((m, n))), dtype=np.float64)
     landmark = np.asarray(getattr(ts, "landmark", np.zeros(2)), dtype=np.float64)
-    new = work.get if work is not None else (lambda _name, shape: np.empty(shape))
-    nees = new("fast_nees", (N, K + 1))
-    nis = new("fast_nis", (N, U))
-    sqp = new("fast_sqp", (N, K + 1))
-    sqh = new("fast_sqh", (N, K + 1))
+    acc = _Acc(N, K, U)
 
     def f64(a: Any) -> Array:  # one signature: fresh, writable, C-contiguous float64
         return np.array(a, dtype=np.float64, order="C")
@@ -115,46 +208,42 @@ def filter_chunk_fast(
         f64(noise_factor(tm.noise_cov)), f64(fm.noise_cov), f64(Q), f64(C), f64(landmark),
         f64(noise_factor(ts.noise_cov)), f64(fs.noise_cov),
         f64(sc.initial_state), f64(noise_factor(np.array(sc.initial_cov))),
-        f64(sc.initial_cov), draws.e0, draws.w, draws.z[0], nees, nis, sqp, sqh, PIVOT_RTOL,
+        f64(sc.initial_cov), draws.e0, draws.w, draws.z[0], *acc.args(), PIVOT_RTOL,
     )  # fmt: skip
-    return _stats(seeds, first_run, K, motion_kind == 1, nees, nis, sqp, sqh)
+    return acc.stats(seeds, first_run, K, motion_kind == 1)
 
 
-def _stats(
-    seeds: NDArray[np.uint64],
-    first_run: int,
-    K: int,
-    heading: bool,
-    nees: Array,
-    nis: Array,
-    sqp: Array,
-    sqh: Array,
-) -> ChunkStats:
-    """stats_from_runs, with its reductions compiled (same definitions, NaN skipped)."""
-    from beliefsim.engine._kernel import block_sums, row_sums
+class _Acc:
+    """What the kernels accumulate: per block and step, per block and update, per run."""
 
-    nees_sum, nees_count = block_sums(nees, BLOCK)
-    nis_sum, nis_count = block_sums(nis, BLOCK)
-    sqp_sum, _ = block_sums(sqp, BLOCK)
-    sqh_sum, _ = block_sums(sqh, BLOCK)
-    rn, rc = row_sums(nees, 1)
-    sn, sc_ = row_sums(nis, 0)
-    pp, _ = row_sums(sqp, 1)
-    hh, _ = row_sums(sqh, 1)
-    N = len(seeds)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return ChunkStats(
-            first_run=first_run,
-            seeds=seeds,
-            nees_sum=nees_sum,
-            nees_count=nees_count,
-            sq_pos_sum=sqp_sum,
-            sq_head_sum=sqh_sum,
-            nis_sum=nis_sum,
-            nis_count=nis_count,
-            run_mean_nees=np.where(rc > 0, rn / rc, math.nan),
-            run_mean_nis=np.where(sc_ > 0, sn / sc_, math.nan),
-            run_rmse_position=np.sqrt(pp / K),
-            run_rmse_heading=np.sqrt(hh / K) if heading else np.full(N, math.nan),
-            run_skipped=nis.shape[1] - sc_,
-        )
+    def __init__(self, N: int, K: int, U: int) -> None:
+        nb_ = (N + BLOCK - 1) // BLOCK
+        self.bsum = np.zeros((nb_, 3, K + 1))  # NEES, squared position error, heading
+        self.bcnt = np.zeros((nb_, K + 1), dtype=np.int64)
+        self.bnis = np.zeros((nb_, U))
+        self.bnis_cnt = np.zeros((nb_, U), dtype=np.int64)
+        self.runs = np.zeros((N, 6))  # NEES sum, count, NIS sum, count, sq pos, sq heading
+        self.U = U
+
+    def args(self) -> tuple[Any, ...]:
+        return (self.bsum, self.bcnt, self.bnis, self.bnis_cnt, self.runs, BLOCK)
+
+    def stats(self, seeds: NDArray[np.uint64], first_run: int, K: int, heading: bool) -> ChunkStats:
+        r = self.runs
+        N = len(seeds)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return ChunkStats(
+                first_run=first_run,
+                seeds=seeds,
+                nees_sum=self.bsum[:, 0].copy(),
+                nees_count=self.bcnt,
+                sq_pos_sum=self.bsum[:, 1].copy(),
+                sq_head_sum=self.bsum[:, 2].copy(),
+                nis_sum=self.bnis,
+                nis_count=self.bnis_cnt,
+                run_mean_nees=np.where(r[:, 1] > 0, r[:, 0] / r[:, 1], math.nan),
+                run_mean_nis=np.where(r[:, 3] > 0, r[:, 2] / r[:, 3], math.nan),
+                run_rmse_position=np.sqrt(r[:, 4] / K),
+                run_rmse_heading=np.sqrt(r[:, 5] / K) if heading else np.full(N, math.nan),
+                run_skipped=(self.U - r[:, 3]).astype(np.int64),
+            )
