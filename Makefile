@@ -20,7 +20,7 @@ $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
 	touch $@ $(VENV)/.installed
 
 $(VENV)/.installed-bench: pyproject.toml $(VENV)/.installed
-	$(BIN)/python -m pip install --quiet -e '.[bench,fast]'
+	$(BIN)/python -m pip install --quiet -e '.[bench,fast,viz]'
 	touch $@
 
 $(VENV)/.installed-demo: pyproject.toml | $(BIN)/python
@@ -35,13 +35,14 @@ demo: $(VENV)/.installed-demo
 	  $(BIN)/beliefsim run $$s --seed 7 --out $(OUT)/$$s || exit 1; \
 	  $(BIN)/beliefsim plot $(OUT)/$$s --out $(OUT)/$$s/figures >/dev/null || exit 1; \
 	  $(BIN)/beliefsim animate $(OUT)/$$s --save $(OUT)/$$s/$$s.gif --fps 10 || exit 1; \
+	  $(BIN)/beliefsim animate $(OUT)/$$s --save $(OUT)/$$s/$$s.mp4 --fps 15 --quiet || exit 1; \
 	  $(BIN)/beliefsim report $(OUT)/$$s --out $(OUT)/$$s/report.html || exit 1; \
 	done
 	$(BIN)/beliefsim run q2b --seed 7 --set filter.process_noise_scale=4 --out $(OUT)/q2b-mistuned
 	$(BIN)/beliefsim report $(OUT)/q2b $(OUT)/q2b-mistuned --out $(OUT)/q2b-compare.html
 	$(BIN)/beliefsim mc q2b --runs 1000 --seed 0 --out $(OUT)/mc-q2b
 	$(BIN)/beliefsim report $(OUT)/mc-q2b --out $(OUT)/mc-q2b/report.html
-	@echo "wrote:"; find $(OUT) -maxdepth 2 -type f \( -name '*.gif' -o -name '*.html' -o -name '*.json' \) | sort
+	@echo "wrote:"; find $(OUT) -maxdepth 2 -type f \( -name '*.gif' -o -name '*.mp4' -o -name '*.html' -o -name '*.json' -o -name '*.png' \) | sort
 	@if [ -n "$$DISPLAY$$WAYLAND_DISPLAY" ]; then $(BIN)/beliefsim animate $(OUT)/q2b $(OUT)/q2b-mistuned; \
 	 else echo "no display: skipping the window (open $(OUT)/q2b/q2b.gif instead)"; fi
 
@@ -55,13 +56,14 @@ typecheck: $(VENV)/.installed-dev
 unit: $(VENV)/.installed-dev
 	SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
-# The window test runs the real pygame window under Xvfb; install it when missing
-# (as root through apt, the way CI runs), otherwise that one test says it is skipped.
+# The window tests run the real pygame window under Xvfb and press its keys with
+# xdotool; install both when missing (as root through apt, the way CI runs),
+# otherwise those tests say they are skipped.
 xvfb:
-	@command -v Xvfb >/dev/null 2>&1 || { \
+	@{ command -v Xvfb && command -v xdotool; } >/dev/null 2>&1 || { \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
-	    echo "installing xvfb (apt)"; \
-	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb >/dev/null) \
+	    echo "installing xvfb and xdotool (apt)"; \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb xdotool >/dev/null) \
 	      || echo "warning: could not install xvfb: the window test will be skipped"; \
 	  else echo "warning: Xvfb not found and not root: the window test will be skipped"; fi; }
 
@@ -70,6 +72,7 @@ test: lint typecheck xvfb unit
 bench: $(VENV)/.installed-bench
 	$(BIN)/python bench/bench_filter_step.py
 	$(BIN)/python bench/bench_engine.py
+	SDL_VIDEODRIVER=dummy $(BIN)/python bench/bench_render.py
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .mypy_cache .ruff_cache

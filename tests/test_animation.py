@@ -203,3 +203,69 @@ def test_drive_keys_change_the_wheels_and_the_truth(cli, tmp_path: Path) -> None
     np.testing.assert_allclose(u[6], [5.575, 5.425])  # up: both wheels +0.5
     np.testing.assert_allclose(u[-1], [5.825, 5.175])  # left: a turn
     assert len(rec.updates()) == 2  # the sensor still reports every 8 steps
+
+
+def _xdotool(display: str, *args: str, timeout: float = 30.0) -> str:
+    r = subprocess.run(["xdotool", *args], env={**os.environ, "DISPLAY": display},
+                       capture_output=True, text=True, timeout=timeout)  # fmt: skip
+    return r.stdout.strip()
+
+
+def _press(display: str, pid: int, *keys: str) -> None:
+    win = _xdotool(display, "search", "--sync", "--pid", str(pid)).splitlines()[0]
+    _xdotool(display, "windowfocus", "--sync", win)
+    for k in keys:
+        _xdotool(display, "key", k)
+        time.sleep(0.4)
+
+
+@pytest.fixture
+def xdotool_ok(xvfb: str) -> str:
+    if shutil.which("xdotool") is None:
+        pytest.skip("xdotool is not installed (make test installs it as root through apt)")
+    return xvfb
+
+
+def test_animate_window_answers_real_key_presses(xdotool_ok: str, recs, tmp_path: Path) -> None:
+    env = {**os.environ, "DISPLAY": xdotool_ok, "SDL_VIDEODRIVER": "x11"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "beliefsim", "animate", str(recs["q2b"]), "--screenshots",
+         str(tmp_path), "--size", "800x600"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        _press(xdotool_ok, proc.pid, "space", "s", "q")
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+        proc.communicate()
+    assert proc.returncode == 0, err
+    shots = list(tmp_path.glob("*.png"))
+    assert len(shots) == 1 and str(shots[0]) in out
+    with Image.open(shots[0]) as im:
+        assert im.size == (800, 600)
+
+
+def test_drive_window_turns_with_the_arrow_keys(xdotool_ok: str, tmp_path: Path) -> None:
+    env = {**os.environ, "DISPLAY": xdotool_ok, "SDL_VIDEODRIVER": "x11"}
+    out = tmp_path / "drive"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "beliefsim", "drive", "q2a", "--speed", "4", "--out", str(out),
+         "--size", "640x480"],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        _press(xdotool_ok, proc.pid, "Left", "Left", "Left", "Left")
+        time.sleep(1.5)
+        _press(xdotool_ok, proc.pid, "Escape")
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+        proc.communicate()
+    assert proc.returncode == 0, err
+    rec = load_run(out)
+    u = rec.u[rec.event == 1]
+    turn = u[:, 0] - u[:, 1]
+    assert turn[0] == pytest.approx(0.15) and turn.max() == pytest.approx(0.15 + 4 * 0.5)
+    # the robot turned: its heading rate grew with the wheels' difference
+    assert rec.truth[-1, 2] != pytest.approx(rec.truth[0, 2] + 0.05 * rec.k[-1] * 0.125, abs=0.2)

@@ -1,4 +1,5 @@
-"""GIF (Pillow, fast octree quantizer) and MP4 (imageio-ffmpeg, extra ``video``) export.
+"""GIF (Pillow, fast octree quantizer, one palette) and MP4 (imageio-ffmpeg, extra
+``video``) export.
 
 The frames are the window's frames (``Scene.draw``), at ``fps`` frames per
 second of the output and ``speed`` simulated seconds per second. Written to a
@@ -13,8 +14,12 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from PIL import Image
 
 from beliefsim.errors import BeliefsimError
 from beliefsim.progress import Progress
@@ -97,13 +102,33 @@ def export(
     return path
 
 
+def _palette(scene: Scene, fps: float, speed: float, state: ViewState) -> Image.Image:
+    """One 256-colour palette for the whole GIF, from the first, middle and last frames.
+
+    The scene draws with a small fixed set of colours and their fades, so a shared
+    palette loses nothing visible and maps each frame in a fraction of the time a
+    per-frame quantizer takes (and the GIF keeps one global colour table).
+    """
+    from PIL import Image
+
+    times = scene.frame_times(fps, speed)
+    picks = sorted({0, len(times) // 2, len(times) - 1})
+    saved = state.play_time
+    rows = []
+    for i in picks:
+        state.play_time = float(times[i])
+        rows.append(scene.render(scene.event_at(float(times[i])), state))
+    state.play_time = saved
+    sample = Image.fromarray(np.concatenate(rows, axis=0))
+    return sample.quantize(colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+
+
 def _gif(scene: Scene, tmp: Path, fps: float, speed: float, state: ViewState, quiet: bool) -> None:
     from PIL import Image
 
+    pal = _palette(scene, fps, speed, state)
     images = [
-        Image.fromarray(f).quantize(
-            colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE
-        )
+        Image.fromarray(f).quantize(palette=pal, dither=Image.Dither.NONE)
         for f in _frames(scene, fps, speed, state, quiet)
     ]
     durations = gif_durations_ms(len(images), fps)

@@ -1,0 +1,143 @@
+"""Geometry of the views, pixels of headless frames, and figures that show their record."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from beliefsim.record.reader import load_run
+from beliefsim.viz.geometry import ellipse_axes, ellipse_points
+from beliefsim.viz.scene import LAYERS, SERIES, TRUTH, Scene, View, ViewState
+
+
+def _rot(deg: float) -> np.ndarray:
+    a = math.radians(deg)
+    return np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+
+
+def test_ellipse_semi_axes_lie_along_the_eigenvectors() -> None:
+    R = _rot(30.0)
+    P = R @ np.diag([4.0, 1.0]) @ R.T
+    c = 5.991464547107979
+    a, b, ang = ellipse_axes(P, 0.95)
+    assert a == pytest.approx(math.sqrt(c * 4.0)) and b == pytest.approx(math.sqrt(c * 1.0))
+    assert math.isclose(math.tan(ang), math.tan(math.radians(30.0)), rel_tol=1e-9)
+    pts = ellipse_points(np.array([1.0, -2.0]), P, 0.95, n=3601)
+    d = np.hypot(pts[:, 0] - 1.0, pts[:, 1] + 2.0)
+    assert d.max() == pytest.approx(a, rel=1e-6) and d.min() == pytest.approx(b, rel=1e-5)
+    # every point is on the chi-square contour
+    e = pts - [1.0, -2.0]
+    np.testing.assert_allclose(np.einsum("ni,ij,nj->n", e, np.linalg.inv(P), e), c, rtol=1e-9)
+    assert ellipse_points(np.zeros(2), P, 0.95, scale=2.0, n=3601)[:, 0].max() == pytest.approx(
+        2 * pts[:, 0].max() - 2.0, rel=1e-6
+    )
+
+
+def test_view_fits_with_margins_and_flips_y() -> None:
+    v = View((0.0, 10.0, 0.0, 5.0), (800, 600), margin=50)
+    x0, y0 = v.px(0.0, 0.0)
+    x1, y1 = v.px(10.0, 5.0)
+    assert y1 < y0  # y up in the world is up on the screen
+    assert min(x0, x1) >= 50 - 1 and max(x0, x1) <= 750 + 1
+    assert min(y0, y1) >= 50 - 1 and max(y0, y1) <= 550 + 1
+    assert x1 - x0 == pytest.approx(700, abs=1)  # the wider side fills the width
+    wx, wy = v.world(*v.px(3.25, 1.5))
+    assert wx == pytest.approx(3.25, abs=1 / v.scale) and wy == pytest.approx(1.5, abs=1 / v.scale)
+    v.fit((400, 300))
+    assert v.px(10.0, 5.0)[0] <= 400
+
+
+@pytest.fixture(scope="module")
+def q2b(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from beliefsim.cli import main
+
+    out = tmp_path_factory.mktemp("v") / "q2b"
+    assert main(["run", "q2b", "--seed", "4", "--set", "steps=240", "--out", str(out)]) == 0
+    return out
+
+
+def _only(*names: str) -> ViewState:
+    st = ViewState()
+    for n in LAYERS:
+        st.layers[n] = n in names
+    return st
+
+
+def _near(img: np.ndarray, p: tuple[int, int], colour: tuple[int, int, int], r: int = 1) -> bool:
+    x, y = p
+    patch = img[max(0, y - r) : y + r + 1, max(0, x - r) : x + r + 1].reshape(-1, 3)
+    return bool(np.any(np.all(patch == colour, axis=1)))
+
+
+def test_the_truth_colour_lies_along_the_true_path(q2b: Path) -> None:
+    rec = load_run(q2b)
+    sc = Scene([("ekf", rec)], size=(800, 600))
+    e = sc.n_events - 1
+    st = _only("truth")
+    st.play_time = float(sc.t_disp[e])
+    img = sc.render(e, st)
+    ends = rec.step_end()
+    hits = [_near(img, sc.view.px(*rec.truth[i, :2]), TRUTH) for i in ends[::10].tolist()]
+    assert all(hits)
+    # and nowhere near the estimate's colour with the estimate layer off
+    assert not np.any(np.all(img.reshape(-1, 3) == SERIES[0], axis=1))
+
+
+def test_the_ellipse_reaches_its_predicted_semi_axes(q2b: Path) -> None:
+    rec = load_run(q2b)
+    sc = Scene([("ekf", rec)], size=(800, 600))
+    e = int(sc.updates[-1])
+    st = _only("ellipse")
+    st.play_time = float(sc.t_disp[e])
+    img = sc.render(e, st)
+    a, b, ang = ellipse_axes(rec.cov[e, :2, :2])
+    m = rec.mean[e, :2]
+    for s_ in (1.0, -1.0):
+        for length, th in ((a, ang), (b, ang + math.pi / 2)):
+            p = m + s_ * length * np.array([math.cos(th), math.sin(th)])
+            assert _near(img, sc.view.px(*p), SERIES[0], r=2), (length, th)
+    # and not at 1.2 times the major semi-axis
+    far = m + 1.2 * a * np.array([math.cos(ang), math.sin(ang)])
+    assert not _near(img, sc.view.px(*far), SERIES[0], r=1)
+
+
+def test_the_hud_is_drawn_and_frames_change(q2b: Path) -> None:
+    rec = load_run(q2b)
+    sc = Scene([("ekf", rec)], size=(800, 600))
+    e = int(sc.updates[2])
+    on = sc.render(e, ViewState(play_time=float(sc.t_disp[e])))
+    off_state = ViewState(play_time=float(sc.t_disp[e]))
+    off_state.layers["hud"] = False
+    off = sc.render(e, off_state)
+    box = (slice(0, 90), slice(0, 500))
+    assert np.abs(on[box].astype(int) - off[box]).sum() > 10_000  # text in the top left
+    assert np.array_equal(on[300:, :], off[300:, :])  # and only there
+    frames = [sc.render(i) for i in (0, sc.n_events // 3, sc.n_events - 1)]
+    for f in frames:
+        assert f.std() > 3  # not blank
+    assert not np.array_equal(frames[0], frames[1]) and not np.array_equal(frames[1], frames[2])
+
+
+def test_each_figure_shows_the_numbers_of_its_record(q2b: Path) -> None:
+    from beliefsim.angles import wrap
+    from beliefsim.viz.plots import errors_figure, trajectory_figure, uncertainty_figure
+
+    rec = load_run(q2b)
+    ends = rec.step_end()
+    fig = errors_figure([("ekf", rec)])
+    axes = fig.get_axes()
+    for s, ax in enumerate(axes):
+        y = ax.get_lines()[0].get_ydata()
+        want = rec.truth[ends, s] - rec.mean[ends, s]
+        if s == 2:
+            want = wrap(want)
+        np.testing.assert_allclose(y, want)  # the last error plotted is the record's
+    fig = trajectory_figure([("ekf", rec)])
+    xs = [ln.get_xdata() for ln in fig.get_axes()[0].get_lines()]
+    assert any(len(x) == len(ends) and np.allclose(x, rec.mean[ends, 0]) for x in xs)
+    fig = uncertainty_figure([("ekf", rec)])
+    tr = fig.get_axes()[0].get_lines()[0].get_ydata()
+    np.testing.assert_allclose(tr, np.trace(rec.cov, axis1=1, axis2=2))
