@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import math
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -125,16 +127,61 @@ def test_mc_rejects_bad_chunk_and_unbatchable_filters() -> None:
         monte_carlo(load("q1"), 10, 0, workers=0)
 
 
-def test_dask_without_the_extra_says_how_to_install(cli, tmp_path: Path) -> None:
-    try:
-        import dask.distributed  # noqa: F401
-    except ImportError:
-        r = cli("mc", "q1", "--runs", "10", "--dask", "tcp://127.0.0.1:1",
-                "--out", str(tmp_path / "d"), "--quiet")  # fmt: skip
-        assert r.code == 2 and "beliefsim[distributed]" in r.err
-        assert not (tmp_path / "d").exists()
-    else:
-        pytest.skip("dask.distributed is installed: the message is not reachable")
+def test_dask_without_the_extra_says_how_to_install(cli, tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)
+    monkeypatch.setitem(sys.modules, "dask", None)
+    r = cli("mc", "q1", "--runs", "10", "--dask", "tcp://127.0.0.1:1",
+            "--out", str(tmp_path / "d"), "--quiet")  # fmt: skip
+    assert r.code == 2 and "beliefsim[distributed]" in r.err
+    assert not (tmp_path / "d").exists()
+
+
+def test_a_dask_cluster_gives_the_same_bytes() -> None:
+    distributed = pytest.importorskip("distributed")
+    sc = load("q2a", ["steps=100"])
+    with distributed.LocalCluster(
+        n_workers=2, processes=False, threads_per_worker=1, dashboard_address=None
+    ) as cluster:
+        seen: list[int] = []
+        res = monte_carlo(sc, 2500, 1, chunk=1024, dask=cluster.scheduler_address,
+                          on_chunk=seen.append)  # fmt: skip
+    assert npz_bytes(res.arrays) == npz_bytes(monte_carlo(sc, 2500, 1, chunk=1024).arrays)
+    assert sorted(seen) == [452, 1024, 1024]  # progress from every chunk
+
+
+def test_an_unreachable_dask_scheduler_is_a_clear_error(cli, tmp_path: Path) -> None:
+    pytest.importorskip("distributed")
+    t0 = time.perf_counter()
+    r = cli("mc", "q1", "--runs", "10", "--dask", "tcp://127.0.0.1:9",
+            "--out", str(tmp_path / "d"), "--quiet")  # fmt: skip
+    assert r.code == 2 and r.err.count("\n") == 1 and "cannot reach the scheduler" in r.err
+    assert time.perf_counter() - t0 < 30 and not (tmp_path / "d").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--runs", "many"], "invalid int value"),
+        (["--workers", "0"], "--workers: expected a positive integer"),
+        (["--chunk", "1000"], "--chunk: expected a positive multiple of 1024"),
+        (["--engine", "gpu"], "--engine: expected one of"),
+    ],
+)
+def test_mc_bad_arguments(cli, tmp_path: Path, args: list[str], message: str) -> None:
+    r = cli("mc", "q1", "--runs", "10", *args, "--out", str(tmp_path / "m"), "--quiet")
+    assert r.code == 2 and r.err.count("\n") == 1 and message in r.err, r.err
+    assert not (tmp_path / "m").exists()
+
+
+@pytest.mark.parametrize("engine", ["numpy", "auto"])
+def test_a_run_is_the_same_in_batches_of_1_7_and_1000(engine: str) -> None:
+    sc = load("q2b", ["steps=200"])
+    small = monte_carlo(sc, 1, 9, engine=engine).arrays
+    seven = monte_carlo(sc, 7, 9, engine=engine).arrays
+    big = monte_carlo(sc, 1000, 9, engine=engine).arrays
+    for key in ("seeds", "run_mean_nees", "run_mean_nis", "run_rmse_position", "run_rmse_heading"):
+        np.testing.assert_array_equal(seven[key][:1], small[key], err_msg=key)
+        np.testing.assert_array_equal(big[key][:7], seven[key], err_msg=key)
 
 
 @pytest.mark.parametrize(

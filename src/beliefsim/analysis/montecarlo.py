@@ -331,19 +331,21 @@ def _run_dask(
     jobs: list[tuple[Scenario, NDArray[np.uint64], int, bool, str]],
     take: Callable[[ChunkStats], None],
 ) -> None:
+    import importlib
+
     try:
-        from dask.distributed import Client, as_completed  # type: ignore[import-not-found]
+        dd: Any = importlib.import_module("dask.distributed")  # untyped: used as Any
     except ImportError:
         raise MonteCarloError(
             "--dask: needs dask.distributed: pip install 'beliefsim[distributed]'"
         ) from None
     try:
-        client = Client(address, timeout="10s")
-    except OSError as e:
+        client = dd.Client(address, timeout="5s")
+    except (OSError, TimeoutError) as e:
         raise MonteCarloError(f"--dask {address}: cannot reach the scheduler: {e}") from None
     try:
         futures = [client.submit(_chunk_job, j, pure=False) for j in jobs]
-        for f in as_completed(futures):
+        for f in dd.as_completed(futures):
             take(f.result())
     finally:
         client.close()

@@ -17,6 +17,7 @@ hold run i of a chunk to ``beliefsim run --seed seeds[i]``.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -131,7 +132,17 @@ class Workspace:
         return a
 
 
-_WORKSPACE = Workspace()
+class _ThreadWorkspace(threading.local):
+    """One Workspace per thread: chunks that run in threads (a Dask worker's) never share."""
+
+    def __init__(self) -> None:
+        self.work = Workspace()
+
+    def get(self, name: str, shape: tuple[int, ...]) -> Array:
+        return self.work.get(name, shape)
+
+
+_WORKSPACE: Any = _ThreadWorkspace()
 
 
 def draw_chunk(

@@ -126,10 +126,11 @@ def filter_chunk_lti(
     K = sc.steps
     N = len(seeds)
     key = (sc.filter, sc.motion, sc.sensors, sc.steps, sc.dt, sc.initial_cov)
-    if _LTI_CACHE.get("key") != key:
-        _LTI_CACHE["key"] = key
-        _LTI_CACHE["seq"] = lti_sequence(sc)
-    Kg, Sinv, Pinv, ok, _ = _LTI_CACHE["seq"]
+    entry = _LTI_CACHE.get("entry")
+    if entry is None or entry[0] != key:
+        entry = (key, lti_sequence(sc))
+        _LTI_CACHE["entry"] = entry  # one assignment: threads see an old or a new pair
+    Kg, Sinv, Pinv, ok, _ = entry[1]
     tm = sc.truth_motion()
     ts = sc.truth_sensors()[0]
     if not np.array_equal(tm.A, sc.filter_motion().A):  # type: ignore[attr-defined]
