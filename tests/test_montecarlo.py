@@ -42,7 +42,8 @@ def test_run_i_statistics_equal_beliefsim_run_with_its_seed() -> None:
 def test_results_do_not_depend_on_chunking_or_workers() -> None:
     sc = load("q2a", ["steps=200"])
     ref = npz_bytes(monte_carlo(sc, 2500, 11, chunk=1024).arrays)
-    assert npz_bytes(monte_carlo(sc, 2500, 11, chunk=2048).arrays) == ref
+    for chunk in (1, 7, 1000, 2048, 4096):
+        assert npz_bytes(monte_carlo(sc, 2500, 11, chunk=chunk).arrays) == ref, chunk
     assert npz_bytes(monte_carlo(sc, 2500, 11, chunk=1024, workers=2).arrays) == ref
     assert npz_bytes(monte_carlo(sc, 2500, 12, chunk=1024).arrays) != ref
 
@@ -122,7 +123,7 @@ def test_mc_rejects_bad_runs(cli, tmp_path: Path, runs: str) -> None:
 
 def test_mc_rejects_bad_chunk_and_unbatchable_filters() -> None:
     with pytest.raises(MonteCarloError, match="--chunk"):
-        monte_carlo(load("q1"), 10, 0, chunk=1000)
+        monte_carlo(load("q1"), 10, 0, chunk=0)
     with pytest.raises(MonteCarloError, match="--workers"):
         monte_carlo(load("q1"), 10, 0, workers=0)
 
@@ -163,7 +164,7 @@ def test_an_unreachable_dask_scheduler_is_a_clear_error(cli, tmp_path: Path) -> 
     [
         (["--runs", "many"], "invalid int value"),
         (["--workers", "0"], "--workers: expected a positive integer"),
-        (["--chunk", "1000"], "--chunk: expected a positive multiple of 1024"),
+        (["--chunk", "0"], "--chunk: expected a positive integer"),
         (["--engine", "gpu"], "--engine: expected one of"),
     ],
 )

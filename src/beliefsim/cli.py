@@ -122,7 +122,12 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     mc.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
     mc.add_argument("--dask", metavar="ADDRESS", help="a Dask scheduler to send chunks to")
-    mc.add_argument("--chunk", type=int, default=None, help="runs per chunk (multiple of 1024)")
+    mc.add_argument(
+        "--chunk",
+        type=int,
+        default=None,
+        help="runs per unit of work, rounded up to whole blocks of 1024 (default 4096)",
+    )
     mc.add_argument(
         "--keep-runs", action="store_true", help="also keep every run's NEES/NIS per step"
     )
@@ -442,7 +447,7 @@ def _mc_one(scenario: object, args: argparse.Namespace, out: str) -> dict[str, A
             scenario,
             args.runs,
             scenario.seed,
-            chunk=args.chunk or DEFAULT_CHUNK,
+            chunk=DEFAULT_CHUNK if args.chunk is None else args.chunk,
             workers=args.workers,
             dask=args.dask,
             keep_runs=args.keep_runs,

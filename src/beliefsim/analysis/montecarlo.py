@@ -260,8 +260,10 @@ def monte_carlo(
     """Run ``runs`` seeded runs of ``scenario`` and return their statistics."""
     if isinstance(runs, bool) or not isinstance(runs, int) or runs <= 0:
         raise MonteCarloError(f"--runs: expected a positive integer, got {runs!r}")
-    if chunk <= 0 or chunk % BLOCK:
-        raise MonteCarloError(f"--chunk: expected a positive multiple of {BLOCK}, got {chunk}")
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk <= 0:
+        raise MonteCarloError(f"--chunk: expected a positive integer, got {chunk!r}")
+    # work goes out in whole statistics blocks, so any chunk size gives the same sums
+    chunk = -(-chunk // BLOCK) * BLOCK
     if workers <= 0:
         raise MonteCarloError(f"--workers: expected a positive integer, got {workers}")
     path = resolve_engine(engine, scenario, keep_runs)
