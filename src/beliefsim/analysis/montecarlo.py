@@ -230,11 +230,12 @@ def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> Chu
     scenario, seeds, first, keep, engine = args
     if engine == "numba":
         from beliefsim.engine.batch import _WORKSPACE, draw_chunk
-        from beliefsim.engine.fast import filter_chunk_fast
+        from beliefsim.engine.fast import filter_chunk_fast, is_lti
 
+        layout = "time" if is_lti(scenario) else "run"  # lanes of runs / one loop per run
         stats: ChunkStats = filter_chunk_fast(
             scenario,
-            draw_chunk(scenario, seeds, _WORKSPACE, layout="run"),
+            draw_chunk(scenario, seeds, _WORKSPACE, layout=layout),
             seeds,
             first,
             _WORKSPACE,

@@ -418,3 +418,123 @@ def kernel_lti(  # type: ignore[no-untyped-def]
                 bsum[blk, 1, k] += sp
                 if k > 0:
                     runs[r, 4] += sp
+
+
+@nb.njit(cache=True, parallel=True)
+def kernel_lti_lanes(  # type: ignore[no-untyped-def]
+    K, every, dt, A, Bu, Lw, C, Lz, x0, L0, e0, w, ez, Kg, Sinv, Pinv, nees_ok,
+    bsum, bcnt, bnis, bnis_cnt, runs, block,
+):  # fmt: skip
+    """kernel_lti with the runs of a block as vector lanes (time-major draws:
+    e0 (n, N), w (K, nw, N), ez (U, m, N)): every inner loop runs over the runs of a
+    block, which the compiler vectorises; block sums are added in run order."""
+    N = e0.shape[1]
+    n = A.shape[0]
+    m = C.shape[0]
+    nw = Lw.shape[0]
+    for blk in nb.prange((N + block - 1) // block):
+        r0 = blk * block
+        B = min(N, r0 + block) - r0
+        X = np.empty((n, B))
+        T = np.empty((n, B))
+        MU = np.empty((n, B))
+        E = np.empty((n, B))
+        NU = np.empty((m, B))
+        Q = np.empty(B)
+        for i in range(n):
+            for b in range(B):
+                X[i, b] = x0[i]
+                MU[i, b] = x0[i]
+            for j in range(n):
+                c = L0[i, j]
+                if c != 0.0:
+                    for b in range(B):
+                        X[i, b] += c * e0[j, r0 + b]
+        u_idx = 0
+        for k in range(K + 1):
+            if k > 0:
+                for i in range(n):
+                    for b in range(B):
+                        T[i, b] = X[i, b]
+                for i in range(n):
+                    for b in range(B):
+                        X[i, b] = 0.0
+                    for j in range(n):
+                        a = A[i, j]
+                        for b in range(B):
+                            X[i, b] += a * T[j, b]
+                    for j in range(nw):
+                        c = dt * Lw[i, j]
+                        for b in range(B):
+                            X[i, b] += c * w[k - 1, j, r0 + b]
+                    for b in range(B):
+                        X[i, b] += Bu[i]
+                for i in range(n):
+                    for b in range(B):
+                        T[i, b] = MU[i, b]
+                for i in range(n):
+                    for b in range(B):
+                        MU[i, b] = Bu[i]
+                    for j in range(n):
+                        a = A[i, j]
+                        for b in range(B):
+                            MU[i, b] += a * T[j, b]
+                if k % every == 0:
+                    for i in range(m):
+                        for b in range(B):
+                            NU[i, b] = 0.0
+                        for j in range(n):
+                            c = C[i, j]
+                            for b in range(B):
+                                NU[i, b] += c * (X[j, b] - MU[j, b])
+                        for j in range(m):
+                            c = Lz[i, j]
+                            for b in range(B):
+                                NU[i, b] += c * ez[u_idx, j, r0 + b]
+                    for b in range(B):
+                        Q[b] = 0.0
+                    for i in range(m):
+                        for j in range(m):
+                            c = Sinv[u_idx, i, j]
+                            for b in range(B):
+                                Q[b] += NU[i, b] * c * NU[j, b]
+                    s = 0.0
+                    for b in range(B):
+                        s += Q[b]
+                        runs[r0 + b, 2] += Q[b]
+                        runs[r0 + b, 3] += 1.0
+                    bnis[blk, u_idx] += s
+                    bnis_cnt[blk, u_idx] += B
+                    for i in range(n):
+                        for j in range(m):
+                            c = Kg[u_idx, i, j]
+                            for b in range(B):
+                                MU[i, b] += c * NU[j, b]
+                    u_idx += 1
+            for i in range(n):
+                for b in range(B):
+                    E[i, b] = X[i, b] - MU[i, b]
+            if nees_ok[k]:
+                for b in range(B):
+                    Q[b] = 0.0
+                for i in range(n):
+                    for j in range(n):
+                        c = Pinv[k, i, j]
+                        for b in range(B):
+                            Q[b] += E[i, b] * c * E[j, b]
+                s = 0.0
+                for b in range(B):
+                    s += Q[b]
+                bsum[blk, 0, k] += s
+                bcnt[blk, k] += B
+                if k > 0:
+                    for b in range(B):
+                        runs[r0 + b, 0] += Q[b]
+                        runs[r0 + b, 1] += 1.0
+            s = 0.0
+            for b in range(B):
+                q = E[0, b] * E[0, b] + E[1, b] * E[1, b]
+                s += q
+                if k > 0:
+                    runs[r0 + b, 4] += q
+            bsum[blk, 1, k] += s

@@ -120,7 +120,7 @@ def filter_chunk_lti(
     work: Workspace | None = None,
 ) -> ChunkStats:
     """ChunkStats of an LTI chunk: only the means move per run; the rest computed once."""
-    from beliefsim.engine._kernel import kernel_lti
+    from beliefsim.engine._kernel import kernel_lti, kernel_lti_lanes
 
     sc = scenario
     K = sc.steps
@@ -142,7 +142,9 @@ def filter_chunk_lti(
         return np.array(a, dtype=np.float64, order="C")
 
     Bu = f64(np.asarray(tm.B) @ np.asarray(sc.control, dtype=np.float64))  # type: ignore[attr-defined]
-    kernel_lti(
+    lanes = draws.w.shape[0] == K  # time-major draws: the runs of a block are vector lanes
+    kern = kernel_lti_lanes if lanes else kernel_lti
+    kern(
         K, sc.sensors[0].every, float(sc.dt), f64(tm.A), Bu,  # type: ignore[attr-defined]
         f64(noise_factor(tm.noise_cov)), f64(ts.C), f64(noise_factor(ts.noise_cov)),  # type: ignore[attr-defined]
         f64(sc.initial_state), f64(noise_factor(np.array(sc.initial_cov))),
