@@ -496,17 +496,18 @@ def _parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...])
         else:
             params.append((key, _number(v, path)))
     if registry.is_linear_only(kind):
+        nonlinear = ", ".join(f for f in registry.names() if not registry.is_linear_only(f))
         if motion.type != "linear":
             raise ScenarioError(
                 "filter.type",
-                f"expected a filter for nonlinear models (ekf) with motion "
+                f"expected a filter for nonlinear models ({nonlinear}) with motion "
                 f"{motion.type!r}, got {kind!r}",
             )
         for i, s in enumerate(sensors):
             if s.type != "linear":
                 raise ScenarioError(
                     "filter.type",
-                    f"expected a filter for nonlinear models (ekf) with "
+                    f"expected a filter for nonlinear models ({nonlinear}) with "
                     f"sensors[{i}] of type {s.type!r}, got {kind!r}",
                 )
     nw = motion.n if motion.type == "linear" else 2
