@@ -43,7 +43,7 @@ def filtering_rate_numba(name: str, runs: int, chunk: int) -> float | None:
         return None
     sc = load(name)
     seeds = np.arange(chunk, dtype=np.uint64)
-    d = draw_chunk(sc, seeds, layout="time" if fast.is_lti(sc) else "run")
+    d = draw_chunk(sc, seeds, layout="time" if fast.lanes(sc) else "run")
     fast.filter_chunk_fast(sc, d, seeds)  # compile / load the cache
     reps = max(1, runs // chunk)
     t0 = time.perf_counter()

@@ -222,3 +222,24 @@ def test_auto_falls_back_to_numpy_without_numba(monkeypatch) -> None:
     with pytest.raises(MonteCarloError, match=r"beliefsim\[fast\]"):
         monte_carlo(load("q1", ["steps=40"]), 10, 0, engine="numba")
     assert monte_carlo(load("q2a", ["steps=40", "filter.type=ukf"]), 3, 0).engine == "one-run"
+
+
+def test_the_kernels_sincos_and_wrap_match_libm() -> None:
+    numba = pytest.importorskip("numba")
+    from beliefsim.angles import wrap
+    from beliefsim.engine._kernel import sincos, wrap_near
+
+    @numba.njit
+    def apply(x, s, c, w):  # type: ignore[no-untyped-def]
+        for i in range(x.shape[0]):
+            s[i], c[i] = sincos(x[i])
+            w[i] = wrap_near(x[i])
+
+    x = np.random.default_rng(0).uniform(-2 * math.pi, 2 * math.pi, 200_000)
+    x = np.concatenate([x, [0.0, -0.0, math.pi, -math.pi, math.pi / 2, 3 * math.pi / 4, 1e-300]])
+    s, c, w = np.empty_like(x), np.empty_like(x), np.empty_like(x)
+    apply(x, s, c, w)
+    assert np.max(np.abs(s - np.sin(x))) <= 2.3e-16  # about an ulp of 1
+    assert np.max(np.abs(c - np.cos(x))) <= 2.3e-16
+    np.testing.assert_allclose(w, wrap(x), rtol=0, atol=1e-15)
+    assert np.all((w >= -math.pi) & (w < math.pi))

@@ -538,3 +538,347 @@ def kernel_lti_lanes(  # type: ignore[no-untyped-def]
                 if k > 0:
                     runs[r0 + b, 4] += q
             bsum[blk, 1, k] += s
+
+
+# sin and cos on |x| <= 2 pi in straight-line arithmetic the compiler can vectorise
+# (numba here has no vector libm): Cody-Waite reduction by pi/2 (fdlibm's split),
+# Taylor polynomials to degree 17 / 16 on [-pi/4, pi/4] (truncation < 5e-17), the
+# quadrant chosen by arithmetic selects. A test holds it to math.sin/cos (2 ulp).
+_TWO_OVER_PI = 0.6366197723675814
+_PIO2_1 = 1.57079632673412561417e00
+_PIO2_1T = 6.07710050650619224932e-11
+
+
+@nb.njit(cache=True, inline="always")
+def sincos(x):  # type: ignore[no-untyped-def]
+    kf = math.floor(x * _TWO_OVER_PI + 0.5)
+    r = (x - kf * _PIO2_1) - kf * _PIO2_1T
+    r2 = r * r
+    sp = r * (
+        1.0
+        + r2
+        * (
+            -1.0 / 6.0
+            + r2
+            * (
+                1.0 / 120.0
+                + r2
+                * (
+                    -1.0 / 5040.0
+                    + r2
+                    * (
+                        1.0 / 362880.0
+                        + r2
+                        * (
+                            -1.0 / 39916800.0
+                            + r2
+                            * (
+                                1.0 / 6227020800.0
+                                + r2 * (-1.0 / 1307674368000.0 + r2 * (1.0 / 355687428096000.0))
+                            )
+                        )
+                    )
+                )
+            )
+        )
+    )
+    cp = 1.0 + r2 * (
+        -0.5
+        + r2
+        * (
+            1.0 / 24.0
+            + r2
+            * (
+                -1.0 / 720.0
+                + r2
+                * (
+                    1.0 / 40320.0
+                    + r2
+                    * (
+                        -1.0 / 3628800.0
+                        + r2
+                        * (
+                            1.0 / 479001600.0
+                            + r2 * (-1.0 / 87178291200.0 + r2 * (1.0 / 20922789888000.0))
+                        )
+                    )
+                )
+            )
+        )
+    )
+    q = kf - 4.0 * math.floor(kf * 0.25)  # the quadrant, 0..3, as a float
+    odd = (q == 1.0) | (q == 3.0)
+    sn = cp if odd else sp
+    cs = sp if odd else cp
+    if q >= 2.0:
+        sn = -sn
+    if (q == 1.0) | (q == 2.0):
+        cs = -cs
+    return sn, cs
+
+
+@nb.njit(cache=True, inline="always")
+def wrap_near(x):  # type: ignore[no-untyped-def]
+    """wrap for |x| < 3 pi (a wrapped angle plus a step, or a difference of two) by selects,
+    so a loop using it vectorises; equal to ``wrap`` to an ulp of pi."""
+    two_pi = 2.0 * math.pi
+    y = x - two_pi if x >= math.pi else x
+    return y + two_pi if y < -math.pi else y
+
+
+@nb.njit(cache=True, inline="always")
+def _ldl3(p00, p01, p02, p11, p12, p22, e0, e1, e2, rtol):  # type: ignore[no-untyped-def]
+    """(e^T P^-1 e, ok) by P = L D L^T in the order of entries.ldl_quadratic (n = 3)."""
+    scale = p00
+    if p11 > scale:
+        scale = p11
+    if p22 > scale:
+        scale = p22
+    floor = max(scale, 2.2250738585072014e-308) * rtol
+    d0 = p00
+    ok = d0 > floor
+    if not ok:
+        d0 = 1.0
+    l10 = p01 / d0
+    l20 = p02 / d0
+    d1 = p11 - (l10 * l10) * d0
+    if not d1 > floor:
+        ok = False
+        d1 = 1.0
+    l21 = (p12 - (l20 * l10) * d0) / d1
+    d2 = p22 - (l20 * l20) * d0 - (l21 * l21) * d1
+    if not d2 > floor:
+        ok = False
+        d2 = 1.0
+    y0 = e0
+    y1 = e1 - l10 * y0
+    y2 = e2 - (l20 * y0 + l21 * y1)
+    return (y0 * y0) / d0 + (y1 * y1) / d1 + (y2 * y2) / d2, ok
+
+
+@nb.njit(cache=True, parallel=True)
+def kernel_dd_lanes(  # type: ignore[no-untyped-def]
+    sensor_kind, K, every, dt, wheel, Lw, Sw, C, landmark, Lz, R, x0, L0, P0, e0, w, ez,
+    bsum, bcnt, bnis, bnis_cnt, runs, block, rtol,
+):  # fmt: skip
+    """Differential drive + one 2-component sensor, the runs of a block as lanes
+    (time-major draws): the trig and the wraps in scalar loops, the arithmetic of
+    truth, predict and NEES in loops the compiler vectorises; updates per lane."""
+    N = e0.shape[1]
+    v = wheel[0]
+    om = wheel[1]
+    T2 = dt * dt
+    sv = Sw[0, 0]
+    svw = Sw[0, 1]
+    sw = Sw[1, 1]
+    for blk in nb.prange((N + block - 1) // block):
+        r0 = blk * block
+        B = min(N, r0 + block) - r0
+        X = np.empty((3, B))
+        M = np.empty((3, B))
+        P = np.empty((6, B))  # p00 p01 p02 p11 p12 p22
+        CS = np.empty((4, B))  # cos, sin of the truth's and the filter's heading
+        Q = np.empty(B)
+        G = np.empty(B, dtype=np.bool_)
+        SP = np.empty(B)
+        SH = np.empty(B)
+        H = np.zeros((2, 3))
+        Pm = np.empty((3, 3))  # scratch of the per-lane update, allocated once per block
+        HP = np.empty((2, 3))
+        Kg = np.empty((3, 2))
+        IKH = np.empty((3, 3))
+        T1 = np.empty((3, 3))
+        for b in range(B):
+            for i in range(3):
+                acc = x0[i]
+                for j in range(3):
+                    acc += L0[i, j] * e0[j, r0 + b]
+                X[i, b] = acc
+                M[i, b] = x0[i]
+            P[0, b] = P0[0, 0]
+            P[1, b] = P0[0, 1]
+            P[2, b] = P0[0, 2]
+            P[3, b] = P0[1, 1]
+            P[4, b] = P0[1, 2]
+            P[5, b] = P0[2, 2]
+        u_idx = 0
+        for k in range(K + 1):
+            if k > 0:
+                for b in range(B):  # sin/cos of both headings, vectorised
+                    s1, c1 = sincos(X[2, b])
+                    s2, c2 = sincos(M[2, b])
+                    CS[0, b] = c1
+                    CS[1, b] = s1
+                    CS[2, b] = c2
+                    CS[3, b] = s2
+                for b in range(B):  # vector: truth and predict arithmetic
+                    e_0 = w[k - 1, 0, r0 + b]
+                    e_1 = w[k - 1, 1, r0 + b]
+                    wv = Lw[0, 0] * e_0 + Lw[0, 1] * e_1
+                    wo = Lw[1, 0] * e_0 + Lw[1, 1] * e_1
+                    vs = v + wv
+                    X[0, b] = X[0, b] + dt * vs * CS[0, b]
+                    X[1, b] = X[1, b] + dt * vs * CS[1, b]
+                    X[2, b] = wrap_near(X[2, b] + dt * (om + wo))
+                    c = CS[2, b]
+                    s = CS[3, b]
+                    a = -dt * v * s
+                    bb = dt * v * c
+                    p00 = P[0, b]
+                    p01 = P[1, b]
+                    p02 = P[2, b]
+                    p11 = P[3, b]
+                    p12 = P[4, b]
+                    p22 = P[5, b]
+                    P[2, b] = p02 + a * p22 + T2 * c * svw
+                    P[4, b] = p12 + bb * p22 + T2 * s * svw
+                    P[5, b] = p22 + T2 * sw
+                    P[0, b] = p00 + 2.0 * a * p02 + a * a * p22 + T2 * c * c * sv
+                    P[1, b] = p01 + a * p12 + bb * (p02 + a * p22) + T2 * c * s * sv
+                    P[3, b] = p11 + 2.0 * bb * p12 + bb * bb * p22 + T2 * s * s * sv
+                    M[0, b] = M[0, b] + dt * v * c
+                    M[1, b] = M[1, b] + dt * v * s
+                    M[2, b] = wrap_near(M[2, b] + dt * om)
+                if k % every == 0:
+                    for b in range(B):
+                        r = r0 + b
+                        # the measurement of the truth
+                        if sensor_kind == 1:
+                            ddx = landmark[0] - X[0, b]
+                            ddy = landmark[1] - X[1, b]
+                            z0 = math.hypot(ddx, ddy)
+                            z1 = wrap(math.atan2(ddy, ddx) - X[2, b])
+                        else:
+                            z0 = C[0, 0] * X[0, b] + C[0, 1] * X[1, b] + C[0, 2] * X[2, b]
+                            z1 = C[1, 0] * X[0, b] + C[1, 1] * X[1, b] + C[1, 2] * X[2, b]
+                        n0 = ez[u_idx, 0, r]
+                        n1 = ez[u_idx, 1, r]
+                        z0 += Lz[0, 0] * n0 + Lz[0, 1] * n1
+                        z1 += Lz[1, 0] * n0 + Lz[1, 1] * n1
+                        if sensor_kind == 1:
+                            z1 = wrap(z1)
+                        m0, m1, m2 = M[0, b], M[1, b], M[2, b]
+                        ok = True
+                        if sensor_kind == 1:
+                            ddx = landmark[0] - m0
+                            ddy = landmark[1] - m1
+                            qq = ddx * ddx + ddy * ddy
+                            rho = math.sqrt(qq)
+                            if math.hypot(ddx, ddy) < LANDMARK_EPSILON:
+                                ok = False
+                                zh0 = 0.0
+                                zh1 = 0.0
+                            else:
+                                zh0 = math.hypot(ddx, ddy)
+                                zh1 = wrap(math.atan2(ddy, ddx) - m2)
+                                H[0, 0] = -ddx / rho
+                                H[0, 1] = -ddy / rho
+                                H[0, 2] = 0.0
+                                H[1, 0] = ddy / qq
+                                H[1, 1] = -ddx / qq
+                                H[1, 2] = -1.0
+                        else:
+                            for i in range(2):
+                                for j in range(3):
+                                    H[i, j] = C[i, j]
+                            zh0 = C[0, 0] * m0 + C[0, 1] * m1 + C[0, 2] * m2
+                            zh1 = C[1, 0] * m0 + C[1, 1] * m1 + C[1, 2] * m2
+                        if not ok:
+                            continue
+                        nu0 = z0 - zh0
+                        nu1 = z1 - zh1
+                        if sensor_kind == 1:
+                            nu1 = wrap(nu1)
+                        Pm[0, 0] = P[0, b]
+                        Pm[0, 1] = P[1, b]
+                        Pm[0, 2] = P[2, b]
+                        Pm[1, 1] = P[3, b]
+                        Pm[1, 2] = P[4, b]
+                        Pm[2, 2] = P[5, b]
+                        Pm[1, 0] = Pm[0, 1]
+                        Pm[2, 0] = Pm[0, 2]
+                        Pm[2, 1] = Pm[1, 2]
+                        for i in range(2):
+                            for j in range(3):
+                                acc = 0.0
+                                for q in range(3):
+                                    acc += H[i, q] * Pm[q, j]
+                                HP[i, j] = acc
+                        s00 = HP[0, 0] * H[0, 0] + HP[0, 1] * H[0, 1] + HP[0, 2] * H[0, 2] + R[0, 0]
+                        s01 = HP[0, 0] * H[1, 0] + HP[0, 1] * H[1, 1] + HP[0, 2] * H[1, 2] + R[0, 1]
+                        s11 = HP[1, 0] * H[1, 0] + HP[1, 1] * H[1, 1] + HP[1, 2] * H[1, 2] + R[1, 1]
+                        if not s00 > 0.0:
+                            continue
+                        l00 = math.sqrt(s00)
+                        l10 = s01 / l00
+                        dd = s11 - l10 * l10
+                        if not dd > 0.0:
+                            continue
+                        l11 = math.sqrt(dd)
+                        for c_ in range(3):
+                            y0 = HP[0, c_] / l00
+                            y1 = (HP[1, c_] - l10 * y0) / l11
+                            x1 = y1 / l11
+                            Kg[c_, 1] = x1
+                            Kg[c_, 0] = (y0 - l10 * x1) / l00
+                        y0 = nu0 / l00
+                        y1 = (nu1 - l10 * y0) / l11
+                        nis = y0 * y0 + y1 * y1
+                        M[0, b] = m0 + Kg[0, 0] * nu0 + Kg[0, 1] * nu1
+                        M[1, b] = m1 + Kg[1, 0] * nu0 + Kg[1, 1] * nu1
+                        M[2, b] = wrap(m2 + Kg[2, 0] * nu0 + Kg[2, 1] * nu1)
+                        for i in range(3):
+                            for j in range(3):
+                                acc = 1.0 if i == j else 0.0
+                                acc -= Kg[i, 0] * H[0, j] + Kg[i, 1] * H[1, j]
+                                IKH[i, j] = acc
+                        for i in range(3):
+                            for j in range(3):
+                                acc = 0.0
+                                for q in range(3):
+                                    acc += IKH[i, q] * Pm[q, j]
+                                T1[i, j] = acc
+                        idx = 0
+                        for i in range(3):
+                            for j in range(i, 3):
+                                acc = 0.0
+                                for q in range(3):
+                                    acc += T1[i, q] * IKH[j, q]
+                                kr = 0.0
+                                for a_ in range(2):
+                                    t = Kg[i, 0] * R[0, a_] + Kg[i, 1] * R[1, a_]
+                                    kr += t * Kg[j, a_]
+                                P[idx, b] = acc + kr
+                                idx += 1
+                        bnis[blk, u_idx] += nis
+                        bnis_cnt[blk, u_idx] += 1
+                        runs[r, 2] += nis
+                        runs[r, 3] += 1.0
+                    u_idx += 1
+            for b in range(B):  # NEES and squared errors
+                e_0 = X[0, b] - M[0, b]
+                e_1 = X[1, b] - M[1, b]
+                e_2 = wrap_near(X[2, b] - M[2, b])
+                qv, ok = _ldl3(P[0, b], P[1, b], P[2, b], P[3, b], P[4, b], P[5, b],
+                               e_0, e_1, e_2, rtol)  # fmt: skip
+                Q[b] = qv
+                G[b] = ok
+                SP[b] = e_0 * e_0 + e_1 * e_1
+                SH[b] = e_2 * e_2
+            for b in range(B):  # the sums, in run order (deterministic)
+                bsum[blk, 1, k] += SP[b]
+                bsum[blk, 2, k] += SH[b]
+                if k > 0:
+                    runs[r0 + b, 4] += SP[b]
+                    runs[r0 + b, 5] += SH[b]
+            s = 0.0
+            cnt = 0
+            for b in range(B):
+                if G[b]:
+                    s += Q[b]
+                    cnt += 1
+                    if k > 0:
+                        runs[r0 + b, 0] += Q[b]
+                        runs[r0 + b, 1] += 1.0
+            bsum[blk, 0, k] += s
+            bcnt[blk, k] += cnt

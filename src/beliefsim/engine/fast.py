@@ -112,6 +112,17 @@ def lti_sequence(scenario: Scenario) -> tuple[Array, Array, Array, Array, NDArra
     )
 
 
+def lanes(scenario: Scenario) -> bool:
+    """The kernels that run the runs of a block as vector lanes (time-major draws)."""
+    if is_lti(scenario):
+        return True
+    return (
+        scenario.motion.type == "diff_drive"
+        and len(scenario.sensors) == 1
+        and len(scenario.sensors[0].measurement_names) == 2
+    )
+
+
 def filter_chunk_lti(
     scenario: Scenario,
     draws: Draws,
@@ -204,6 +215,19 @@ def filter_chunk_fast(
 
     def f64(a: Any) -> Array:  # one signature: fresh, writable, C-contiguous float64
         return np.array(a, dtype=np.float64, order="C")
+
+    if motion_kind == 1 and m == 2 and draws.w.shape[0] == K:  # lanes, time-major draws
+        from beliefsim.engine import _kernel
+
+        dd_lanes: Any = _kernel.kernel_dd_lanes
+        dd_lanes(
+            sensor_kind, K, spec.every, float(sc.dt), f64(wheel),
+            f64(noise_factor(tm.noise_cov)), f64(fm.noise_cov), f64(C), f64(landmark),
+            f64(noise_factor(ts.noise_cov)), f64(fs.noise_cov),
+            f64(sc.initial_state), f64(noise_factor(np.array(sc.initial_cov))),
+            f64(sc.initial_cov), draws.e0, draws.w, draws.z[0], *acc.args(), PIVOT_RTOL,
+        )  # fmt: skip
+        return acc.stats(seeds, first_run, K, True)
 
     kernel(
         motion_kind, sensor_kind, n, m, K, spec.every, float(sc.dt), f64(A), f64(B),
