@@ -268,8 +268,8 @@ def run_one(  # type: ignore[no-untyped-def]
                     b_ = r // block
                     bnis[b_, u_idx] += nis
                     bnis_cnt[b_, u_idx] += 1
-                    runs[r, 2] += nis
-                    runs[r, 3] += 1.0
+                    runs[2, r] += nis
+                    runs[3, r] += 1.0
                 u_idx += 1
         # ---- statistics at the end of step k
         for i in range(n):
@@ -307,16 +307,16 @@ def run_one(  # type: ignore[no-untyped-def]
             bsum[b_, 0, k] += qv
             bcnt[b_, k] += 1
             if k > 0:
-                runs[r, 0] += qv
-                runs[r, 1] += 1.0
+                runs[0, r] += qv
+                runs[1, r] += 1.0
         b_ = r // block
         sp = err[0] * err[0] + err[1] * err[1]
         sh = err[2] * err[2] if n > 2 else 0.0
         bsum[b_, 1, k] += sp
         bsum[b_, 2, k] += sh
         if k > 0:
-            runs[r, 4] += sp
-            runs[r, 5] += sh
+            runs[4, r] += sp
+            runs[5, r] += sh
 
 
 @nb.njit(cache=True, parallel=True)
@@ -393,8 +393,8 @@ def kernel_lti(  # type: ignore[no-untyped-def]
                                 q += nu[i] * Sinv[u_idx, i, j] * nu[j]
                         bnis[blk, u_idx] += q
                         bnis_cnt[blk, u_idx] += 1
-                        runs[r, 2] += q
-                        runs[r, 3] += 1.0
+                        runs[2, r] += q
+                        runs[3, r] += 1.0
                         for i in range(n):
                             acc = 0.0
                             for j in range(m):
@@ -412,12 +412,12 @@ def kernel_lti(  # type: ignore[no-untyped-def]
                     bsum[blk, 0, k] += q
                     bcnt[blk, k] += 1
                     if k > 0:
-                        runs[r, 0] += q
-                        runs[r, 1] += 1.0
+                        runs[0, r] += q
+                        runs[1, r] += 1.0
                 sp = e0_ * e0_ + e1_ * e1_
                 bsum[blk, 1, k] += sp
                 if k > 0:
-                    runs[r, 4] += sp
+                    runs[4, r] += sp
 
 
 @nb.njit(cache=True, parallel=True)
@@ -501,8 +501,8 @@ def kernel_lti_lanes(  # type: ignore[no-untyped-def]
                     s = 0.0
                     for b in range(B):
                         s += Q[b]
-                        runs[r0 + b, 2] += Q[b]
-                        runs[r0 + b, 3] += 1.0
+                        runs[2, r0 + b] += Q[b]
+                        runs[3, r0 + b] += 1.0
                     bnis[blk, u_idx] += s
                     bnis_cnt[blk, u_idx] += B
                     for i in range(n):
@@ -529,14 +529,14 @@ def kernel_lti_lanes(  # type: ignore[no-untyped-def]
                 bcnt[blk, k] += B
                 if k > 0:
                     for b in range(B):
-                        runs[r0 + b, 0] += Q[b]
-                        runs[r0 + b, 1] += 1.0
+                        runs[0, r0 + b] += Q[b]
+                        runs[1, r0 + b] += 1.0
             s = 0.0
             for b in range(B):
                 q = E[0, b] * E[0, b] + E[1, b] * E[1, b]
                 s += q
                 if k > 0:
-                    runs[r0 + b, 4] += q
+                    runs[4, r0 + b] += q
             bsum[blk, 1, k] += s
 
 
@@ -852,8 +852,8 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                                 idx += 1
                         bnis[blk, u_idx] += nis
                         bnis_cnt[blk, u_idx] += 1
-                        runs[r, 2] += nis
-                        runs[r, 3] += 1.0
+                        runs[2, r] += nis
+                        runs[3, r] += 1.0
                     u_idx += 1
             for b in range(B):  # NEES and squared errors
                 e_0 = X[0, b] - M[0, b]
@@ -869,8 +869,8 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                 bsum[blk, 1, k] += SP[b]
                 bsum[blk, 2, k] += SH[b]
                 if k > 0:
-                    runs[r0 + b, 4] += SP[b]
-                    runs[r0 + b, 5] += SH[b]
+                    runs[4, r0 + b] += SP[b]
+                    runs[5, r0 + b] += SH[b]
             s = 0.0
             cnt = 0
             for b in range(B):
@@ -878,7 +878,7 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                     s += Q[b]
                     cnt += 1
                     if k > 0:
-                        runs[r0 + b, 0] += Q[b]
-                        runs[r0 + b, 1] += 1.0
+                        runs[0, r0 + b] += Q[b]
+                        runs[1, r0 + b] += 1.0
             bsum[blk, 0, k] += s
             bcnt[blk, k] += cnt

@@ -249,7 +249,7 @@ class _Acc:
         self.bcnt = np.zeros((nb_, K + 1), dtype=np.int64)
         self.bnis = np.zeros((nb_, U))
         self.bnis_cnt = np.zeros((nb_, U), dtype=np.int64)
-        self.runs = np.zeros((N, 6))  # NEES sum, count, NIS sum, count, sq pos, sq heading
+        self.runs = np.zeros((6, N))  # NEES sum, count, NIS sum, count, sq pos, sq heading
         self.U = U
 
     def args(self) -> tuple[Any, ...]:
@@ -268,9 +268,9 @@ class _Acc:
                 sq_head_sum=self.bsum[:, 2].copy(),
                 nis_sum=self.bnis,
                 nis_count=self.bnis_cnt,
-                run_mean_nees=np.where(r[:, 1] > 0, r[:, 0] / r[:, 1], math.nan),
-                run_mean_nis=np.where(r[:, 3] > 0, r[:, 2] / r[:, 3], math.nan),
-                run_rmse_position=np.sqrt(r[:, 4] / K),
-                run_rmse_heading=np.sqrt(r[:, 5] / K) if heading else np.full(N, math.nan),
-                run_skipped=(self.U - r[:, 3]).astype(np.int64),
+                run_mean_nees=np.where(r[1] > 0, r[0] / r[1], math.nan),
+                run_mean_nis=np.where(r[3] > 0, r[2] / r[3], math.nan),
+                run_rmse_position=np.sqrt(r[4] / K),
+                run_rmse_heading=np.sqrt(r[5] / K) if heading else np.full(N, math.nan),
+                run_skipped=(self.U - r[3]).astype(np.int64),
             )
