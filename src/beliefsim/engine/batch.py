@@ -17,6 +17,7 @@ hold run i of a chunk to ``beliefsim run --seed seeds[i]``.
 from __future__ import annotations
 
 import math
+import os
 import threading
 from dataclasses import dataclass, field
 from typing import Any
@@ -43,6 +44,10 @@ BLOCK = 1024
 
 #: NEES is undefined where a pivot of P = L D L^T is not above this times max diag(P).
 NEES_RTOL = PIVOT_RTOL
+
+#: Threads that draw a chunk's normals (each run's own streams, so the same numbers
+#: whatever the count); the compiled filter then uses every core.
+DRAW_THREADS = min(2, os.cpu_count() or 1)
 
 #: Filters the batched engine runs (KF == EKF on linear models).
 BATCH_FILTERS = ("kf", "ekf")
@@ -169,27 +174,41 @@ def draw_chunk(
     e0 = new("e0", (n, N))
     w = new("w", (K, nw, N))
     z = [new(f"z{j}", (c, s.m, N)) for j, (c, s) in enumerate(zip(counts, sensors, strict=True))]
-    stage_w = np.empty((min(N, BLOCK), K, nw))
-    stage_z = [np.empty((min(N, BLOCK), c, s.m)) for c, s in zip(counts, sensors, strict=True)]
-    stage_0 = np.empty((min(N, BLOCK), n))
-    # the streams of make_streams(seed, S): children 0 process, 2 initial, 3 + j sensors
-    factory = StreamFactory()
-    for r0 in range(0, N, BLOCK):
-        r1 = min(N, r0 + BLOCK)
-        block = seeds[r0:r1]
-        process = pcg64_states(block, 0)
-        initial = pcg64_states(block, 2)
-        sensor_states = [pcg64_states(block, 3 + j) for j in range(S)]
-        for r in range(r1 - r0):
-            factory.use(initial[r]).standard_normal(out=stage_0[r])
-            factory.use(process[r]).standard_normal(out=stage_w[r])
+    starts = list(range(0, N, BLOCK))
+
+    def draw_blocks(mine: list[int]) -> None:
+        # one thread's blocks, with its own generator and staging buffers: numpy fills
+        # the normals without the GIL, so two threads overlap their draws
+        stage_w = np.empty((min(N, BLOCK), K, nw))
+        stage_z = [np.empty((min(N, BLOCK), c, s.m)) for c, s in zip(counts, sensors, strict=True)]
+        stage_0 = np.empty((min(N, BLOCK), n))
+        # the streams of make_streams(seed, S): children 0 process, 2 initial, 3 + j sensors
+        factory = StreamFactory()
+        for r0 in mine:
+            r1 = min(N, r0 + BLOCK)
+            block = seeds[r0:r1]
+            process = pcg64_states(block, 0)
+            initial = pcg64_states(block, 2)
+            sensor_states = [pcg64_states(block, 3 + j) for j in range(S)]
+            for r in range(r1 - r0):
+                factory.use(initial[r]).standard_normal(out=stage_0[r])
+                factory.use(process[r]).standard_normal(out=stage_w[r])
+                for j in range(S):
+                    factory.use(sensor_states[j][r]).standard_normal(out=stage_z[j][r])
+            b = r1 - r0
+            e0[:, r0:r1] = stage_0[:b].T
+            _into_time_major(stage_w[:b], w[..., r0:r1])
             for j in range(S):
-                factory.use(sensor_states[j][r]).standard_normal(out=stage_z[j][r])
-        b = r1 - r0
-        e0[:, r0:r1] = stage_0[:b].T
-        _into_time_major(stage_w[:b], w[..., r0:r1])
-        for j in range(S):
-            _into_time_major(stage_z[j][:b], z[j][..., r0:r1])
+                _into_time_major(stage_z[j][:b], z[j][..., r0:r1])
+
+    threads = min(DRAW_THREADS, len(starts))
+    if threads <= 1:
+        draw_blocks(starts)
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            list(pool.map(draw_blocks, [starts[i::threads] for i in range(threads)]))
     return Draws(e0=e0, w=w, z=tuple(z))
 
 
