@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -268,21 +269,20 @@ class DiffDrive:
             wrap(np.asarray(th + T * om)),
         ]
 
-    def moments_entries(
-        self, mean: en.Vec, P: en.Mat, u: tuple[float, float]
-    ) -> tuple[en.Vec, en.Mat]:
-        """predict_moments for a batch: the closed form below, one vector op per term."""
+    def _moments(self, x: Any, y: Any, th: Any, c: Any, s: Any, P6: Any, u: Any) -> Any:
+        """The closed-form EKF prior, for floats (one run) or arrays (a batch).
+
+        F = I + [a, b, 0]^T e_3^T (a = -T v sin(theta), b = T v cos(theta)), so
+        F P F^T has the closed form below; Q = W Sigma W^T as in Q(). P6 is the
+        upper triangle (p00, p01, p02, p11, p12, p22); c, s = cos, sin of theta.
+        """
         u_r, u_l = float(u[0]), float(u[1])
         T = self.dt
         vs = self.wheel_radius * 0.5 * (u_r + u_l)
         om = (self.wheel_radius / self.wheelbase) * (u_r - u_l)
-        th = np.asarray(mean[2])
-        c = np.cos(th)
-        s = np.sin(th)
         a = (-T * vs) * s
         b = (T * vs) * c
-        p00, p01, p02 = P[0]
-        p11, p12, p22 = P[1][1], P[1][2], P[2][2]
+        p00, p01, p02, p11, p12, p22 = P6
         (sv, svw), (_, sw) = self.noise_cov.tolist()
         T2 = T * T
         n02 = p02 + a * p22 + T2 * c * svw
@@ -291,31 +291,22 @@ class DiffDrive:
         n00 = p00 + 2.0 * a * p02 + a * a * p22 + T2 * c * c * sv
         n01 = p01 + a * p12 + b * (p02 + a * p22) + T2 * c * s * sv
         n11 = p11 + 2.0 * b * p12 + b * b * p22 + T2 * s * s * sv
-        mu = [mean[0] + T * vs * c, mean[1] + T * vs * s, wrap(th + T * om)]
-        return mu, [[n00, n01, n02], [n01, n11, n12], [n02, n12, n22]]
+        mu = (x + T * vs * c, y + T * vs * s, wrap(th + T * om))
+        return mu, ((n00, n01, n02), (n01, n11, n12), (n02, n12, n22))
+
+    def moments_entries(
+        self, mean: en.Vec, P: en.Mat, u: tuple[float, float]
+    ) -> tuple[en.Vec, en.Mat]:
+        """predict_moments for a batch: one vector op per term of the closed form."""
+        th = np.asarray(mean[2])
+        P6 = (P[0][0], P[0][1], P[0][2], P[1][1], P[1][2], P[2][2])
+        mu, rows = self._moments(mean[0], mean[1], th, np.cos(th), np.sin(th), P6, u)
+        return list(mu), [list(r) for r in rows]
 
     def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
-        # F = I + [a, b, 0]^T e_3^T (a = -T v sin(theta), b = T v cos(theta)), so
-        # F P F^T has the closed form below; Q = W Sigma W^T as in Q(). Scalars: a
-        # handful of multiply-adds instead of four small-matrix numpy calls.
+        # Scalars: a handful of multiply-adds instead of four small-matrix numpy calls.
         x0, y0, th0 = mean.tolist()
-        u_r, u_l = u.tolist()
-        T = self.dt
-        vs = self.wheel_radius * 0.5 * (u_r + u_l)
-        om = (self.wheel_radius / self.wheelbase) * (u_r - u_l)
-        c = math.cos(th0)
-        s = math.sin(th0)
-        a = -T * vs * s
-        b = T * vs * c
         (p00, p01, p02), (_, p11, p12), (_, _, p22) = cov.tolist()
-        (sv, svw), (_, sw) = self.noise_cov.tolist()
-        T2 = T * T
-        n02 = p02 + a * p22 + T2 * c * svw
-        n12 = p12 + b * p22 + T2 * s * svw
-        n22 = p22 + T2 * sw
-        n00 = p00 + 2.0 * a * p02 + a * a * p22 + T2 * c * c * sv
-        n01 = p01 + a * p12 + b * (p02 + a * p22) + T2 * c * s * sv
-        n11 = p11 + 2.0 * b * p12 + b * b * p22 + T2 * s * s * sv
-        mu = np.array([x0 + T * vs * c, y0 + T * vs * s, wrap(th0 + T * om)])
-        P = np.array([[n00, n01, n02], [n01, n11, n12], [n02, n12, n22]])
-        return mu, P
+        P6 = (p00, p01, p02, p11, p12, p22)
+        mu, rows = self._moments(x0, y0, th0, math.cos(th0), math.sin(th0), P6, u)
+        return np.array(mu), np.array(rows)
