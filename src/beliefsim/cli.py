@@ -48,6 +48,27 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def _set_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario entry, value in TOML syntax (repeatable)",
+    )
+
+
+def _overrides(args: argparse.Namespace) -> list[str]:
+    """--set entries, then --filter and --smooth where the command has them."""
+    out = list(args.overrides)
+    if getattr(args, "filter", None):
+        out.append(f"filter.type={args.filter}")
+    if getattr(args, "smooth", False):
+        out.append("filter.smooth=true")
+    return out
+
+
 def _build_parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="beliefsim",
@@ -76,14 +97,7 @@ def _build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--smooth", action="store_true", help="add the RTS smoother's estimate (smoothed.csv)"
     )
-    r.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario entry, value in TOML syntax (repeatable)",
-    )
+    _set_option(r)
 
     v = sub.add_parser(
         "validate",
@@ -91,7 +105,7 @@ def _build_parser() -> argparse.ArgumentParser:
         description="Validate a scenario (file or preset) without running it.",
     )
     v.add_argument("scenario")
-    v.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    _set_option(v)
 
     sub.add_parser("presets", help="list the shipped scenarios", description="List the presets.")
 
@@ -112,14 +126,7 @@ def _build_parser() -> argparse.ArgumentParser:
     mc.add_argument(
         "--filters", help="compare filters: comma-separated names, one record each in OUT/<name>"
     )
-    mc.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a scenario entry, value in TOML syntax (repeatable)",
-    )
+    _set_option(mc)
     mc.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
     mc.add_argument("--dask", metavar="ADDRESS", help="a Dask scheduler to send chunks to")
     mc.add_argument(
@@ -198,7 +205,7 @@ def _build_parser() -> argparse.ArgumentParser:
     cp.add_argument("--filters", required=True, help="comma-separated filter names")
     cp.add_argument("--seed", type=int, help="the run's seed (default: the scenario's)")
     cp.add_argument("--out", help="output directory (default: out/compare-<scenario name>)")
-    cp.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    _set_option(cp)
 
     dr = sub.add_parser(
         "drive",
@@ -212,7 +219,7 @@ def _build_parser() -> argparse.ArgumentParser:
     dr.add_argument("--seed", type=int, help="the run's seed (default: the scenario's)")
     dr.add_argument("--out", help="output directory (default: out/drive-<scenario name>)")
     dr.add_argument("--filter", help="the filter to run (sets filter.type)")
-    dr.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    _set_option(dr)
     dr.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second")
     dr.add_argument("--size", default="1000x760", help="window size WxH")
     dr.add_argument("--keys", default="", help=argparse.SUPPRESS)
@@ -322,10 +329,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     from beliefsim.viz.drive import drive
     from beliefsim.viz.scene import require_pygame
 
-    overrides = list(args.overrides)
-    if args.filter:
-        overrides.append(f"filter.type={args.filter}")
-    scenario = load(args.scenario, overrides, seed=args.seed)
+    scenario = load(args.scenario, _overrides(args), seed=args.seed)
     out = args.out or f"out/drive-{scenario.name}"
     check_writable(out)
     if not args.speed > 0:
@@ -425,9 +429,7 @@ def _cmd_mc(args: argparse.Namespace) -> int:
         )
         print("\n".join(lines[2:]))
         return 0
-    if args.filter:
-        overrides.append(f"filter.type={args.filter}")
-    scenario = load(args.scenario, overrides, seed=args.seed)
+    scenario = load(args.scenario, _overrides(args), seed=args.seed)
     _mc_one(scenario, args, args.out or f"out/mc-{scenario.name}")
     return 0
 
@@ -474,12 +476,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from beliefsim.scenarios import load
     from beliefsim.sim.runner import run
 
-    overrides = list(args.overrides)
-    if args.filter:
-        overrides.append(f"filter.type={args.filter}")
-    if args.smooth:
-        overrides.append("filter.smooth=true")
-    scenario = load(args.scenario, overrides, seed=args.seed)
+    scenario = load(args.scenario, _overrides(args), seed=args.seed)
     out = args.out or f"out/{scenario.name}"
     record = run(scenario)
     path = write_run(record, out)

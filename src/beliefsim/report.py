@@ -24,6 +24,7 @@ from beliefsim._version import __version__
 from beliefsim.analysis.metrics import chi2_band
 from beliefsim.errors import RecordError
 from beliefsim.record.model import RunRecord
+from beliefsim.scenarios.schema import Scenario
 
 Cell = str | float | int | None
 
@@ -63,15 +64,14 @@ def _fmt(v: Cell) -> str:
 # --------------------------------------------------------------------------- sections
 
 
-def _scenario_table(records: Sequence[tuple[str, RunRecord]]) -> Table:
-    t = Table("scenario", "The scenario", ["parameter"] + [lab for lab, _ in records])
+def _scenario_table(scenarios: Sequence[tuple[str, Scenario]]) -> Table:
+    t = Table("scenario", "The scenario", ["parameter"] + [lab for lab, _ in scenarios])
     rows: dict[str, list[Cell]] = {}
 
     def put(name: str, values: list[Cell]) -> None:
         rows.setdefault(name, []).extend(values)
 
-    for _, rec in records:
-        sc = rec.scenario
+    for _, sc in scenarios:
         m = sc.motion
         put("scenario", [sc.name])
         put("seed", [sc.seed])
@@ -349,7 +349,9 @@ def _build_runs(ps: list[Path]) -> tuple[str, list[Section]]:
     title = f"beliefsim report: {sc.name}, seed {sc.seed}" + (
         f", {len(recs)} records" if len(recs) > 1 else ""
     )
-    intro = Section("Scenario", tables=[_scenario_table(labelled)])
+    intro = Section(
+        "Scenario", tables=[_scenario_table([(lab, r.scenario) for lab, r in labelled])]
+    )
     summary = Section("Summary", tables=[_summary_table(summaries)])
     verdicts = Section("Verdict")
     for lab, r in labelled:
@@ -436,23 +438,12 @@ def _build_mc(p: Path) -> tuple[str, list[Section]]:
             ]
         )
     sections = [
-        Section(
-            "Scenario", tables=[_scenario_table([(scenario.filter.type, _stub_record(scenario))])]
-        ),
+        Section("Scenario", tables=[_scenario_table([(scenario.filter.type, scenario)])]),
         Section("Summary", tables=[t]),
         Section("Verdict", text=[v.get("words", v["verdict"])], tables=[vt]),
         Section("Figures", figures=list(mc_figures(scenario, arrays, v).items())),
     ]
     return title, sections
-
-
-def _stub_record(scenario: Any) -> Any:
-    class _R:  # the scenario table reads only .scenario
-        pass
-
-    r = _R()
-    r.scenario = scenario  # type: ignore[attr-defined]
-    return r
 
 
 # --------------------------------------------------------------------------- output
@@ -489,10 +480,6 @@ def _html_table(t: Table) -> str:
         out.append("<tr>" + "".join(cells) + "</tr>")
     out.append("</table></div>")
     return "\n".join(out)
-
-
-def _md_text(s: str) -> str:
-    return s
 
 
 def to_html(title: str, sections: list[Section]) -> str:
@@ -532,7 +519,7 @@ def to_markdown(title: str, sections: list[Section], figure_dir: str) -> str:
     for sec in sections:
         lines += [f"## {sec.title}", ""]
         for para in sec.text:
-            lines += [_md_text(para), ""]
+            lines += [para, ""]
         for t in sec.tables:
             lines += [f"**{t.caption}**", ""]
             lines.append("| " + " | ".join(t.header) + " |")

@@ -17,6 +17,7 @@ from beliefsim.record.model import RunRecord
 from beliefsim.scenarios.schema import Scenario
 from beliefsim.sim.live import LiveSession
 from beliefsim.viz.scene import Scene, ViewState, require_pygame
+from beliefsim.viz.window import KeyScript
 
 #: Wheel-rate change per key press (rad/s).
 STEP_RATE = 0.5
@@ -46,25 +47,17 @@ def drive(
         raise BeliefsimError(f"drive: cannot open a window ({err})") from None
     pygame.display.set_caption(f"beliefsim drive: {scenario.name} (arrows steer, Esc ends)")
     clock = pygame.time.Clock()
-    script = list(keys)
-    scripted = bool(script)
+    script = KeyScript(pygame, keys)
+    scripted = script.active
     owed = 0.0
     state = ViewState(speed=speed)
     running = True
     try:
         while running and session.k < limit:
             real_dt = clock.tick(60) / 1000.0
-            events = list(pygame.event.get())
-            if script:
-                name = script.pop(0)
-                if not name.startswith("wait"):
-                    try:
-                        code = pygame.key.key_code(name)
-                    except ValueError:
-                        raise BeliefsimError(f"--keys: unknown key name {name!r}") from None
-                    events.append(pygame.event.Event(pygame.KEYDOWN, key=code))
-            elif scripted:
-                running = False
+            if script.done:
+                break  # a scripted session ends with its script
+            events = list(pygame.event.get()) + script.events()
             for ev in events:
                 if ev.type == pygame.QUIT:
                     running = False

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from beliefsim.errors import BeliefsimError
 from beliefsim.viz.scene import LAYERS, Scene, ViewState, require_pygame
@@ -27,6 +28,51 @@ def _screenshot(pygame: object, surf: object, scene: Scene, e: int, out_dir: Pat
     pygame.image.save(surf, tmp)  # type: ignore[attr-defined]
     os.replace(tmp, name)
     return name
+
+
+_KEY_ALIASES = {"plus": "+", "minus": "-", "esc": "escape"}
+
+
+class KeyScript:
+    """A scripted session (``--keys``): key names as in ``pygame.key.name`` (and the
+    aliases plus, minus, esc), ``wait`` for one frame, ``wait:N`` for N frames.
+
+    Names are checked up front (a one-line error names the bad one); each frame
+    ``events()`` gives the key presses due then.
+    """
+
+    def __init__(self, pygame: Any, keys: Sequence[str]) -> None:
+        self.pygame = pygame
+        self.items = [_KEY_ALIASES.get(k, k) for k in keys]
+        self.active = bool(self.items)
+        self._wait = 0
+        for name in self.items:
+            if name == "wait" or name.startswith("wait:"):
+                continue
+            try:
+                pygame.key.key_code(name)
+            except ValueError:
+                raise BeliefsimError(f"--keys: unknown key name {name!r}") from None
+
+    @property
+    def done(self) -> bool:
+        """True once a scripted session has played all of its script."""
+        return self.active and not self.items and self._wait == 0
+
+    def events(self) -> list[Any]:
+        if self._wait:
+            self._wait -= 1
+            return []
+        if not self.items:
+            return []
+        name = self.items.pop(0)
+        if name == "wait":
+            return []
+        if name.startswith("wait:"):
+            self._wait = int(name.split(":", 1)[1])
+            return []
+        code = self.pygame.key.key_code(name)
+        return [self.pygame.event.Event(self.pygame.KEYDOWN, key=code)]
 
 
 def play(
@@ -51,29 +97,13 @@ def play(
     pygame.display.set_caption(f"beliefsim: {sc.name} seed {sc.seed}")
     clock = pygame.time.Clock()
     shots: list[Path] = []
-    aliases = {"plus": "+", "minus": "-", "esc": "escape"}
-    script = [aliases.get(k, k) for k in keys]
-    for name in script:
-        if not name.startswith("wait:"):
-            try:
-                pygame.key.key_code(name)
-            except ValueError:
-                raise BeliefsimError(f"--keys: unknown key name {name!r}") from None
-    wait = 0
+    script = KeyScript(pygame, keys)
     e = 0
     running = True
     try:
         while running:
             real_dt = clock.tick(fps) / 1000.0
-            events = list(pygame.event.get())
-            if script and wait == 0:
-                name = script.pop(0)
-                if name.startswith("wait:"):
-                    wait = int(name.split(":", 1)[1])
-                else:
-                    events.append(pygame.event.Event(pygame.KEYDOWN, key=pygame.key.key_code(name)))
-            elif wait:
-                wait -= 1
+            events = list(pygame.event.get()) + script.events()
             for ev in events:
                 if ev.type == pygame.QUIT:
                     running = False
@@ -114,7 +144,7 @@ def play(
             e = scene.event_at(state.play_time)
             scene.draw(screen, e, state)
             pygame.display.flip()
-            if not script and wait == 0 and keys:
+            if script.done:
                 running = False  # a scripted session ends with its script
     finally:
         pygame.display.quit()
