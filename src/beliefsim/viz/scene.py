@@ -198,6 +198,7 @@ class Scene:
         pad = 0.06 * max(float((hi - lo).max()), 1e-3)
         self.view = View((lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad), size)
         self._fonts: dict[int, Any] = {}
+        self._ellipses: dict[tuple[int, int, int], Array] = {}
 
     # ---------------------------------------------------------------- timeline
 
@@ -246,12 +247,9 @@ class Scene:
             if L["particles"] and self.particles[i] is not None:
                 self._particles(surf, self.particles[i], e, col)
             if L["trail"]:
-                self._trail(surf, rec, e, col)
+                self._trail(surf, i, rec, e, col)
             if L["ellipse"]:
-                pts = ellipse_points(
-                    rec.mean[e, :2], rec.cov[e, :2, :2], self.confidence, self.exaggerate
-                )
-                pygame.draw.lines(surf, col, True, self.view.pts(pts), 2)
+                pygame.draw.lines(surf, col, True, self.view.pts(self._ellipse(i, rec, e, 72)), 2)
             if L["estimate"]:
                 rows = np.append(step_rows, e) if step_rows[-1] != e else step_rows
                 if len(rows) > 1:
@@ -338,7 +336,19 @@ class Scene:
             if n > 40:
                 break
 
-    def _trail(self, surf: pygame.Surface, rec: RunRecord, e: int, col: RGB) -> None:
+    def _ellipse(self, i: int, rec: RunRecord, row: int, n: int) -> Array:
+        """The world points of record i's ellipse at ``row`` (cached: every frame redraws
+        the trail of the last 60 rows, each an eigen-decomposition otherwise)."""
+        key = (i, row, n)
+        pts = self._ellipses.get(key)
+        if pts is None:
+            pts = ellipse_points(
+                rec.mean[row, :2], rec.cov[row, :2, :2], self.confidence, self.exaggerate, n=n
+            )
+            self._ellipses[key] = pts
+        return pts
+
+    def _trail(self, surf: pygame.Surface, i: int, rec: RunRecord, e: int, col: RGB) -> None:
         pygame = require_pygame()
         lo = max(0, e - 60)
         rows = range(lo, e)
@@ -351,8 +361,7 @@ class Scene:
             P = rec.cov[r, :2, :2]
             if not np.isfinite(P).all() or P[0, 0] + P[1, 1] <= 0:
                 continue
-            pts = ellipse_points(rec.mean[r, :2], P, self.confidence, self.exaggerate, n=40)
-            pygame.draw.lines(surf, c, True, self.view.pts(pts), w)
+            pygame.draw.lines(surf, c, True, self.view.pts(self._ellipse(i, rec, r, 40)), w)
 
     def _particles(self, surf: pygame.Surface, cloud: Any, e: int, col: RGB) -> None:
         pygame = require_pygame()
