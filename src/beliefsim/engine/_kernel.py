@@ -882,3 +882,141 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                         runs[1, r0 + b] += 1.0
             bsum[blk, 0, k] += s
             bcnt[blk, k] += cnt
+
+
+@nb.njit(cache=True, inline="always")
+def _sum8(a, B):  # type: ignore[no-untyped-def]
+    """Sum of a[:B] with eight interleaved partial sums: a fixed order (so the result
+    depends only on the block's values) and eight independent chains (so the sum is
+    not bound by the latency of one add chain, which in run order it is)."""
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
+    B8 = B - B % 8
+    for b in range(0, B8, 8):
+        s0 += a[b]
+        s1 += a[b + 1]
+        s2 += a[b + 2]
+        s3 += a[b + 3]
+        s4 += a[b + 4]
+        s5 += a[b + 5]
+        s6 += a[b + 6]
+        s7 += a[b + 7]
+    for b in range(B8, B):
+        s0 += a[b]
+    return ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))
+
+
+@nb.njit(cache=True, parallel=True)
+def kernel_lti2_lanes(  # type: ignore[no-untyped-def]
+    K, every, dt, A, Bu, Lw, C, Lz, x0, L0, e0, w, ez, Kg, Sinv, Pinv, nees_ok,
+    bsum, bcnt, bnis, bnis_cnt, runs, block,
+):  # fmt: skip
+    """kernel_lti_lanes written out for n = m = nw = 2 (q1): one pass over the lanes of
+    a block per step, the state of a lane in registers, the constant matrices in
+    scalars; the per-step block sums by _sum8. NEES/NIS counts are the same for every
+    run of an LTI model (the covariance is), so they are added once per block."""
+    N = e0.shape[1]
+    a00, a01, a10, a11 = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
+    c00, c01, c10, c11 = dt * Lw[0, 0], dt * Lw[0, 1], dt * Lw[1, 0], dt * Lw[1, 1]
+    h00, h01, h10, h11 = C[0, 0], C[0, 1], C[1, 0], C[1, 1]
+    z00, z01, z10, z11 = Lz[0, 0], Lz[0, 1], Lz[1, 0], Lz[1, 1]
+    u0 = Bu[0]
+    u1 = Bu[1]
+    n_ok = 0
+    for k in range(1, K + 1):
+        if nees_ok[k]:
+            n_ok += 1
+    U = Kg.shape[0]
+    for blk in nb.prange((N + block - 1) // block):
+        r0 = blk * block
+        B = min(N, r0 + block) - r0
+        X0 = np.empty(B)
+        X1 = np.empty(B)
+        M0 = np.empty(B)
+        M1 = np.empty(B)
+        Q = np.empty(B)
+        SP = np.empty(B)
+        RN = np.zeros(B)  # this block's per-run sums: NEES, NIS, squared position error
+        RI = np.zeros(B)
+        RP = np.zeros(B)
+        for b in range(B):
+            X0[b] = x0[0] + L0[0, 0] * e0[0, r0 + b] + L0[0, 1] * e0[1, r0 + b]
+            X1[b] = x0[1] + L0[1, 0] * e0[0, r0 + b] + L0[1, 1] * e0[1, r0 + b]
+            M0[b] = x0[0]
+            M1[b] = x0[1]
+        u_idx = 0
+        for k in range(K + 1):
+            upd = k > 0 and k % every == 0
+            if upd:
+                g00, g01 = Kg[u_idx, 0, 0], Kg[u_idx, 0, 1]
+                g10, g11 = Kg[u_idx, 1, 0], Kg[u_idx, 1, 1]
+                s00, s01 = Sinv[u_idx, 0, 0], Sinv[u_idx, 0, 1]
+                s10, s11 = Sinv[u_idx, 1, 0], Sinv[u_idx, 1, 1]
+                for b in range(B):
+                    n0 = ez[u_idx, 0, r0 + b]
+                    n1 = ez[u_idx, 1, r0 + b]
+                    t0 = X0[b]
+                    t1 = X1[b]
+                    e_0 = w[k - 1, 0, r0 + b]
+                    e_1 = w[k - 1, 1, r0 + b]
+                    x_0 = a00 * t0 + a01 * t1 + c00 * e_0 + c01 * e_1 + u0
+                    x_1 = a10 * t0 + a11 * t1 + c10 * e_0 + c11 * e_1 + u1
+                    t0 = M0[b]
+                    t1 = M1[b]
+                    m_0 = u0 + a00 * t0 + a01 * t1
+                    m_1 = u1 + a10 * t0 + a11 * t1
+                    d0 = x_0 - m_0
+                    d1 = x_1 - m_1
+                    nu0 = h00 * d0 + h01 * d1 + z00 * n0 + z01 * n1
+                    nu1 = h10 * d0 + h11 * d1 + z10 * n0 + z11 * n1
+                    nis = nu0 * s00 * nu0 + nu0 * s01 * nu1 + nu1 * s10 * nu0 + nu1 * s11 * nu1
+                    Q[b] = nis
+                    RI[b] += nis
+                    X0[b] = x_0
+                    X1[b] = x_1
+                    M0[b] = m_0 + g00 * nu0 + g01 * nu1
+                    M1[b] = m_1 + g10 * nu0 + g11 * nu1
+                bnis[blk, u_idx] += _sum8(Q, B)
+                bnis_cnt[blk, u_idx] += B
+                u_idx += 1
+            elif k > 0:
+                for b in range(B):
+                    t0 = X0[b]
+                    t1 = X1[b]
+                    e_0 = w[k - 1, 0, r0 + b]
+                    e_1 = w[k - 1, 1, r0 + b]
+                    X0[b] = a00 * t0 + a01 * t1 + c00 * e_0 + c01 * e_1 + u0
+                    X1[b] = a10 * t0 + a11 * t1 + c10 * e_0 + c11 * e_1 + u1
+                    t0 = M0[b]
+                    t1 = M1[b]
+                    M0[b] = u0 + a00 * t0 + a01 * t1
+                    M1[b] = u1 + a10 * t0 + a11 * t1
+            if nees_ok[k]:
+                p00, p01 = Pinv[k, 0, 0], Pinv[k, 0, 1]
+                p10, p11 = Pinv[k, 1, 0], Pinv[k, 1, 1]
+                for b in range(B):
+                    d0 = X0[b] - M0[b]
+                    d1 = X1[b] - M1[b]
+                    q = d0 * p00 * d0 + d0 * p01 * d1 + d1 * p10 * d0 + d1 * p11 * d1
+                    sp = d0 * d0 + d1 * d1
+                    Q[b] = q
+                    SP[b] = sp
+                    if k > 0:
+                        RN[b] += q
+                        RP[b] += sp
+                bsum[blk, 0, k] += _sum8(Q, B)
+                bcnt[blk, k] += B
+            else:
+                for b in range(B):
+                    d0 = X0[b] - M0[b]
+                    d1 = X1[b] - M1[b]
+                    sp = d0 * d0 + d1 * d1
+                    SP[b] = sp
+                    if k > 0:
+                        RP[b] += sp
+            bsum[blk, 1, k] += _sum8(SP, B)
+        for b in range(B):
+            runs[0, r0 + b] += RN[b]
+            runs[1, r0 + b] += n_ok
+            runs[2, r0 + b] += RI[b]
+            runs[3, r0 + b] += U
+            runs[4, r0 + b] += RP[b]

@@ -131,7 +131,7 @@ def filter_chunk_lti(
     work: Workspace | None = None,
 ) -> ChunkStats:
     """ChunkStats of an LTI chunk: only the means move per run; the rest computed once."""
-    from beliefsim.engine._kernel import kernel_lti, kernel_lti_lanes
+    from beliefsim.engine._kernel import kernel_lti, kernel_lti2_lanes, kernel_lti_lanes
 
     sc = scenario
     K = sc.steps
@@ -155,6 +155,8 @@ def filter_chunk_lti(
     Bu = f64(np.asarray(tm.B) @ np.asarray(sc.control, dtype=np.float64))  # type: ignore[attr-defined]
     lanes = draws.w.shape[0] == K  # time-major draws: the runs of a block are vector lanes
     kern = kernel_lti_lanes if lanes else kernel_lti
+    if lanes and Kg.shape[1:] == (2, 2) and np.shape(tm.noise_cov) == (2, 2):  # q1's shape
+        kern = kernel_lti2_lanes
     kern(
         K, sc.sensors[0].every, float(sc.dt), f64(tm.A), Bu,  # type: ignore[attr-defined]
         f64(noise_factor(tm.noise_cov)), f64(ts.C), f64(noise_factor(ts.noise_cov)),  # type: ignore[attr-defined]
