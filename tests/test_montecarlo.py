@@ -227,19 +227,52 @@ def test_auto_falls_back_to_numpy_without_numba(monkeypatch) -> None:
 def test_the_kernels_sincos_and_wrap_match_libm() -> None:
     numba = pytest.importorskip("numba")
     from beliefsim.angles import wrap
-    from beliefsim.engine._kernel import sincos, wrap_near
+    from beliefsim.engine._kernel import sincos, wrap_near, wrap_v
 
     @numba.njit
-    def apply(x, s, c, w):  # type: ignore[no-untyped-def]
+    def apply(x, s, c, w, wv):  # type: ignore[no-untyped-def]
         for i in range(x.shape[0]):
             s[i], c[i] = sincos(x[i])
             w[i] = wrap_near(x[i])
+            wv[i] = wrap_v(x[i])
 
     x = np.random.default_rng(0).uniform(-2 * math.pi, 2 * math.pi, 200_000)
     x = np.concatenate([x, [0.0, -0.0, math.pi, -math.pi, math.pi / 2, 3 * math.pi / 4, 1e-300]])
-    s, c, w = np.empty_like(x), np.empty_like(x), np.empty_like(x)
-    apply(x, s, c, w)
+    s, c, w, wv = (np.empty_like(x) for _ in range(4))
+    apply(x, s, c, w, wv)
     assert np.max(np.abs(s - np.sin(x))) <= 2.3e-16  # about an ulp of 1
     assert np.max(np.abs(c - np.cos(x))) <= 2.3e-16
     np.testing.assert_allclose(w, wrap(x), rtol=0, atol=1e-15)
     assert np.all((w >= -math.pi) & (w < math.pi))
+    np.testing.assert_array_equal(wv, w)  # the same selects where |x| < 3 pi
+    far = np.random.default_rng(1).uniform(-1e4, 1e4, 100_000)
+    far = np.concatenate([far, [3 * math.pi, -3 * math.pi, 7 * math.pi, -5 * math.pi, 1e9]])
+    wf, w2, s2, c2 = (np.empty_like(far) for _ in range(4))
+    apply(far, s2, c2, w2, wf)
+    assert np.all((wf >= -math.pi) & (wf < math.pi))
+    # beyond 3 pi: the fmod form's angle to a few ulps of |x| (both subtract k * fl(2 pi))
+    assert np.all(np.abs(wrap(wf - wrap(far))) <= 4 * np.spacing(np.abs(far)) + 1e-15)
+
+
+def test_the_kernels_atan2_matches_libm() -> None:
+    numba = pytest.importorskip("numba")
+    from beliefsim.engine._kernel import atan2v
+
+    @numba.njit(error_model="numpy")
+    def apply(y, x, out):  # type: ignore[no-untyped-def]
+        for i in range(x.shape[0]):
+            out[i] = atan2v(y[i], x[i])
+
+    g = np.random.default_rng(2)
+    y = g.standard_normal(300_000) * g.choice([1e-6, 1.0, 1e6], 300_000)
+    x = g.standard_normal(300_000)
+    edges = [0.0, 1.0, -1.0, 1e-300, -1e-300, 3.0, -3.0]
+    ey, ex = np.meshgrid(edges, edges)
+    y = np.concatenate([y, ey.ravel(), [1.0, 1.0, -1.0, -1.0, 0.66, 0.6600000000000001]])
+    x = np.concatenate([x, ex.ravel(), [1.0, -1.0, 1.0, -1.0, 1.0, 1.0]])
+    out = np.empty_like(x)
+    apply(y, x, out)
+    ref = np.arctan2(y, x)
+    keep = ~((y == 0.0) & (x <= 0.0))  # the signed-zero branch cut: never reached (landmark)
+    ulps = np.abs(out - ref)[keep] / np.spacing(np.abs(ref[keep]) + 1e-300)
+    assert ulps.max() <= 2.0

@@ -7,13 +7,21 @@ from __future__ import annotations
 
 import math
 
+import llvmlite.binding as _llvm
 import numba as nb
 import numpy as np
 
 from beliefsim.models.sensors import LANDMARK_EPSILON
 
+# LLVM's loop vectoriser gives up on a loop that needs more than 128 run-time alias
+# checks, and each row of a 2-D array counts as a pointer of its own: the update loop
+# of kernel_dd_lanes (a dozen rows of five arrays) would stay scalar. The limit is a
+# process-wide LLVM option; it only lets loops that are already legal be vectorised
+# behind more checks. Set once, when this module (the kernels' only home) is imported.
+_llvm.set_option("beliefsim", "-vectorize-memory-check-threshold=1024")
 
-@nb.njit(cache=True, inline="always")
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def wrap(a: float) -> float:
     if -math.pi <= a < math.pi:
         return a
@@ -27,7 +35,7 @@ def wrap(a: float) -> float:
     return out
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(cache=True, error_model="numpy")
 def run_one(  # type: ignore[no-untyped-def]
     r, motion_kind, sensor_kind, n, m, K, every, dt, A, B, u, wheel, Lw, Sw, Q,
     C, landmark, Lz, R, x0, L0, P0, e0, w, ez, bsum, bcnt, bnis, bnis_cnt, runs, block, rtol,
@@ -319,7 +327,7 @@ def run_one(  # type: ignore[no-untyped-def]
             runs[5, r] += sh
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True, parallel=True, error_model="numpy")
 def kernel(  # type: ignore[no-untyped-def]
     motion_kind, sensor_kind, n, m, K, every, dt, A, B, u, wheel, Lw, Sw, Q,
     C, landmark, Lz, R, x0, L0, P0, e0, w, ez, bsum, bcnt, bnis, bnis_cnt, runs, block, rtol,
@@ -336,7 +344,7 @@ def kernel(  # type: ignore[no-untyped-def]
             )  # fmt: skip
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True, parallel=True, error_model="numpy")
 def kernel_lti(  # type: ignore[no-untyped-def]
     K, every, dt, A, Bu, Lw, C, Lz, x0, L0, e0, w, ez, Kg, Sinv, Pinv, nees_ok,
     bsum, bcnt, bnis, bnis_cnt, runs, block,
@@ -420,7 +428,7 @@ def kernel_lti(  # type: ignore[no-untyped-def]
                     runs[4, r] += sp
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True, parallel=True, error_model="numpy")
 def kernel_lti_lanes(  # type: ignore[no-untyped-def]
     K, every, dt, A, Bu, Lw, C, Lz, x0, L0, e0, w, ez, Kg, Sinv, Pinv, nees_ok,
     bsum, bcnt, bnis, bnis_cnt, runs, block,
@@ -549,7 +557,7 @@ _PIO2_1 = 1.57079632673412561417e00
 _PIO2_1T = 6.07710050650619224932e-11
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def sincos(x):  # type: ignore[no-untyped-def]
     kf = math.floor(x * _TWO_OVER_PI + 0.5)
     r = (x - kf * _PIO2_1) - kf * _PIO2_1T
@@ -617,7 +625,7 @@ def sincos(x):  # type: ignore[no-untyped-def]
     return sn, cs
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def wrap_near(x):  # type: ignore[no-untyped-def]
     """wrap for |x| < 3 pi (a wrapped angle plus a step, or a difference of two) by selects,
     so a loop using it vectorises; equal to ``wrap`` to an ulp of pi."""
@@ -626,7 +634,7 @@ def wrap_near(x):  # type: ignore[no-untyped-def]
     return y + two_pi if y < -math.pi else y
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _ldl3(p00, p01, p02, p11, p12, p22, e0, e1, e2, rtol):  # type: ignore[no-untyped-def]
     """(e^T P^-1 e, ok) by P = L D L^T in the order of entries.ldl_quadratic (n = 3)."""
     scale = p00
@@ -656,14 +664,159 @@ def _ldl3(p00, p01, p02, p11, p12, p22, e0, e1, e2, rtol):  # type: ignore[no-un
     return (y0 * y0) / d0 + (y1 * y1) / d1 + (y2 * y2) / d2, ok
 
 
-@nb.njit(cache=True, parallel=True)
+# atan on [0, 1] (Cephes atan's reduction and rational approximation: 1 ulp) and an
+# atan2 built from it by selects (2 ulp of libm's, tested), so an update vectorises.
+_AT_P0 = -8.750608600031904122785e-1
+_AT_P1 = -1.615753718733365076637e1
+_AT_P2 = -7.500855792314704667340e1
+_AT_P3 = -1.228866684490136173410e2
+_AT_P4 = -6.485021904942025371773e1
+_AT_Q0 = 2.485846490142306297962e1
+_AT_Q1 = 1.650270098316988542046e2
+_AT_Q2 = 4.328810604912902668951e2
+_AT_Q3 = 4.853903996359136964868e2
+_AT_Q4 = 1.945506571482613964425e2
+_AT_MOREBITS = 6.123233995736765886130e-17
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def atan2v(y, x):  # type: ignore[no-untyped-def]
+    ax = abs(x)
+    ay = abs(y)
+    swap = ay > ax
+    lo = ax if swap else ay
+    hi = ay if swap else ax
+    hs = hi if hi > 0.0 else 1.0
+    t = lo / hs  # in [0, 1]; 0 at the origin, as atan2(0, 0)
+    big = t > 0.66
+    ub = (t - 1.0) / (t + 1.0)
+    u = ub if big else t
+    z = u * u
+    p = (((_AT_P0 * z + _AT_P1) * z + _AT_P2) * z + _AT_P3) * z + _AT_P4
+    q = ((((z + _AT_Q0) * z + _AT_Q1) * z + _AT_Q2) * z + _AT_Q3) * z + _AT_Q4
+    a = u * (z * p / q) + u
+    ab = 0.25 * math.pi + (a + 0.5 * _AT_MOREBITS)
+    a = ab if big else a
+    a_s = 0.5 * math.pi - a
+    a = a_s if swap else a
+    a_x = math.pi - a
+    a = a_x if x < 0.0 else a
+    na = -a
+    return na if y < 0.0 else a
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def wrap_v(x):  # type: ignore[no-untyped-def]
+    """wrap by selects for any x: wrap_near's result for |x| < 3 pi (where it is exact),
+    x - 2 pi floor((x + pi) / 2 pi) beyond (within ulps of 2 pi k of the fmod form)."""
+    two_pi = 2.0 * math.pi
+    g = x - two_pi * math.floor((x + math.pi) / two_pi)
+    g = g - two_pi if g >= math.pi else g
+    g = g + two_pi if g < -math.pi else g
+    return wrap_near(x) if abs(x) < 3.0 * math.pi else g
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _update_lane(  # type: ignore[no-untyped-def]
+    M, P, Q, G, RUN, b, ok, nu0, nu1, h00, h01, h02, h10, h11, h12, r00, r01, r10, r11
+):  # fmt: skip
+    """The EKF update of lane b (n = 3, m = 2) in straight-line arithmetic: Cholesky of
+    S, gain, NIS, Joseph form; a lane with ok false (or S not positive) keeps its prior."""
+    m0 = M[0, b]
+    m1 = M[1, b]
+    m2 = M[2, b]
+    p00 = P[0, b]
+    p01 = P[1, b]
+    p02 = P[2, b]
+    p11 = P[3, b]
+    p12 = P[4, b]
+    p22 = P[5, b]
+    hp00 = h00 * p00 + h01 * p01 + h02 * p02  # H P
+    hp01 = h00 * p01 + h01 * p11 + h02 * p12
+    hp02 = h00 * p02 + h01 * p12 + h02 * p22
+    hp10 = h10 * p00 + h11 * p01 + h12 * p02
+    hp11 = h10 * p01 + h11 * p11 + h12 * p12
+    hp12 = h10 * p02 + h11 * p12 + h12 * p22
+    s00 = hp00 * h00 + hp01 * h01 + hp02 * h02 + r00
+    s01 = hp00 * h10 + hp01 * h11 + hp02 * h12 + r01
+    s11 = hp10 * h10 + hp11 * h11 + hp12 * h12 + r11
+    ok = ok & (s00 > 0.0)
+    l00 = math.sqrt(s00 if ok else 1.0)
+    l10 = s01 / l00
+    dd = s11 - l10 * l10
+    ok = ok & (dd > 0.0)
+    l11 = math.sqrt(dd if ok else 1.0)
+    y0 = hp00 / l00  # the gain, column by column: K^T = S^-1 H P
+    k01 = ((hp10 - l10 * y0) / l11) / l11
+    k00 = (y0 - l10 * k01) / l00
+    y0 = hp01 / l00
+    k11 = ((hp11 - l10 * y0) / l11) / l11
+    k10 = (y0 - l10 * k11) / l00
+    y0 = hp02 / l00
+    k21 = ((hp12 - l10 * y0) / l11) / l11
+    k20 = (y0 - l10 * k21) / l00
+    y0 = nu0 / l00
+    y1 = (nu1 - l10 * y0) / l11
+    nis = y0 * y0 + y1 * y1
+    # Joseph: (I - K H) P (I - K H)^T + K R K^T, the upper triangle
+    i00 = 1.0 - (k00 * h00 + k01 * h10)
+    i01 = -(k00 * h01 + k01 * h11)
+    i02 = -(k00 * h02 + k01 * h12)
+    i10 = -(k10 * h00 + k11 * h10)
+    i11 = 1.0 - (k10 * h01 + k11 * h11)
+    i12 = -(k10 * h02 + k11 * h12)
+    i20 = -(k20 * h00 + k21 * h10)
+    i21 = -(k20 * h01 + k21 * h11)
+    i22 = 1.0 - (k20 * h02 + k21 * h12)
+    t00 = i00 * p00 + i01 * p01 + i02 * p02  # T = (I - K H) P
+    t01 = i00 * p01 + i01 * p11 + i02 * p12
+    t02 = i00 * p02 + i01 * p12 + i02 * p22
+    t10 = i10 * p00 + i11 * p01 + i12 * p02
+    t11 = i10 * p01 + i11 * p11 + i12 * p12
+    t12 = i10 * p02 + i11 * p12 + i12 * p22
+    t20 = i20 * p00 + i21 * p01 + i22 * p02
+    t21 = i20 * p01 + i21 * p11 + i22 * p12
+    t22 = i20 * p02 + i21 * p12 + i22 * p22
+    kr00 = k00 * r00 + k01 * r10  # K R
+    kr01 = k00 * r01 + k01 * r11
+    kr10 = k10 * r00 + k11 * r10
+    kr11 = k10 * r01 + k11 * r11
+    kr20 = k20 * r00 + k21 * r10
+    kr21 = k20 * r01 + k21 * r11
+    q00 = (t00 * i00 + t01 * i01 + t02 * i02) + (kr00 * k00 + kr01 * k01)
+    q01 = (t00 * i10 + t01 * i11 + t02 * i12) + (kr00 * k10 + kr01 * k11)
+    q02 = (t00 * i20 + t01 * i21 + t02 * i22) + (kr00 * k20 + kr01 * k21)
+    q11 = (t10 * i10 + t11 * i11 + t12 * i12) + (kr10 * k10 + kr11 * k11)
+    q12 = (t10 * i20 + t11 * i21 + t12 * i22) + (kr10 * k20 + kr11 * k21)
+    q22 = (t20 * i20 + t21 * i21 + t22 * i22) + (kr20 * k20 + kr21 * k21)
+    nm0 = m0 + (k00 * nu0 + k01 * nu1)
+    nm1 = m1 + (k10 * nu0 + k11 * nu1)
+    nm2 = wrap_v(m2 + (k20 * nu0 + k21 * nu1))
+    M[0, b] = nm0 if ok else m0
+    M[1, b] = nm1 if ok else m1
+    M[2, b] = nm2 if ok else m2
+    P[0, b] = q00 if ok else p00
+    P[1, b] = q01 if ok else p01
+    P[2, b] = q02 if ok else p02
+    P[3, b] = q11 if ok else p11
+    P[4, b] = q12 if ok else p12
+    P[5, b] = q22 if ok else p22
+    g = 1.0 if ok else 0.0
+    Q[b] = nis if ok else 0.0
+    G[b] = g
+    RUN[2, b] += nis if ok else 0.0
+    RUN[3, b] += g
+
+
+@nb.njit(cache=True, parallel=True, error_model="numpy")
 def kernel_dd_lanes(  # type: ignore[no-untyped-def]
     sensor_kind, K, every, dt, wheel, Lw, Sw, C, landmark, Lz, R, x0, L0, P0, e0, w, ez,
     bsum, bcnt, bnis, bnis_cnt, runs, block, rtol,
 ):  # fmt: skip
     """Differential drive + one 2-component sensor, the runs of a block as lanes
-    (time-major draws): the trig and the wraps in scalar loops, the arithmetic of
-    truth, predict and NEES in loops the compiler vectorises; updates per lane."""
+    (time-major draws): truth, predict, update (a lane whose update is skipped, at
+    the landmark or with S not positive, keeps its prior by selects) and NEES are
+    loops the compiler vectorises; the per-step block sums by _sum8."""
     N = e0.shape[1]
     v = wheel[0]
     om = wheel[1]
@@ -671,6 +824,12 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
     sv = Sw[0, 0]
     svw = Sw[0, 1]
     sw = Sw[1, 1]
+    lx = landmark[0]
+    ly = landmark[1]
+    r00, r01, r10, r11 = R[0, 0], R[0, 1], R[1, 0], R[1, 1]
+    z00, z01, z10, z11 = Lz[0, 0], Lz[0, 1], Lz[1, 0], Lz[1, 1]
+    c00, c01, c02 = C[0, 0], C[0, 1], C[0, 2]
+    c10, c11, c12 = C[1, 0], C[1, 1], C[1, 2]
     for blk in nb.prange((N + block - 1) // block):
         r0 = blk * block
         B = min(N, r0 + block) - r0
@@ -679,15 +838,10 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
         P = np.empty((6, B))  # p00 p01 p02 p11 p12 p22
         CS = np.empty((4, B))  # cos, sin of the truth's and the filter's heading
         Q = np.empty(B)
-        G = np.empty(B, dtype=np.bool_)
+        G = np.empty(B)  # 1.0 where this step's NEES / NIS is defined
         SP = np.empty(B)
         SH = np.empty(B)
-        H = np.zeros((2, 3))
-        Pm = np.empty((3, 3))  # scratch of the per-lane update, allocated once per block
-        HP = np.empty((2, 3))
-        Kg = np.empty((3, 2))
-        IKH = np.empty((3, 3))
-        T1 = np.empty((3, 3))
+        RUN = np.zeros((6, B))  # this block's per-run sums, in the layout of runs
         for b in range(B):
             for i in range(3):
                 acc = x0[i]
@@ -740,120 +894,46 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                     M[1, b] = M[1, b] + dt * v * s
                     M[2, b] = wrap_near(M[2, b] + dt * om)
                 if k % every == 0:
-                    for b in range(B):
-                        r = r0 + b
-                        # the measurement of the truth
-                        if sensor_kind == 1:
-                            ddx = landmark[0] - X[0, b]
-                            ddy = landmark[1] - X[1, b]
-                            z0 = math.hypot(ddx, ddy)
-                            z1 = wrap(math.atan2(ddy, ddx) - X[2, b])
-                        else:
-                            z0 = C[0, 0] * X[0, b] + C[0, 1] * X[1, b] + C[0, 2] * X[2, b]
-                            z1 = C[1, 0] * X[0, b] + C[1, 1] * X[1, b] + C[1, 2] * X[2, b]
-                        n0 = ez[u_idx, 0, r]
-                        n1 = ez[u_idx, 1, r]
-                        z0 += Lz[0, 0] * n0 + Lz[0, 1] * n1
-                        z1 += Lz[1, 0] * n0 + Lz[1, 1] * n1
-                        if sensor_kind == 1:
-                            z1 = wrap(z1)
-                        m0, m1, m2 = M[0, b], M[1, b], M[2, b]
-                        ok = True
-                        if sensor_kind == 1:
-                            ddx = landmark[0] - m0
-                            ddy = landmark[1] - m1
+                    if sensor_kind == 1:
+                        for b in range(B):  # vector: the update of every lane
+                            n0 = ez[u_idx, 0, r0 + b]
+                            n1 = ez[u_idx, 1, r0 + b]
+                            ddx = lx - X[0, b]
+                            ddy = ly - X[1, b]
+                            z0 = math.sqrt(ddx * ddx + ddy * ddy)
+                            z1 = wrap_v(atan2v(ddy, ddx) - X[2, b])
+                            z0 += z00 * n0 + z01 * n1
+                            z1 = wrap_v(z1 + (z10 * n0 + z11 * n1))
+                            ddx = lx - M[0, b]
+                            ddy = ly - M[1, b]
                             qq = ddx * ddx + ddy * ddy
                             rho = math.sqrt(qq)
-                            if math.hypot(ddx, ddy) < LANDMARK_EPSILON:
-                                ok = False
-                                zh0 = 0.0
-                                zh1 = 0.0
-                            else:
-                                zh0 = math.hypot(ddx, ddy)
-                                zh1 = wrap(math.atan2(ddy, ddx) - m2)
-                                H[0, 0] = -ddx / rho
-                                H[0, 1] = -ddy / rho
-                                H[0, 2] = 0.0
-                                H[1, 0] = ddy / qq
-                                H[1, 1] = -ddx / qq
-                                H[1, 2] = -1.0
-                        else:
-                            for i in range(2):
-                                for j in range(3):
-                                    H[i, j] = C[i, j]
-                            zh0 = C[0, 0] * m0 + C[0, 1] * m1 + C[0, 2] * m2
-                            zh1 = C[1, 0] * m0 + C[1, 1] * m1 + C[1, 2] * m2
-                        if not ok:
-                            continue
-                        nu0 = z0 - zh0
-                        nu1 = z1 - zh1
-                        if sensor_kind == 1:
-                            nu1 = wrap(nu1)
-                        Pm[0, 0] = P[0, b]
-                        Pm[0, 1] = P[1, b]
-                        Pm[0, 2] = P[2, b]
-                        Pm[1, 1] = P[3, b]
-                        Pm[1, 2] = P[4, b]
-                        Pm[2, 2] = P[5, b]
-                        Pm[1, 0] = Pm[0, 1]
-                        Pm[2, 0] = Pm[0, 2]
-                        Pm[2, 1] = Pm[1, 2]
-                        for i in range(2):
-                            for j in range(3):
-                                acc = 0.0
-                                for q in range(3):
-                                    acc += H[i, q] * Pm[q, j]
-                                HP[i, j] = acc
-                        s00 = HP[0, 0] * H[0, 0] + HP[0, 1] * H[0, 1] + HP[0, 2] * H[0, 2] + R[0, 0]
-                        s01 = HP[0, 0] * H[1, 0] + HP[0, 1] * H[1, 1] + HP[0, 2] * H[1, 2] + R[0, 1]
-                        s11 = HP[1, 0] * H[1, 0] + HP[1, 1] * H[1, 1] + HP[1, 2] * H[1, 2] + R[1, 1]
-                        if not s00 > 0.0:
-                            continue
-                        l00 = math.sqrt(s00)
-                        l10 = s01 / l00
-                        dd = s11 - l10 * l10
-                        if not dd > 0.0:
-                            continue
-                        l11 = math.sqrt(dd)
-                        for c_ in range(3):
-                            y0 = HP[0, c_] / l00
-                            y1 = (HP[1, c_] - l10 * y0) / l11
-                            x1 = y1 / l11
-                            Kg[c_, 1] = x1
-                            Kg[c_, 0] = (y0 - l10 * x1) / l00
-                        y0 = nu0 / l00
-                        y1 = (nu1 - l10 * y0) / l11
-                        nis = y0 * y0 + y1 * y1
-                        M[0, b] = m0 + Kg[0, 0] * nu0 + Kg[0, 1] * nu1
-                        M[1, b] = m1 + Kg[1, 0] * nu0 + Kg[1, 1] * nu1
-                        M[2, b] = wrap(m2 + Kg[2, 0] * nu0 + Kg[2, 1] * nu1)
-                        for i in range(3):
-                            for j in range(3):
-                                acc = 1.0 if i == j else 0.0
-                                acc -= Kg[i, 0] * H[0, j] + Kg[i, 1] * H[1, j]
-                                IKH[i, j] = acc
-                        for i in range(3):
-                            for j in range(3):
-                                acc = 0.0
-                                for q in range(3):
-                                    acc += IKH[i, q] * Pm[q, j]
-                                T1[i, j] = acc
-                        idx = 0
-                        for i in range(3):
-                            for j in range(i, 3):
-                                acc = 0.0
-                                for q in range(3):
-                                    acc += T1[i, q] * IKH[j, q]
-                                kr = 0.0
-                                for a_ in range(2):
-                                    t = Kg[i, 0] * R[0, a_] + Kg[i, 1] * R[1, a_]
-                                    kr += t * Kg[j, a_]
-                                P[idx, b] = acc + kr
-                                idx += 1
-                        bnis[blk, u_idx] += nis
-                        bnis_cnt[blk, u_idx] += 1
-                        runs[2, r] += nis
-                        runs[3, r] += 1.0
+                            ok = rho >= LANDMARK_EPSILON
+                            qs = qq if ok else 1.0
+                            rs = rho if ok else 1.0
+                            nu0 = z0 - rho
+                            nu1 = wrap_v(z1 - wrap_v(atan2v(ddy, ddx) - M[2, b]))
+                            _update_lane(M, P, Q, G, RUN, b, ok, nu0, nu1, -ddx / rs,
+                                         -ddy / rs, 0.0, ddy / qs, -ddx / qs, -1.0,
+                                         r00, r01, r10, r11)  # fmt: skip
+                    else:
+                        for b in range(B):
+                            n0 = ez[u_idx, 0, r0 + b]
+                            n1 = ez[u_idx, 1, r0 + b]
+                            x_0 = X[0, b]
+                            x_1 = X[1, b]
+                            x_2 = X[2, b]
+                            m0 = M[0, b]
+                            m1 = M[1, b]
+                            m2 = M[2, b]
+                            z0 = c00 * x_0 + c01 * x_1 + c02 * x_2 + (z00 * n0 + z01 * n1)
+                            z1 = c10 * x_0 + c11 * x_1 + c12 * x_2 + (z10 * n0 + z11 * n1)
+                            nu0 = z0 - (c00 * m0 + c01 * m1 + c02 * m2)
+                            nu1 = z1 - (c10 * m0 + c11 * m1 + c12 * m2)
+                            _update_lane(M, P, Q, G, RUN, b, True, nu0, nu1, c00, c01, c02,
+                                         c10, c11, c12, r00, r01, r10, r11)  # fmt: skip
+                    bnis[blk, u_idx] += _sum8(Q, B)
+                    bnis_cnt[blk, u_idx] += int(_sum8(G, B))
                     u_idx += 1
             for b in range(B):  # NEES and squared errors
                 e_0 = X[0, b] - M[0, b]
@@ -861,30 +941,26 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                 e_2 = wrap_near(X[2, b] - M[2, b])
                 qv, ok = _ldl3(P[0, b], P[1, b], P[2, b], P[3, b], P[4, b], P[5, b],
                                e_0, e_1, e_2, rtol)  # fmt: skip
-                Q[b] = qv
-                G[b] = ok
+                Q[b] = qv if ok else 0.0
+                G[b] = 1.0 if ok else 0.0
                 SP[b] = e_0 * e_0 + e_1 * e_1
                 SH[b] = e_2 * e_2
-            for b in range(B):  # the sums, in run order (deterministic)
-                bsum[blk, 1, k] += SP[b]
-                bsum[blk, 2, k] += SH[b]
-                if k > 0:
-                    runs[4, r0 + b] += SP[b]
-                    runs[5, r0 + b] += SH[b]
-            s = 0.0
-            cnt = 0
+            bsum[blk, 1, k] += _sum8(SP, B)
+            bsum[blk, 2, k] += _sum8(SH, B)
+            bsum[blk, 0, k] += _sum8(Q, B)
+            bcnt[blk, k] += int(_sum8(G, B))
+            if k > 0:
+                for b in range(B):
+                    RUN[0, b] += Q[b]
+                    RUN[1, b] += G[b]
+                    RUN[4, b] += SP[b]
+                    RUN[5, b] += SH[b]
+        for i in range(6):
             for b in range(B):
-                if G[b]:
-                    s += Q[b]
-                    cnt += 1
-                    if k > 0:
-                        runs[0, r0 + b] += Q[b]
-                        runs[1, r0 + b] += 1.0
-            bsum[blk, 0, k] += s
-            bcnt[blk, k] += cnt
+                runs[i, r0 + b] += RUN[i, b]
 
 
-@nb.njit(cache=True, inline="always")
+@nb.njit(cache=True, inline="always", error_model="numpy")
 def _sum8(a, B):  # type: ignore[no-untyped-def]
     """Sum of a[:B] with eight interleaved partial sums: a fixed order (so the result
     depends only on the block's values) and eight independent chains (so the sum is
@@ -905,7 +981,7 @@ def _sum8(a, B):  # type: ignore[no-untyped-def]
     return ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True, parallel=True, error_model="numpy")
 def kernel_lti2_lanes(  # type: ignore[no-untyped-def]
     K, every, dt, A, Bu, Lw, C, Lz, x0, L0, e0, w, ez, Kg, Sinv, Pinv, nees_ok,
     bsum, bcnt, bnis, bnis_cnt, runs, block,
