@@ -127,3 +127,37 @@ def test_vectorised_seeding_equals_numpy(seeds: list[int], child: int) -> None:
         assert (ref.state["state"]["state"], ref.state["state"]["inc"]) == state
         a = factory.use(state).standard_normal(7)
         np.testing.assert_array_equal(a, np.random.Generator(ref).standard_normal(7))
+
+
+def test_compiled_normals_are_numpys_to_the_bit() -> None:
+    # numpy's PCG64 + ziggurat, compiled; tables read from the installed numpy.
+    # 4 M draws per seed pass through the tail (strip 0) about a thousand times
+    # and through the wedges tens of thousands of times.
+    pytest.importorskip("numba")
+    from beliefsim.engine import _rng
+
+    ki, wi, fi, r_tail, inv_r = _rng.ziggurat_tables()
+    assert ki[1] == 0 and fi[0] == 1.0 and 3.65 < r_tail < 3.66
+    for seed in (0, 2**63 + 5):
+        ss = np.random.SeedSequence(seed).spawn(4)[3]
+        words = ss.generate_state(4, np.uint64).reshape(1, 4)
+        ref = np.random.Generator(np.random.PCG64(ss)).standard_normal(4_000_000)
+        got = np.empty_like(ref)
+        _rng.fill_normals(words, 0, got, ki, wi, fi, r_tail, inv_r)
+        np.testing.assert_array_equal(got.view(np.uint64), ref.view(np.uint64))
+        assert np.sum(np.abs(ref) > r_tail) > 500  # the tail was exercised
+
+
+@pytest.mark.parametrize("name", ["q1", "q2a", "q2b"])
+def test_compiled_draws_equal_the_engines_draws(name: str) -> None:
+    pytest.importorskip("numba")
+    from beliefsim.engine.batch import draw_chunk
+    from beliefsim.engine.fast import draw_chunk_fast
+
+    sc = load(name, ["steps=120"])
+    seeds = np.random.SeedSequence(7).generate_state(1500, np.uint64)  # 2 blocks, one short
+    ref = draw_chunk(sc, seeds)
+    got = draw_chunk_fast(sc, seeds)
+    for a, b in [(ref.e0, got.e0), (ref.w, got.w), (ref.z[0], got.z[0])]:
+        assert a.shape == b.shape
+        np.testing.assert_array_equal(b.view(np.uint64), a.view(np.uint64))

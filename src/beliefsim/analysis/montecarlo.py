@@ -230,16 +230,13 @@ def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> Chu
     scenario, seeds, first, keep, engine = args
     if engine == "numba":
         from beliefsim.engine.batch import _WORKSPACE, draw_chunk
-        from beliefsim.engine.fast import filter_chunk_fast, is_lti
+        from beliefsim.engine.fast import draw_chunk_fast, filter_chunk_fast, lanes
 
-        layout = "time" if is_lti(scenario) else "run"  # lanes of runs / one loop per run
-        stats: ChunkStats = filter_chunk_fast(
-            scenario,
-            draw_chunk(scenario, seeds, _WORKSPACE, layout=layout),
-            seeds,
-            first,
-            _WORKSPACE,
-        )
+        if lanes(scenario):  # runs as vector lanes, time-major draws drawn compiled
+            draws = draw_chunk_fast(scenario, seeds, _WORKSPACE)
+        else:  # one loop per run
+            draws = draw_chunk(scenario, seeds, _WORKSPACE, layout="run")
+        stats: ChunkStats = filter_chunk_fast(scenario, draws, seeds, first, _WORKSPACE)
         return stats
     if engine == "numpy":
         return run_chunk(scenario, seeds, first, keep)

@@ -123,6 +123,31 @@ def lanes(scenario: Scenario) -> bool:
     )
 
 
+def draw_chunk_fast(
+    scenario: Scenario, seeds: NDArray[np.uint64], work: Workspace | None = None
+) -> Draws:
+    """draw_chunk(layout="time") compiled: the same normals to the bit (numpy's PCG64
+    and ziggurat in engine._rng), drawn over the runs in parallel, for one sensor."""
+    from beliefsim.engine import _rng
+    from beliefsim.engine.seeding import generate_state_u64, pool
+
+    sc = scenario
+    (sensor,) = sc.truth_sensors()
+    motion = sc.truth_motion()
+    N, K = len(seeds), sc.steps
+    M = len(schedule(K, sc.sensors[0].every))
+    new = work.get if work is not None else (lambda _name, shape: np.empty(shape))
+    e0 = new("e0", (motion.n, N))
+    w = new("w", (K, motion.nw, N))
+    z = new("z0", (M, sensor.m, N))
+    # the streams of make_streams(seed, S): children 0 process, 2 initial, 3 the sensor
+    words = [np.ascontiguousarray(generate_state_u64(pool(seeds, c), 4)) for c in (0, 2, 3)]
+    ki, wi, fi, r_tail, inv_r = _rng.ziggurat_tables()
+    e3 = e0.reshape(1, *e0.shape)
+    _rng.draw_time_major(words[0], words[1], words[2], e3, w, z, BLOCK, ki, wi, fi, r_tail, inv_r)
+    return Draws(e0=e0, w=w, z=(z,))
+
+
 def filter_chunk_lti(
     scenario: Scenario,
     draws: Draws,
