@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -29,6 +28,7 @@ import time
 
 import numpy as np
 
+import baselines
 from beliefsim.analysis.montecarlo import monte_carlo
 from beliefsim.engine.batch import draw_chunk, filter_chunk, simulate_chunk
 from beliefsim.scenarios import load
@@ -89,6 +89,51 @@ def floor_seconds(name: str, runs: int) -> float:
             np.sin(ang)
         trig = time.perf_counter() - t1
     return ((t1 - t0) + trig) * runs / sample
+
+
+def floor_compiled_seconds(name: str, runs: int) -> float | None:
+    """The floor with the engine's compiled generator: each run's normals drawn from
+    its own seeded stream into a buffer (no layout) plus 2 sin/cos per step, on one
+    core, measured on a slice, scaled to `runs` and divided by the cores (ideal scaling)."""
+    try:
+        import numba
+    except ImportError:
+        return None
+    from beliefsim.engine import _rng
+    from beliefsim.engine.seeding import generate_state_u64, pool
+
+    sc = load(name)
+    K = sc.steps
+    m = sc.truth_motion()
+    per_run = (
+        K * m.nw
+        + m.n
+        + sum(len(schedule(K, s.every)) * len(s.measurement_names) for s in sc.sensors)
+    )
+    tables = _rng.ziggurat_tables()
+    sample = min(runs, 2048)
+    words = np.ascontiguousarray(generate_state_u64(pool(np.arange(sample, dtype=np.uint64), 0), 4))
+    buf = np.empty(per_run)
+
+    @numba.njit(cache=False)
+    def trig(a):  # type: ignore[no-untyped-def]
+        acc = 0.0
+        for i in range(a.shape[0]):
+            acc += math.sin(a[i]) + math.cos(a[i])
+        return acc
+
+    ang = np.random.default_rng(1).uniform(-3, 3, 2 * K * sample)
+    _rng.fill_normals(words, 0, buf, *tables)
+    trig(ang[:10])
+    t0 = time.perf_counter()
+    for r in range(sample):
+        _rng.fill_normals(words, r, buf, *tables)
+    t1 = time.perf_counter()
+    trig_s = 0.0
+    if "theta" in sc.state_names:
+        trig(ang)
+        trig_s = time.perf_counter() - t1
+    return ((t1 - t0) + trig_s) * runs / sample / (os.cpu_count() or 1)
 
 
 def filterpy_script(name: str, runs: int) -> float:
@@ -168,13 +213,20 @@ def filterpy_script(name: str, runs: int) -> float:
 
 
 def peak_rss_mib(name: str, runs: int) -> float:
+    """Max RSS of `beliefsim mc` alone: read by a fresh parent whose only child it is
+    (this process's RUSAGE_CHILDREN would also hold the bench's own worker processes)."""
     with tempfile.TemporaryDirectory() as d:
-        subprocess.run(
-            [sys.executable, "-m", "beliefsim", "mc", name, "--runs", str(runs), "--quiet",
-             "--out", os.path.join(d, "mc")],
-            check=True, stdout=subprocess.DEVNULL,
-        )  # fmt: skip
-    return resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+        cmd = [sys.executable, "-m", "beliefsim", "mc", name, "--runs", str(runs), "--quiet",
+               "--out", os.path.join(d, "mc")]  # fmt: skip
+        probe = (
+            "import resource, subprocess, sys; "
+            "subprocess.run(sys.argv[1:], check=True, stdout=subprocess.DEVNULL); "
+            "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)"
+        )
+        out = subprocess.run(
+            [sys.executable, "-c", probe, *cmd], check=True, capture_output=True, text=True
+        )
+    return float(out.stdout.strip()) / 1024.0
 
 
 def cold_start() -> tuple[float, float]:
@@ -199,19 +251,27 @@ def main() -> None:
     args = ap.parse_args()
     N = args.runs
     print(f"N = {N} runs; numpy {np.__version__}, {os.cpu_count()} CPUs")
+    best: dict[str, float] = {}  # the fastest filtering rate of each scenario
     for name, target, target_fast in (("q1", 40e6, 400e6), ("q2b", 15e6, 80e6)):
         rate = filtering_rate(name, N, args.chunk)
+        best[name] = rate
         print(f"{name}: filtering (numpy path) {rate / 1e6:8.1f} M steps/s   "
               f"target {target / 1e6:.0f} M: {rate / target:5.2f}x of it")  # fmt: skip
         fast_rate = filtering_rate_numba(name, N, args.chunk)
         if fast_rate is None:
             print(f"{name}: compiled path: numba not installed (pip install 'beliefsim[fast]')")
         else:
+            best[name] = max(rate, fast_rate)
             print(f"{name}: filtering (numba, incl. truth) {fast_rate / 1e6:8.1f} M steps/s   "
                   f"target {target_fast / 1e6:.0f} M: {fast_rate / target_fast:5.2f}x")  # fmt: skip
     for name in ("q1", "q2b"):
         sc = load(name)
         floor = floor_seconds(name, N)
+        floor_c = floor_compiled_seconds(name, N)
+        if floor_c is not None:
+            print(f"{name}: floor with the compiled generator {floor_c:6.2f} s "
+                  f"(numpy's bulk normals, one core: {floor:6.2f} s)")  # fmt: skip
+            floor = floor_c
         per_script = filterpy_script(name, args.script_runs)
         for engine in ("numpy", "auto"):
             t0 = time.perf_counter()
@@ -231,6 +291,29 @@ def main() -> None:
     ours, numpy_t = cold_start()
     print(f"cold start: beliefsim run q1 {ours:.3f} s, import numpy {numpy_t:.3f} s -> "
           f"{ours / numpy_t:.2f}x (target <= 2x)")  # fmt: skip
+    # last: JAX leaves a thread pool behind that slows what runs after it
+    other_tools(best, args.chunk)
+
+
+def other_tools(best: dict[str, float], chunk: int) -> None:
+    """The same filter batched by JAX (vmap) and, for q1, simdkalman, on one chunk."""
+    for name in ("q1", "q2b"):
+        sc = load(name)
+        seeds = np.arange(chunk, dtype=np.uint64)
+        truth = simulate_chunk(sc, draw_chunk(sc, seeds))
+        ours = filter_chunk(sc, truth, seeds).run_mean_nees
+        others = [("JAX vmap (jit, float64)", baselines.jax_vmap(sc, truth.x, truth.z[0]))]
+        if name == "q1":
+            others.append(("simdkalman", baselines.simdkalman_q1(sc, truth.x, truth.z[0])))
+        for label, got in others:
+            if got is None:
+                print(f"{name}: {label}: not installed (pip install 'beliefsim[bench]')")
+                continue
+            secs, nees = got
+            rate = chunk * sc.steps / secs
+            agree = float(np.max(np.abs(nees - ours) / ours))
+            print(f"{name}: {label} {rate / 1e6:8.2f} M steps/s (its NEES = ours to {agree:.0e}) "
+                  f"-> beliefsim's fastest path {best[name] / rate:6.1f}x faster")  # fmt: skip
 
 
 if __name__ == "__main__":
