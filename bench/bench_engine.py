@@ -230,6 +230,19 @@ def peak_rss_mib(name: str, runs: int) -> float:
 
 
 def cold_start() -> tuple[float, float]:
+    """Best of 5 of `beliefsim run q1` and of `python -c "import numpy"`, each a fresh process.
+
+    The package's bytecode is compiled first, as `pip install` does for a wheel (numpy's
+    is): an editable install under PYTHONDONTWRITEBYTECODE=1, as on these machines,
+    would otherwise compile every module from source at each start (some 35 ms).
+    """
+    import beliefsim
+
+    subprocess.run(
+        [sys.executable, "-m", "compileall", "-q", os.path.dirname(beliefsim.__file__)],
+        check=True,
+    )
+
     def best(cmd: list[str]) -> float:
         t = math.inf
         for _ in range(5):

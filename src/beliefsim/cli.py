@@ -7,11 +7,11 @@ traceback unless --debug); 130 interrupted. No output is left behind on failure.
 from __future__ import annotations
 
 import argparse
-import logging
 import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
+from beliefsim import _log
 from beliefsim._version import __version__
 from beliefsim.errors import BeliefsimError
 
@@ -556,10 +556,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `beliefsim` console script; returns the exit code."""
     parser = _build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.DEBUG if args.debug else logging.WARNING,
-        format="beliefsim: %(levelname)s: %(message)s",
-    )
+    _log.use_cli_format(args.debug)
     try:
         return COMMANDS[args.command](args)
     except BeliefsimError as e:

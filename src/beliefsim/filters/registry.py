@@ -68,15 +68,24 @@ def make(name: str, rng: np.random.Generator, params: Mapping[str, float] | None
     return factory(rng, values)
 
 
-def _register_builtin() -> None:
-    from beliefsim.filters.pf import PF
-    from beliefsim.filters.ukf import UKF
+def _ukf(rng: np.random.Generator, o: Mapping[str, float]) -> Filter:
+    from beliefsim.filters.ukf import UKF  # imported when first made: start-up stays light
 
+    return UKF(alpha=o["alpha"], beta=o["beta"], kappa=o["kappa"])
+
+
+def _pf(rng: np.random.Generator, o: Mapping[str, float]) -> Filter:
+    from beliefsim.filters.pf import PF
+
+    return PF(rng, int(o["particles"]), o["resample_threshold"], int(o["cloud"]))
+
+
+def _register_builtin() -> None:
     register("kf", lambda rng, o: KF(), linear_only=True)
     register("ekf", lambda rng, o: EKF())
     register(
         "ukf",
-        lambda rng, o: UKF(alpha=o["alpha"], beta=o["beta"], kappa=o["kappa"]),
+        _ukf,
         options={
             "alpha": Option(1.0, "positive", "sigma-point spread"),
             "beta": Option(2.0, "float", "prior knowledge of the distribution (2: Gaussian)"),
@@ -85,7 +94,7 @@ def _register_builtin() -> None:
     )
     register(
         "pf",
-        lambda rng, o: PF(rng, int(o["particles"]), o["resample_threshold"], int(o["cloud"])),
+        _pf,
         options={
             "particles": Option(1000, "int", "number of particles"),
             "resample_threshold": Option(0.5, "fraction", "resample when ESS / N falls below"),

@@ -13,7 +13,7 @@ import json
 import math
 import os
 import shutil
-import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -56,7 +56,8 @@ def steps_csv(record: RunRecord) -> str:
     for k, tk, ev, row in zip(
         record.k.tolist(), t.tolist(), record.event.tolist(), block.tolist(), strict=True
     ):
-        lines.append(f"{k},{tk!r},{EVENTS[ev]}," + ",".join(map(_cell, row)))
+        # repr of NaN is "nan", which no other float's repr contains: drop it to ""
+        lines.append(f"{k},{tk!r},{EVENTS[ev]}," + ",".join(map(repr, row)).replace("nan", ""))
     return "\n".join(lines) + "\n"
 
 
@@ -99,6 +100,23 @@ def check_writable(out: Path | str) -> None:
         raise RecordError(f"--out {out}: cannot write there: {parent} is not a writable directory")
 
 
+def _fresh_dir(parent: Path, name: str, suffix: str) -> Path:
+    """A new, empty, ordinary (umask) directory ``parent/.name.<unique>suffix``.
+
+    What tempfile.mkdtemp does, without importing tempfile at every start: the process
+    id and a clock make the name; a clash only means trying the next one.
+    """
+    stamp = time.monotonic_ns()
+    for attempt in range(1000):
+        path = parent / f".{name}.{os.getpid()}-{stamp}-{attempt}{suffix}"
+        try:
+            os.mkdir(path)
+        except FileExistsError:
+            continue
+        return path
+    raise FileExistsError(f"no fresh directory name beside {parent / name}")
+
+
 def write_files(out: Path, files: dict[str, str | bytes]) -> Path:
     """Atomically make directory ``out`` holding exactly ``files`` (name -> content).
 
@@ -112,10 +130,7 @@ def write_files(out: Path, files: dict[str, str | bytes]) -> Path:
     parent = out.parent if str(out.parent) else Path(".")
     try:
         parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=parent))
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o777 & ~mask)  # mkdtemp makes it private; a record is an ordinary dir
+        tmp = _fresh_dir(parent, out.name, ".tmp")
     except OSError as e:
         raise RecordError(f"--out {out}: cannot write there: {e.strerror or e}") from None
     try:
@@ -127,7 +142,7 @@ def write_files(out: Path, files: dict[str, str | bytes]) -> Path:
                 os.fsync(fh.fileno())
         old: Path | None = None
         if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".old", dir=parent))
+            old = _fresh_dir(parent, out.name, ".old")
             os.replace(out, old / "record")
         os.replace(tmp, out)
         if old is not None:

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import copy
+import os
 import re
 import tomllib
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -27,10 +27,14 @@ __all__ = [
 ]
 
 
+#: The shipped presets: package data beside this module (importlib.resources would add
+#: some 6 ms to every start for a folder that is always on disk in an installed wheel).
+_PRESETS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "presets")
+
+
 def preset_names() -> tuple[str, ...]:
     """The names of the shipped presets (q1, q2a, q2b)."""
-    folder = resources.files("beliefsim.scenarios") / "presets"
-    return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
+    return tuple(sorted(f[:-5] for f in os.listdir(_PRESETS) if f.endswith(".toml")))
 
 
 def read_preset(name: str) -> dict[str, Any]:
@@ -41,7 +45,8 @@ def read_preset(name: str) -> dict[str, Any]:
             f"unknown preset {name!r}: expected one of {', '.join(preset_names())} "
             "or a path to a .toml file",
         )
-    text = (resources.files("beliefsim.scenarios") / "presets" / f"{name}.toml").read_text("utf-8")
+    with open(os.path.join(_PRESETS, f"{name}.toml"), encoding="utf-8") as f:
+        text = f.read()
     return tomllib.loads(text)
 
 

@@ -7,12 +7,12 @@ RunRecord. The filter never sees the truth; the truth is the same whatever filte
 
 from __future__ import annotations
 
-import logging
 import math
 
 import numpy as np
 from numpy.typing import NDArray
 
+from beliefsim import _log
 from beliefsim.analysis.metrics import nees as nees_metric
 from beliefsim.filters import registry
 from beliefsim.filters.base import Belief, Filter, UpdateInfo
@@ -20,8 +20,6 @@ from beliefsim.record.model import INIT, PREDICT, UPDATE, RunRecord, Skip
 from beliefsim.scenarios.schema import Scenario
 from beliefsim.sim.streams import make_streams
 from beliefsim.sim.truth import Simulation, simulate
-
-log = logging.getLogger(__name__)
 
 
 def run(scenario: Scenario) -> RunRecord:
@@ -110,10 +108,12 @@ def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
                 belief, info = filt.update(belief, sim.sensors[j].z[i], sensors[j])
                 infos.append(info)
                 if info.skipped is not None:
-                    log.warning("k=%d sensor %d: update skipped: %s", k, j, info.skipped)
+                    _log.get(__name__).warning(
+                        "k=%d sensor %d: update skipped: %s", k, j, info.skipped
+                    )
                     skipped.append(Skip(k=k, sensor=j, reason=info.skipped))
                 if info.note is not None:
-                    log.warning("k=%d sensor %d: %s", k, j, info.note)
+                    _log.get(__name__).warning("k=%d sensor %d: %s", k, j, info.note)
                     notes.append(Skip(k=k, sensor=j, reason=info.note))
                 mean_l.append(belief.mean)
                 cov_l.append(belief.cov)
