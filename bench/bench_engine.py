@@ -267,9 +267,11 @@ def main() -> None:
     best: dict[str, float] = {}  # the fastest filtering rate of each scenario
     for name, target, target_fast in (("q1", 40e6, 400e6), ("q2b", 15e6, 80e6)):
         rate = filtering_rate(name, N, args.chunk)
-        best[name] = rate
+        big = filtering_rate(name, N, 4 * args.chunk)
+        best[name] = max(rate, big)
         print(f"{name}: filtering (numpy path) {rate / 1e6:8.1f} M steps/s   "
-              f"target {target / 1e6:.0f} M: {rate / target:5.2f}x of it")  # fmt: skip
+              f"target {target / 1e6:.0f} M: {rate / target:5.2f}x of it "
+              f"({big / 1e6:.1f} M with chunks of {4 * args.chunk} runs)")  # fmt: skip
         fast_rate = filtering_rate_numba(name, N, args.chunk)
         if fast_rate is None:
             print(f"{name}: compiled path: numba not installed (pip install 'beliefsim[fast]')")

@@ -26,9 +26,9 @@ def wrap(angle: float | NDArray[np.float64]) -> float | NDArray[np.float64]:
     if isinstance(angle, np.ndarray):
         if angle.ndim == 0:
             return np.asarray(wrap(float(angle)))
+        if angle.size and angle.min() >= -math.pi and angle.max() < math.pi:
+            return angle  # the common case in a batch: nothing to wrap, no copy made
         bad = (angle < -math.pi) | (angle >= math.pi)
-        if not bad.any():  # the common case in a batch: nothing to wrap, no copy made
-            return angle
         fixed = angle.copy()
         fixed[bad] = _wrap_array(angle[bad])
         return fixed

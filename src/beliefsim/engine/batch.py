@@ -336,6 +336,8 @@ def filter_chunk(
             "truth": np.empty((N, K + 1, n)),
         }
 
+    full_counts = np.diff(np.append(np.arange(0, N, BLOCK), N)).astype(np.int64)
+
     def step_end(k: int) -> None:
         x = truth.x[k]
         err = [x[i] - mean[i] for i in range(n)]
@@ -343,24 +345,28 @@ def filter_chunk(
             if a:
                 err[i] = wrap(np.asarray(err[i]))
         q, ok = en.ldl_quadratic(P, err, NEES_RTOL)
-        nees = np.array(_full(en.select(ok, q, math.nan), N))
-        good = ~np.isnan(nees)
-        nees_z = np.where(good, nees, 0.0)
+        if isinstance(ok, bool | np.bool_):  # one verdict for the batch (P the same)
+            nees_z = np.array(_full(q if ok else 0.0, N))
+            good: Any = bool(ok)
+            nees_count[:, k] = full_counts if ok else 0
+        else:
+            nees_z = np.where(ok, q, 0.0)
+            good = ok
+            nees_count[:, k] = _block_sums(ok.astype(np.int64), nb)
         nees_sum[:, k] = _block_sums(nees_z, nb)
-        nees_count[:, k] = _block_sums(good.astype(np.int64), nb)
-        sq_pos = err[0] * err[0] + err[1] * err[1]
+        sq_pos = np.asarray(err[0] * err[0] + err[1] * err[1])
         sq_pos_sum[:, k] = _block_sums(np.array(_full(sq_pos, N)), nb)
-        if heading:
-            sq_h = np.array(_full(err[2] * err[2], N))
-            sq_head_sum[:, k] = _block_sums(sq_h, nb)
+        sq_h = np.asarray(err[2] * err[2]) if heading else None
+        if sq_h is not None:
+            sq_head_sum[:, k] = _block_sums(np.array(_full(sq_h, N)), nb)
         if k > 0:
             run_nees_sum[:] += nees_z
             run_nees_cnt[:] += good
             run_sq_pos[:] += sq_pos
-            if heading:
-                run_sq_head[:] += err[2] * err[2]
+            if sq_h is not None:
+                run_sq_head[:] += sq_h
         if keep:
-            kept["nees"][:, k] = nees
+            kept["nees"][:, k] = np.where(good, nees_z, math.nan)
             kept["truth"][:, k] = np.stack([_full(v, N) for v in x], axis=-1)
             kept["mean"][:, k] = np.stack([_full(v, N) for v in mean], axis=-1)
             for r in range(n):

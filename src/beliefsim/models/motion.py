@@ -285,13 +285,17 @@ class DiffDrive:
         p00, p01, p02, p11, p12, p22 = P6
         (sv, svw), (_, sw) = self.noise_cov.tolist()
         T2 = T * T
-        n02 = p02 + a * p22 + T2 * c * svw
-        n12 = p12 + b * p22 + T2 * s * svw
+        k_v, k_vw = T2 * sv, T2 * svw  # Q = T^2 [c, s, 0; 0, 0, 1] Sigma [...]^T
+        # F P with F = I + [a, b, 0]^T e_3^T: rows 0, 1 gain a, b times row 2
+        f02 = p02 + a * p22
+        f12 = p12 + b * p22
+        n02 = f02 + k_vw * c
+        n12 = f12 + k_vw * s
         n22 = p22 + T2 * sw
-        n00 = p00 + 2.0 * a * p02 + a * a * p22 + T2 * c * c * sv
-        n01 = p01 + a * p12 + b * (p02 + a * p22) + T2 * c * s * sv
-        n11 = p11 + 2.0 * b * p12 + b * b * p22 + T2 * s * s * sv
-        mu = (x + T * vs * c, y + T * vs * s, wrap(th + T * om))
+        n00 = p00 + a * (p02 + f02) + k_v * (c * c)
+        n01 = p01 + b * p02 + a * f12 + k_v * (c * s)
+        n11 = p11 + b * (p12 + f12) + k_v * (s * s)
+        mu = (x + (T * vs) * c, y + (T * vs) * s, wrap(th + T * om))
         return mu, ((n00, n01, n02), (n01, n11, n12), (n02, n12, n22))
 
     def moments_entries(
