@@ -66,7 +66,9 @@ def filtering_rate(name: str, runs: int, chunk: int) -> float:
 
 
 def floor_seconds(name: str, runs: int) -> float:
-    """Bulk normals for `runs` runs plus 2 sin/cos per step, measured on a slice, scaled."""
+    """Bulk normals for `runs` runs plus 2 sin/cos per step with numpy on one core,
+    measured on a slice and scaled: into buffers already touched (a fresh 100 MB array
+    costs more in page faults than the drawing), the trig 4096 angles at a time."""
     sc = load(name)
     K = sc.steps
     m = sc.truth_motion()
@@ -78,15 +80,18 @@ def floor_seconds(name: str, runs: int) -> float:
     g = np.random.default_rng(0)
     sample = min(runs, 4096)
     buf = np.empty(per_run * sample)
-    ang = np.random.default_rng(1).uniform(-3, 3, K * sample)
+    g.standard_normal(out=buf)  # touch every page (np.zeros would not: calloc)
+    ang = np.random.default_rng(1).uniform(-3, 3, (K, sample))
+    out = np.empty(sample)
     t0 = time.perf_counter()
     g.standard_normal(out=buf)
     t1 = time.perf_counter()
     trig = 0.0
     if "theta" in sc.state_names:
-        for _ in range(2):  # the truth's heading and the filter's
-            np.cos(ang)
-            np.sin(ang)
+        for row in ang:
+            for _ in range(2):  # the truth's heading and the filter's
+                np.cos(row, out=out)
+                np.sin(row, out=out)
         trig = time.perf_counter() - t1
     return ((t1 - t0) + trig) * runs / sample
 
