@@ -233,3 +233,22 @@ def test_debug_shows_the_traceback(cli) -> None:
 
     with pytest.raises(ScenarioError):
         cli("--debug", "run", "q9")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "q1", "--seed", "3", "--set", "steps=5", "--smooth"],
+        ["--debug", "mc", "q2b", "--runs", "10", "--workers", "2", "--engine", "numpy"],
+        ["validate", "q2a", "--set", "steps=9"],
+        ["presets"],
+    ],
+)
+def test_building_only_the_named_commands_parser_parses_the_same(argv: list[str]) -> None:
+    # start-up builds only the parser of the command given; it must read argv alike
+    from beliefsim.cli import _build_parser, _command_in
+
+    assert _command_in(argv) == next(a for a in argv if not a.startswith("-"))
+    assert vars(_build_parser(only=_command_in(argv)).parse_args(argv)) == vars(
+        _build_parser().parse_args(argv)
+    )

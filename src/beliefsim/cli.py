@@ -69,7 +69,26 @@ def _overrides(args: argparse.Namespace) -> list[str]:
     return out
 
 
-def _build_parser() -> argparse.ArgumentParser:
+class _Unused:
+    """Stands in for the parser of a command this invocation does not run: its
+    arguments are never added (building every command's parser costs a few ms of
+    every start; ``beliefsim -h`` and an unknown command still build them all)."""
+
+    def add_argument(self, *args: Any, **kwargs: Any) -> None:
+        return None
+
+
+def _command_in(argv: Sequence[str] | None) -> str | None:
+    """The command named on the command line, if it is one of ours."""
+    words = list(sys.argv[1:] if argv is None else argv)
+    for w in words:
+        if not w.startswith("-"):
+            return w if w in COMMANDS else None
+    return None
+
+
+def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser; with ``only``, the other commands are listed but get no arguments."""
     p = _Parser(
         prog="beliefsim",
         description="Simulate 2D mobile robots and estimate their state with Bayesian filters.",
@@ -78,8 +97,17 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--version", action="version", version=f"beliefsim {__version__}")
     p.add_argument("--debug", action="store_true", help="show tracebacks and debug logging")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    sub.required = True
+    real = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    real.required = True
+
+    class _Sub:
+        def add_parser(self, name: str, **kwargs: Any) -> Any:
+            if only is not None and name != only:
+                real.add_parser(name, help=kwargs.get("help"))
+                return _Unused()
+            return real.add_parser(name, **kwargs)
+
+    sub = _Sub()
 
     r = sub.add_parser(
         "run",
@@ -554,7 +582,7 @@ COMMANDS = {
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `beliefsim` console script; returns the exit code."""
-    parser = _build_parser()
+    parser = _build_parser(only=_command_in(argv))
     args = parser.parse_args(argv)
     _log.use_cli_format(args.debug)
     try:
