@@ -161,3 +161,18 @@ def test_compiled_draws_equal_the_engines_draws(name: str) -> None:
     for a, b in [(ref.e0, got.e0), (ref.w, got.w), (ref.z[0], got.z[0])]:
         assert a.shape == b.shape
         np.testing.assert_array_equal(b.view(np.uint64), a.view(np.uint64))
+
+
+def test_the_written_out_ldl_is_the_generic_one_bit_for_bit() -> None:
+    g = np.random.default_rng(3)
+    A = g.standard_normal((500, 3, 3))
+    Pm = A @ A.transpose(0, 2, 1)
+    Pm[:50, 2] = 0.0  # singular: the pivot rule flags them
+    Pm[:50, :, 2] = 0.0
+    P = [[Pm[:, i, j].copy() for j in range(3)] for i in range(3)]
+    e = [g.standard_normal(500) for _ in range(3)]
+    q3, ok3 = en._ldl_quadratic3(P, e, 1e-12)
+    q, ok = en._ldl_quadratic_loop(P, e, 1e-12)
+    np.testing.assert_array_equal(ok3, ok)
+    np.testing.assert_array_equal(np.asarray(q3).view(np.uint64), np.asarray(q).view(np.uint64))
+    assert not ok3[:50].any() and ok3[50:].all()

@@ -186,6 +186,30 @@ def backward(L: Mat, y: Sequence[Entry]) -> Vec:
     return x
 
 
+def _ldl_quadratic3(P: Mat, e: Sequence[Entry], rtol: float) -> tuple[Entry, Mask]:
+    """ldl_quadratic for n = 3 and a P that differs between runs, written out: the
+    same operations in the same order (so the same bits), without the generic
+    loop's dispatch on every entry (a quarter of its time at a few thousand runs)."""
+    p00, p01, p02 = P[0][0], P[0][1], P[0][2]
+    p11, p12, p22 = P[1][1], P[1][2], P[2][2]
+    floor = np.maximum(np.maximum(np.maximum(p00, p11), p22), np.finfo(np.float64).tiny) * rtol
+    g0 = p00 > floor
+    d0 = np.where(g0, p00, 1.0)
+    l10 = p01 / d0
+    l20 = p02 / d0
+    d1 = p11 - (l10 * l10) * d0
+    g1 = d1 > floor
+    d1 = np.where(g1, d1, 1.0)
+    l21 = (p12 - (l20 * l10) * d0) / d1
+    d2 = p22 - (l20 * l20) * d0 - (l21 * l21) * d1
+    g2 = d2 > floor
+    d2 = np.where(g2, d2, 1.0)
+    y0, y1 = e[0], sub(e[1], mul(l10, e[0]))
+    y2 = sub(e[2], add(mul(l20, y0), mul(l21, y1)))
+    q = add(add(mul(y0, y0) / d0, mul(y1, y1) / d1), mul(y2, y2) / d2)
+    return q, g0 & g1 & g2
+
+
 def ldl_quadratic(P: Mat, e: Sequence[Entry], rtol: float) -> tuple[Entry, Mask]:
     """e^T P^-1 e from P = L D L^T (unit L), and ``ok``: P positive definite.
 
@@ -193,6 +217,13 @@ def ldl_quadratic(P: Mat, e: Sequence[Entry], rtol: float) -> tuple[Entry, Mask]
     diagonal entry of P: a singular or numerically rank-deficient P, where the
     quadratic form is not defined (its value there is meaningless, to be masked).
     """
+    if len(P) == 3 and all(isinstance(P[i][j], np.ndarray) for i in range(3) for j in range(i, 3)):
+        return _ldl_quadratic3(P, e, rtol)
+    return _ldl_quadratic_loop(P, e, rtol)
+
+
+def _ldl_quadratic_loop(P: Mat, e: Sequence[Entry], rtol: float) -> tuple[Entry, Mask]:
+    """ldl_quadratic for any n and any mix of float and array entries."""
     n = len(P)
     scale: Entry = P[0][0]
     for i in range(1, n):
