@@ -176,3 +176,24 @@ def test_the_written_out_ldl_is_the_generic_one_bit_for_bit() -> None:
     np.testing.assert_array_equal(ok3, ok)
     np.testing.assert_array_equal(np.asarray(q3).view(np.uint64), np.asarray(q).view(np.uint64))
     assert not ok3[:50].any() and ok3[50:].all()
+
+
+@pytest.mark.parametrize("name", ["q1", "q2a", "q2b"])
+def test_kernels_drawing_their_own_noise_equal_reading_it(name: str) -> None:
+    # mode 1 of the lane kernels (each lane draws from its own streams) against
+    # mode 0 (the same normals drawn beforehand): every statistic, to the bit
+    pytest.importorskip("numba")
+    import dataclasses
+
+    from beliefsim.engine import fast
+    from beliefsim.engine.batch import draw_chunk
+
+    sc = load(name, ["steps=200"])
+    assert fast.fuses(sc)
+    seeds = np.random.SeedSequence(11).generate_state(1300, np.uint64)
+    drawn = fast.filter_chunk_fast(sc, draw_chunk(sc, seeds), seeds, 5)
+    fused = fast.run_chunk_fused(sc, seeds, 5)
+    for f in dataclasses.fields(drawn):
+        if f.name != "kept":
+            a, b = np.asarray(getattr(drawn, f.name)), np.asarray(getattr(fused, f.name))
+            np.testing.assert_array_equal(a, b, err_msg=f.name)

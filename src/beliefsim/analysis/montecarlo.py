@@ -230,8 +230,17 @@ def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> Chu
     scenario, seeds, first, keep, engine = args
     if engine == "numba":
         from beliefsim.engine.batch import _WORKSPACE, draw_chunk
-        from beliefsim.engine.fast import draw_chunk_fast, filter_chunk_fast, lanes
+        from beliefsim.engine.fast import (
+            draw_chunk_fast,
+            filter_chunk_fast,
+            fuses,
+            lanes,
+            run_chunk_fused,
+        )
 
+        if fuses(scenario):  # the kernel draws each lane's noise itself
+            fused: ChunkStats = run_chunk_fused(scenario, seeds, first)
+            return fused
         if lanes(scenario):  # runs as vector lanes, time-major draws drawn compiled
             draws = draw_chunk_fast(scenario, seeds, _WORKSPACE)
         else:  # one loop per run

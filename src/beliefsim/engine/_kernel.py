@@ -11,6 +11,7 @@ import llvmlite.binding as _llvm
 import numba as nb
 import numpy as np
 
+from beliefsim.engine._rng import lanes_fill, lanes_seed
 from beliefsim.models.sensors import LANDMARK_EPSILON
 
 # LLVM's loop vectoriser gives up on a loop that needs more than 128 run-time alias
@@ -810,14 +811,13 @@ def _update_lane(  # type: ignore[no-untyped-def]
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
 def kernel_dd_lanes(  # type: ignore[no-untyped-def]
-    sensor_kind, K, every, dt, wheel, Lw, Sw, C, landmark, Lz, R, x0, L0, P0, e0, w, ez,
+    N, sensor_kind, K, every, dt, wheel, Lw, Sw, C, landmark, Lz, R, x0, L0, P0, src,
     bsum, bcnt, bnis, bnis_cnt, runs, block, rtol,
 ):  # fmt: skip
     """Differential drive + one 2-component sensor, the runs of a block as lanes
     (time-major draws): truth, predict, update (a lane whose update is skipped, at
     the landmark or with S not positive, keeps its prior by selects) and NEES are
     loops the compiler vectorises; the per-step block sums by _sum8."""
-    N = e0.shape[1]
     v = wheel[0]
     om = wheel[1]
     T2 = dt * dt
@@ -842,11 +842,12 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
         SP = np.empty(B)
         SH = np.empty(B)
         RUN = np.zeros((6, B))  # this block's per-run sums, in the layout of runs
+        E0, W, Z, STW, STZ = noise_start(src, r0, B, 3, 2, 2)
         for b in range(B):
             for i in range(3):
                 acc = x0[i]
                 for j in range(3):
-                    acc += L0[i, j] * e0[j, r0 + b]
+                    acc += L0[i, j] * E0[j, b]
                 X[i, b] = acc
                 M[i, b] = x0[i]
             P[0, b] = P0[0, 0]
@@ -858,6 +859,7 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
         u_idx = 0
         for k in range(K + 1):
             if k > 0:
+                noise_step(src, k, r0, B, W, STW)
                 for b in range(B):  # sin/cos of both headings, vectorised
                     s1, c1 = sincos(X[2, b])
                     s2, c2 = sincos(M[2, b])
@@ -866,8 +868,8 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                     CS[2, b] = c2
                     CS[3, b] = s2
                 for b in range(B):  # vector: truth and predict arithmetic
-                    e_0 = w[k - 1, 0, r0 + b]
-                    e_1 = w[k - 1, 1, r0 + b]
+                    e_0 = W[0, b]
+                    e_1 = W[1, b]
                     wv = Lw[0, 0] * e_0 + Lw[0, 1] * e_1
                     wo = Lw[1, 0] * e_0 + Lw[1, 1] * e_1
                     vs = v + wv
@@ -894,10 +896,11 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                     M[1, b] = M[1, b] + dt * v * s
                     M[2, b] = wrap_near(M[2, b] + dt * om)
                 if k % every == 0:
+                    noise_update(src, u_idx, r0, B, Z, STZ)
                     if sensor_kind == 1:
                         for b in range(B):  # vector: the update of every lane
-                            n0 = ez[u_idx, 0, r0 + b]
-                            n1 = ez[u_idx, 1, r0 + b]
+                            n0 = Z[0, b]
+                            n1 = Z[1, b]
                             ddx = lx - X[0, b]
                             ddy = ly - X[1, b]
                             z0 = math.sqrt(ddx * ddx + ddy * ddy)
@@ -918,8 +921,8 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                                          r00, r01, r10, r11)  # fmt: skip
                     else:
                         for b in range(B):
-                            n0 = ez[u_idx, 0, r0 + b]
-                            n1 = ez[u_idx, 1, r0 + b]
+                            n0 = Z[0, b]
+                            n1 = Z[1, b]
                             x_0 = X[0, b]
                             x_1 = X[1, b]
                             x_2 = X[2, b]
@@ -960,6 +963,59 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                 runs[i, r0 + b] += RUN[i, b]
 
 
+# The noise of the lane kernels comes from `src`, a tuple (mode, e0, w, ez, e_words,
+# w_words, z_words, ki, wi, fi, r_tail, inv_r): mode 0 reads draws already made
+# (time-major e0 (n, N), w (K, nw, N), ez (M, m, N)); mode 1 draws them in the kernel,
+# each lane from its own streams (words (N, 4)), numpy's generator compiled (_rng),
+# so the two modes give the same bits and mode 1 never writes the draws to memory.
+
+
+@nb.njit(cache=True)
+def noise_start(src, r0, B, n, nw, m):  # type: ignore[no-untyped-def]
+    """A block's noise buffers (E0 (n, B), W (nw, B), Z (m, B)) and stream states
+    (STW, STZ (4, B), mode 1), with the initial-state normals of lanes r0.. in E0."""
+    E0 = np.empty((n, B))
+    W = np.empty((nw, B))
+    Z = np.empty((m, B))
+    STW = np.empty((4, B), dtype=np.uint64)
+    STZ = np.empty((4, B), dtype=np.uint64)
+    if src[0] == 0:
+        e0 = src[1]
+        for i in range(E0.shape[0]):
+            for b in range(B):
+                E0[i, b] = e0[i, r0 + b]
+    else:
+        ste = np.empty((4, B), dtype=np.uint64)
+        lanes_seed(src[4], r0, B, ste)
+        lanes_fill(ste, E0, B, src[7], src[8], src[9], src[10], src[11])
+        lanes_seed(src[5], r0, B, STW)
+        lanes_seed(src[6], r0, B, STZ)
+    return E0, W, Z, STW, STZ
+
+
+@nb.njit(cache=True)
+def _noise_rows(src, drawn, t, r0, B, OUT, ST):  # type: ignore[no-untyped-def]
+    """OUT (c, B) <- time index t of the drawn array (mode 0) or lane streams ST (mode 1)."""
+    if src[0] == 0:
+        for j in range(OUT.shape[0]):
+            for b in range(B):
+                OUT[j, b] = drawn[t, j, r0 + b]
+    else:
+        lanes_fill(ST, OUT, B, src[7], src[8], src[9], src[10], src[11])
+
+
+@nb.njit(cache=True)
+def noise_step(src, k, r0, B, W, STW):  # type: ignore[no-untyped-def]
+    """Step k's process normals of the lanes into W (nw, B)."""
+    _noise_rows(src, src[2], k - 1, r0, B, W, STW)
+
+
+@nb.njit(cache=True)
+def noise_update(src, u, r0, B, Z, STZ):  # type: ignore[no-untyped-def]
+    """Update u's measurement normals of the lanes into Z (m, B)."""
+    _noise_rows(src, src[3], u, r0, B, Z, STZ)
+
+
 @nb.njit(cache=True, inline="always", error_model="numpy")
 def _sum8(a, B):  # type: ignore[no-untyped-def]
     """Sum of a[:B] with eight interleaved partial sums: a fixed order (so the result
@@ -983,14 +1039,13 @@ def _sum8(a, B):  # type: ignore[no-untyped-def]
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
 def kernel_lti2_lanes(  # type: ignore[no-untyped-def]
-    K, every, dt, A, Bu, Lw, C, Lz, x0, L0, e0, w, ez, Kg, Sinv, Pinv, nees_ok,
+    N, K, every, dt, A, Bu, Lw, C, Lz, x0, L0, src, Kg, Sinv, Pinv, nees_ok,
     bsum, bcnt, bnis, bnis_cnt, runs, block,
 ):  # fmt: skip
     """kernel_lti_lanes written out for n = m = nw = 2 (q1): one pass over the lanes of
     a block per step, the state of a lane in registers, the constant matrices in
     scalars; the per-step block sums by _sum8. NEES/NIS counts are the same for every
     run of an LTI model (the covariance is), so they are added once per block."""
-    N = e0.shape[1]
     a00, a01, a10, a11 = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
     c00, c01, c10, c11 = dt * Lw[0, 0], dt * Lw[0, 1], dt * Lw[1, 0], dt * Lw[1, 1]
     h00, h01, h10, h11 = C[0, 0], C[0, 1], C[1, 0], C[1, 1]
@@ -1014,26 +1069,30 @@ def kernel_lti2_lanes(  # type: ignore[no-untyped-def]
         RN = np.zeros(B)  # this block's per-run sums: NEES, NIS, squared position error
         RI = np.zeros(B)
         RP = np.zeros(B)
+        E0, W, Z, STW, STZ = noise_start(src, r0, B, 2, 2, 2)
         for b in range(B):
-            X0[b] = x0[0] + L0[0, 0] * e0[0, r0 + b] + L0[0, 1] * e0[1, r0 + b]
-            X1[b] = x0[1] + L0[1, 0] * e0[0, r0 + b] + L0[1, 1] * e0[1, r0 + b]
+            X0[b] = x0[0] + L0[0, 0] * E0[0, b] + L0[0, 1] * E0[1, b]
+            X1[b] = x0[1] + L0[1, 0] * E0[0, b] + L0[1, 1] * E0[1, b]
             M0[b] = x0[0]
             M1[b] = x0[1]
         u_idx = 0
         for k in range(K + 1):
             upd = k > 0 and k % every == 0
+            if k > 0:
+                noise_step(src, k, r0, B, W, STW)
             if upd:
+                noise_update(src, u_idx, r0, B, Z, STZ)
                 g00, g01 = Kg[u_idx, 0, 0], Kg[u_idx, 0, 1]
                 g10, g11 = Kg[u_idx, 1, 0], Kg[u_idx, 1, 1]
                 s00, s01 = Sinv[u_idx, 0, 0], Sinv[u_idx, 0, 1]
                 s10, s11 = Sinv[u_idx, 1, 0], Sinv[u_idx, 1, 1]
                 for b in range(B):
-                    n0 = ez[u_idx, 0, r0 + b]
-                    n1 = ez[u_idx, 1, r0 + b]
+                    n0 = Z[0, b]
+                    n1 = Z[1, b]
                     t0 = X0[b]
                     t1 = X1[b]
-                    e_0 = w[k - 1, 0, r0 + b]
-                    e_1 = w[k - 1, 1, r0 + b]
+                    e_0 = W[0, b]
+                    e_1 = W[1, b]
                     x_0 = a00 * t0 + a01 * t1 + c00 * e_0 + c01 * e_1 + u0
                     x_1 = a10 * t0 + a11 * t1 + c10 * e_0 + c11 * e_1 + u1
                     t0 = M0[b]
@@ -1058,8 +1117,8 @@ def kernel_lti2_lanes(  # type: ignore[no-untyped-def]
                 for b in range(B):
                     t0 = X0[b]
                     t1 = X1[b]
-                    e_0 = w[k - 1, 0, r0 + b]
-                    e_1 = w[k - 1, 1, r0 + b]
+                    e_0 = W[0, b]
+                    e_1 = W[1, b]
                     X0[b] = a00 * t0 + a01 * t1 + c00 * e_0 + c01 * e_1 + u0
                     X1[b] = a10 * t0 + a11 * t1 + c10 * e_0 + c11 * e_1 + u1
                     t0 = M0[b]

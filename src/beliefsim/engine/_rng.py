@@ -91,44 +91,74 @@ def _double(sh, sl):  # type: ignore[no-untyped-def]
     return float(_output(sh, sl) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
+@nb.njit(cache=True, inline="always")
+def _zig(sh, sl, ih, il, ki, wi, fi, r_tail, inv_r):  # type: ignore[no-untyped-def]
+    """One of numpy's standard normals from the stream in state (sh, sl) with increment
+    (ih, il): returns (x, sh, sl). random_standard_normal written out: 99% of the
+    draws take the first exit; the tail (strip 0, Marsaglia's method with 1 - U so
+    that log(0) never occurs) and the wedges (strips 1-255, one uniform against the
+    density) retry with fresh words as numpy does."""
+    mask52 = np.uint64(0x000FFFFFFFFFFFFF)
+    while True:
+        sh, sl = _step(sh, sl, ih, il)
+        w = _output(sh, sl)
+        idx = np.int64(w & np.uint64(0xFF))
+        w = w >> np.uint64(8)
+        rabs = (w >> _ONE) & mask52
+        x = float(rabs) * wi[idx]
+        if (w & _ONE) == _ONE:
+            x = -x
+        if rabs < ki[idx]:
+            return x, sh, sl
+        if idx == 0:
+            while True:
+                sh, sl = _step(sh, sl, ih, il)
+                xx = -inv_r * math.log1p(-_double(sh, sl))
+                sh, sl = _step(sh, sl, ih, il)
+                yy = -math.log1p(-_double(sh, sl))
+                if yy + yy > xx * xx:
+                    break
+            if ((rabs >> np.uint64(8)) & _ONE) == _ONE:
+                return -(r_tail + xx), sh, sl
+            return r_tail + xx, sh, sl
+        sh, sl = _step(sh, sl, ih, il)
+        if (fi[idx - 1] - fi[idx]) * _double(sh, sl) + fi[idx] < math.exp(-0.5 * x * x):
+            return x, sh, sl
+
+
 @nb.njit(cache=True)
 def fill_normals(words, r, out, ki, wi, fi, r_tail, inv_r):  # type: ignore[no-untyped-def]
-    """Seed PCG64 from words[r] and fill out (flat) with numpy's standard normals.
-
-    random_standard_normal written out over a state held in four scalars (helpers
-    take and return scalars only, so no array references move inside the loop):
-    99% of the draws take the first exit; the tail (strip 0, Marsaglia's method
-    with 1 - U so that log(0) never occurs) and the wedges (strips 1-255, one
-    uniform against the density) retry with fresh words as numpy does.
-    """
+    """Seed PCG64 from words[r] and fill out (flat) with numpy's standard normals
+    (the state in four scalars: no array reference moves inside the loop)."""
     sh, sl, ih, il = seed_state(words[r, 0], words[r, 1], words[r, 2], words[r, 3])
-    mask52 = np.uint64(0x000FFFFFFFFFFFFF)
     for i in range(out.shape[0]):
-        while True:
-            sh, sl = _step(sh, sl, ih, il)
-            w = _output(sh, sl)
-            idx = np.int64(w & np.uint64(0xFF))
-            w = w >> np.uint64(8)
-            rabs = (w >> _ONE) & mask52
-            x = float(rabs) * wi[idx]
-            if (w & _ONE) == _ONE:
-                x = -x
-            if rabs < ki[idx]:
-                break
-            if idx == 0:
-                while True:
-                    sh, sl = _step(sh, sl, ih, il)
-                    xx = -inv_r * math.log1p(-_double(sh, sl))
-                    sh, sl = _step(sh, sl, ih, il)
-                    yy = -math.log1p(-_double(sh, sl))
-                    if yy + yy > xx * xx:
-                        break
-                x = -(r_tail + xx) if ((rabs >> np.uint64(8)) & _ONE) == _ONE else r_tail + xx
-                break
-            sh, sl = _step(sh, sl, ih, il)
-            if (fi[idx - 1] - fi[idx]) * _double(sh, sl) + fi[idx] < math.exp(-0.5 * x * x):
-                break
+        x, sh, sl = _zig(sh, sl, ih, il, ki, wi, fi, r_tail, inv_r)
         out[i] = x
+
+
+@nb.njit(cache=True)
+def lanes_seed(words, r0, B, ST):  # type: ignore[no-untyped-def]
+    """ST[:, b] = the PCG64 state of run r0 + b's stream (words: (N, 4))."""
+    for b in range(B):
+        r = r0 + b
+        sh, sl, ih, il = seed_state(words[r, 0], words[r, 1], words[r, 2], words[r, 3])
+        ST[0, b] = sh
+        ST[1, b] = sl
+        ST[2, b] = ih
+        ST[3, b] = il
+
+
+@nb.njit(cache=True)
+def lanes_fill(ST, OUT, B, ki, wi, fi, r_tail, inv_r):  # type: ignore[no-untyped-def]
+    """OUT[:, b] = the next OUT.shape[0] normals of lane b's stream (states ST (4, B))."""
+    c = OUT.shape[0]
+    for b in range(B):
+        sh, sl, ih, il = ST[0, b], ST[1, b], ST[2, b], ST[3, b]
+        for j in range(c):
+            x, sh, sl = _zig(sh, sl, ih, il, ki, wi, fi, r_tail, inv_r)
+            OUT[j, b] = x
+        ST[0, b] = sh
+        ST[1, b] = sl
 
 
 @nb.njit(cache=True, inline="always")

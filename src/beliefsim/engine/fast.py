@@ -123,6 +123,43 @@ def lanes(scenario: Scenario) -> bool:
     )
 
 
+def fuses(scenario: Scenario) -> bool:
+    """The kernels that can draw their own noise (mode 1 of the lane kernels): q1's
+    shape (linear, n = m = 2) and differential drive with one 2-component sensor."""
+    sc = scenario
+    if not (supports(sc) and lanes(sc)):
+        return False
+    if is_lti(sc):
+        return (
+            len(sc.state_names) == 2
+            and len(sc.sensors[0].measurement_names) == 2
+            and (np.shape(sc.truth_motion().noise_cov) == (2, 2))
+        )
+    return True
+
+
+def _source(draws: Draws | None, seeds: NDArray[np.uint64]) -> tuple[Any, ...]:
+    """The lane kernels' noise source: draws already made (mode 0), or each run's
+    stream words for the kernel to draw from (mode 1); see engine._kernel."""
+    d2, d3 = np.zeros((1, 1)), np.zeros((1, 1, 1))
+    if draws is not None:
+        nw = np.zeros((1, 4), dtype=np.uint64)
+        ki, wi, fi = np.zeros(1, dtype=np.uint64), np.zeros(1), np.zeros(1)
+        return (0, draws.e0, draws.w, draws.z[0], nw, nw, nw, ki, wi, fi, 0.0, 0.0)
+    from beliefsim.engine import _rng
+    from beliefsim.engine.seeding import generate_state_u64, pool
+
+    # the streams of make_streams(seed, S): children 2 initial, 0 process, 3 the sensor
+    words = [np.ascontiguousarray(generate_state_u64(pool(seeds, c), 4)) for c in (2, 0, 3)]
+    return (1, d2, d3, d3, *words, *_rng.ziggurat_tables())
+
+
+def run_chunk_fused(scenario: Scenario, seeds: NDArray[np.uint64], first_run: int = 0) -> Any:
+    """The ChunkStats of a chunk whose noise the kernel draws itself (``fuses``): the
+    same numbers as drawing first, without writing and reading the draws."""
+    return filter_chunk_fast(scenario, None, seeds, first_run)
+
+
 def draw_chunk_fast(
     scenario: Scenario, seeds: NDArray[np.uint64], work: Workspace | None = None
 ) -> Draws:
@@ -150,7 +187,7 @@ def draw_chunk_fast(
 
 def filter_chunk_lti(
     scenario: Scenario,
-    draws: Draws,
+    draws: Draws | None,
     seeds: NDArray[np.uint64],
     first_run: int = 0,
     work: Workspace | None = None,
@@ -178,17 +215,21 @@ def filter_chunk_lti(
         return np.array(a, dtype=np.float64, order="C")
 
     Bu = f64(np.asarray(tm.B) @ np.asarray(sc.control, dtype=np.float64))  # type: ignore[attr-defined]
-    lanes = draws.w.shape[0] == K  # time-major draws: the runs of a block are vector lanes
-    kern = kernel_lti_lanes if lanes else kernel_lti
-    if lanes and Kg.shape[1:] == (2, 2) and np.shape(tm.noise_cov) == (2, 2):  # q1's shape
-        kern = kernel_lti2_lanes
-    kern(
-        K, sc.sensors[0].every, float(sc.dt), f64(tm.A), Bu,  # type: ignore[attr-defined]
+    consts = (
         f64(noise_factor(tm.noise_cov)), f64(ts.C), f64(noise_factor(ts.noise_cov)),  # type: ignore[attr-defined]
         f64(sc.initial_state), f64(noise_factor(np.array(sc.initial_cov))),
-        draws.e0, draws.w, draws.z[0], f64(Kg), f64(Sinv), f64(Pinv), np.array(ok),
-        *acc.args(),
     )  # fmt: skip
+    tail = (f64(Kg), f64(Sinv), f64(Pinv), np.array(ok), *acc.args())
+    head = (K, sc.sensors[0].every, float(sc.dt), f64(tm.A), Bu)  # type: ignore[attr-defined]
+    if draws is None and not fuses(sc):
+        raise ValueError("fast path: this scenario's kernel reads drawn noise (see fuses)")
+    if draws is None or (
+        draws.w.shape[0] == K and Kg.shape[1:] == (2, 2) and np.shape(tm.noise_cov) == (2, 2)
+    ):  # q1's shape, runs of a block as vector lanes
+        kernel_lti2_lanes(N, *head, *consts, _source(draws, seeds), *tail)
+    else:  # time-major draws: lanes; run-major: one loop per run
+        kern = kernel_lti_lanes if draws.w.shape[0] == K else kernel_lti
+        kern(*head, *consts, draws.e0, draws.w, draws.z[0], *tail)
     return acc.stats(seeds, first_run, K, False)
 
 
@@ -197,12 +238,13 @@ _LTI_CACHE: dict[str, Any] = {}
 
 def filter_chunk_fast(
     scenario: Scenario,
-    draws: Draws,
+    draws: Draws | None,
     seeds: NDArray[np.uint64],
     first_run: int = 0,
     work: Workspace | None = None,
 ) -> Any:
-    """The ChunkStats of a chunk from the compiled kernel (truth simulated inside)."""
+    """The ChunkStats of a chunk from the compiled kernel (truth simulated inside);
+    ``draws`` None: the kernel draws the noise itself (only where ``fuses``)."""
     if is_lti(scenario):
         return filter_chunk_lti(scenario, draws, seeds, first_run, work)
     kernel = _compile()
@@ -243,18 +285,20 @@ def filter_chunk_fast(
     def f64(a: Any) -> Array:  # one signature: fresh, writable, C-contiguous float64
         return np.array(a, dtype=np.float64, order="C")
 
-    if motion_kind == 1 and m == 2 and draws.w.shape[0] == K:  # lanes, time-major draws
+    if motion_kind == 1 and m == 2 and (draws is None or draws.w.shape[0] == K):  # lanes
         from beliefsim.engine import _kernel
 
         dd_lanes: Any = _kernel.kernel_dd_lanes
         dd_lanes(
-            sensor_kind, K, spec.every, float(sc.dt), f64(wheel),
+            N, sensor_kind, K, spec.every, float(sc.dt), f64(wheel),
             f64(noise_factor(tm.noise_cov)), f64(fm.noise_cov), f64(C), f64(landmark),
             f64(noise_factor(ts.noise_cov)), f64(fs.noise_cov),
             f64(sc.initial_state), f64(noise_factor(np.array(sc.initial_cov))),
-            f64(sc.initial_cov), draws.e0, draws.w, draws.z[0], *acc.args(), PIVOT_RTOL,
+            f64(sc.initial_cov), _source(draws, seeds), *acc.args(), PIVOT_RTOL,
         )  # fmt: skip
         return acc.stats(seeds, first_run, K, True)
+    if draws is None:
+        raise ValueError("fast path: this scenario's kernel reads drawn noise (see fuses)")
 
     kernel(
         motion_kind, sensor_kind, n, m, K, spec.every, float(sc.dt), f64(A), f64(B),
