@@ -35,15 +35,17 @@ from beliefsim.scenarios import load
 from beliefsim.sim.truth import schedule
 
 
-def filtering_rate_numba(name: str, runs: int, chunk: int) -> float | None:
-    """The compiled kernel (truth + filter fused: its truth costs a few % of the total)."""
+def filtering_rate_numba(name: str, runs: int, chunk: int, own: bool = False) -> float | None:
+    """The compiled kernel (truth + filter fused: its truth costs a few % of the total);
+    noise given (drawn beforehand, read from memory) or, with ``own``, drawn by the
+    kernel itself from every run's streams (more work, no memory traffic)."""
     from beliefsim.engine import fast
 
-    if not fast.available():
+    if not fast.available() or (own and not fast.fuses(load(name))):
         return None
     sc = load(name)
     seeds = np.arange(chunk, dtype=np.uint64)
-    d = draw_chunk(sc, seeds, layout="time" if fast.lanes(sc) else "run")
+    d = None if own else draw_chunk(sc, seeds, layout="time" if fast.lanes(sc) else "run")
     fast.filter_chunk_fast(sc, d, seeds)  # compile / load the cache
     reps = max(1, runs // chunk)
     t0 = time.perf_counter()
@@ -284,6 +286,10 @@ def main() -> None:
             best[name] = max(rate, fast_rate)
             print(f"{name}: filtering (numba, incl. truth) {fast_rate / 1e6:8.1f} M steps/s   "
                   f"target {target_fast / 1e6:.0f} M: {fast_rate / target_fast:5.2f}x")  # fmt: skip
+            own = filtering_rate_numba(name, N, args.chunk, own=True)
+            if own is not None:
+                print(f"{name}: filtering (numba, incl. truth, drawing its own noise) "
+                      f"{own / 1e6:8.1f} M steps/s")  # fmt: skip
     for name in ("q1", "q2b"):
         sc = load(name)
         floor = floor_seconds(name, N)

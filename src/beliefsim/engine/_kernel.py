@@ -859,7 +859,7 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
         u_idx = 0
         for k in range(K + 1):
             if k > 0:
-                noise_step(src, k, r0, B, W, STW)
+                Wa, tw, cw = noise_step(src, k, r0, B, W, STW)
                 for b in range(B):  # sin/cos of both headings, vectorised
                     s1, c1 = sincos(X[2, b])
                     s2, c2 = sincos(M[2, b])
@@ -868,8 +868,8 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                     CS[2, b] = c2
                     CS[3, b] = s2
                 for b in range(B):  # vector: truth and predict arithmetic
-                    e_0 = W[0, b]
-                    e_1 = W[1, b]
+                    e_0 = Wa[tw, 0, cw + b]
+                    e_1 = Wa[tw, 1, cw + b]
                     wv = Lw[0, 0] * e_0 + Lw[0, 1] * e_1
                     wo = Lw[1, 0] * e_0 + Lw[1, 1] * e_1
                     vs = v + wv
@@ -896,11 +896,11 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                     M[1, b] = M[1, b] + dt * v * s
                     M[2, b] = wrap_near(M[2, b] + dt * om)
                 if k % every == 0:
-                    noise_update(src, u_idx, r0, B, Z, STZ)
+                    Za, tz, cz = noise_update(src, u_idx, r0, B, Z, STZ)
                     if sensor_kind == 1:
                         for b in range(B):  # vector: the update of every lane
-                            n0 = Z[0, b]
-                            n1 = Z[1, b]
+                            n0 = Za[tz, 0, cz + b]
+                            n1 = Za[tz, 1, cz + b]
                             ddx = lx - X[0, b]
                             ddy = ly - X[1, b]
                             z0 = math.sqrt(ddx * ddx + ddy * ddy)
@@ -921,8 +921,8 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                                          r00, r01, r10, r11)  # fmt: skip
                     else:
                         for b in range(B):
-                            n0 = Z[0, b]
-                            n1 = Z[1, b]
+                            n0 = Za[tz, 0, cz + b]
+                            n1 = Za[tz, 1, cz + b]
                             x_0 = X[0, b]
                             x_1 = X[1, b]
                             x_2 = X[2, b]
@@ -975,8 +975,8 @@ def noise_start(src, r0, B, n, nw, m):  # type: ignore[no-untyped-def]
     """A block's noise buffers (E0 (n, B), W (nw, B), Z (m, B)) and stream states
     (STW, STZ (4, B), mode 1), with the initial-state normals of lanes r0.. in E0."""
     E0 = np.empty((n, B))
-    W = np.empty((nw, B))
-    Z = np.empty((m, B))
+    W = np.empty((1, nw, B))
+    Z = np.empty((1, m, B))
     STW = np.empty((4, B), dtype=np.uint64)
     STZ = np.empty((4, B), dtype=np.uint64)
     if src[0] == 0:
@@ -994,26 +994,26 @@ def noise_start(src, r0, B, n, nw, m):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True)
-def _noise_rows(src, drawn, t, r0, B, OUT, ST):  # type: ignore[no-untyped-def]
-    """OUT (c, B) <- time index t of the drawn array (mode 0) or lane streams ST (mode 1)."""
+def _noise_rows(src, drawn, t, r0, B, BUF, ST):  # type: ignore[no-untyped-def]
+    """Where time index t of the lanes' noise is: (array, t, first run) to read it as
+    array[t, j, first + b]. Mode 0: the drawn array itself (no copy); mode 1: BUF
+    (1, c, B), filled from the lane streams ST."""
     if src[0] == 0:
-        for j in range(OUT.shape[0]):
-            for b in range(B):
-                OUT[j, b] = drawn[t, j, r0 + b]
-    else:
-        lanes_fill(ST, OUT, B, src[7], src[8], src[9], src[10], src[11])
+        return drawn, t, r0
+    lanes_fill(ST, BUF[0], B, src[7], src[8], src[9], src[10], src[11])
+    return BUF, 0, 0
 
 
 @nb.njit(cache=True)
 def noise_step(src, k, r0, B, W, STW):  # type: ignore[no-untyped-def]
-    """Step k's process normals of the lanes into W (nw, B)."""
-    _noise_rows(src, src[2], k - 1, r0, B, W, STW)
+    """Step k's process normals of the lanes: (array, t, first run), see _noise_rows."""
+    return _noise_rows(src, src[2], k - 1, r0, B, W, STW)
 
 
 @nb.njit(cache=True)
 def noise_update(src, u, r0, B, Z, STZ):  # type: ignore[no-untyped-def]
-    """Update u's measurement normals of the lanes into Z (m, B)."""
-    _noise_rows(src, src[3], u, r0, B, Z, STZ)
+    """Update u's measurement normals of the lanes: (array, t, first run)."""
+    return _noise_rows(src, src[3], u, r0, B, Z, STZ)
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -1079,20 +1079,23 @@ def kernel_lti2_lanes(  # type: ignore[no-untyped-def]
         for k in range(K + 1):
             upd = k > 0 and k % every == 0
             if k > 0:
-                noise_step(src, k, r0, B, W, STW)
+                Wa, tw, cw = noise_step(src, k, r0, B, W, STW)
+            else:
+                Wa, tw, cw = W, 0, 0
+            Za, tz, cz = Z, 0, 0
             if upd:
-                noise_update(src, u_idx, r0, B, Z, STZ)
+                Za, tz, cz = noise_update(src, u_idx, r0, B, Z, STZ)
                 g00, g01 = Kg[u_idx, 0, 0], Kg[u_idx, 0, 1]
                 g10, g11 = Kg[u_idx, 1, 0], Kg[u_idx, 1, 1]
                 s00, s01 = Sinv[u_idx, 0, 0], Sinv[u_idx, 0, 1]
                 s10, s11 = Sinv[u_idx, 1, 0], Sinv[u_idx, 1, 1]
                 for b in range(B):
-                    n0 = Z[0, b]
-                    n1 = Z[1, b]
+                    n0 = Za[tz, 0, cz + b]
+                    n1 = Za[tz, 1, cz + b]
                     t0 = X0[b]
                     t1 = X1[b]
-                    e_0 = W[0, b]
-                    e_1 = W[1, b]
+                    e_0 = Wa[tw, 0, cw + b]
+                    e_1 = Wa[tw, 1, cw + b]
                     x_0 = a00 * t0 + a01 * t1 + c00 * e_0 + c01 * e_1 + u0
                     x_1 = a10 * t0 + a11 * t1 + c10 * e_0 + c11 * e_1 + u1
                     t0 = M0[b]
@@ -1117,8 +1120,8 @@ def kernel_lti2_lanes(  # type: ignore[no-untyped-def]
                 for b in range(B):
                     t0 = X0[b]
                     t1 = X1[b]
-                    e_0 = W[0, b]
-                    e_1 = W[1, b]
+                    e_0 = Wa[tw, 0, cw + b]
+                    e_1 = Wa[tw, 1, cw + b]
                     X0[b] = a00 * t0 + a01 * t1 + c00 * e_0 + c01 * e_1 + u0
                     X1[b] = a10 * t0 + a11 * t1 + c10 * e_0 + c11 * e_1 + u1
                     t0 = M0[b]
