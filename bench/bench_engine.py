@@ -25,6 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Any
 
 import numpy as np
 
@@ -65,6 +66,33 @@ def filtering_rate(name: str, runs: int, chunk: int) -> float:
         filter_chunk(sc, truth, seeds)
     dt = time.perf_counter() - t0
     return reps * chunk * sc.steps / dt
+
+
+def _rate_after_barrier(args: tuple[str, int, int, Any]) -> float:
+    name, runs, chunk, barrier = args
+    sc = load(name)
+    seeds = np.arange(chunk, dtype=np.uint64)
+    truth = simulate_chunk(sc, draw_chunk(sc, seeds))
+    filter_chunk(sc, truth, seeds)  # warm-up
+    barrier.wait()  # both processes filter at the same time
+    reps = max(1, runs // chunk)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        filter_chunk(sc, truth, seeds)
+    return reps * chunk * sc.steps / (time.perf_counter() - t0)
+
+
+def filtering_rate_processes(name: str, runs: int, chunk: int, procs: int) -> float:
+    """The numpy path on several cores the way `mc --workers` uses them: one process
+    per core, each filtering its own chunks, started together; the summed rate."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = mp.get_context("spawn")
+    with ctx.Manager() as manager, ProcessPoolExecutor(procs, mp_context=ctx) as pool:
+        barrier = manager.Barrier(procs)
+        args = [(name, runs // procs, chunk, barrier)] * procs
+        return float(sum(pool.map(_rate_after_barrier, args)))
 
 
 def floor_seconds(name: str, runs: int) -> float:
@@ -279,6 +307,11 @@ def main() -> None:
         print(f"{name}: filtering (numpy path) {rate / 1e6:8.1f} M steps/s   "
               f"target {target / 1e6:.0f} M: {rate / target:5.2f}x of it "
               f"({big / 1e6:.1f} M with chunks of {4 * args.chunk} runs)")  # fmt: skip
+        cores = os.cpu_count() or 1
+        if cores > 1:
+            par = filtering_rate_processes(name, N, args.chunk, cores)
+            print(f"{name}: filtering (numpy path, {cores} processes as mc --workers {cores}) "
+                  f"{par / 1e6:8.1f} M steps/s: {par / target:5.2f}x the target")  # fmt: skip
         fast_rate = filtering_rate_numba(name, N, args.chunk)
         if fast_rate is None:
             print(f"{name}: compiled path: numba not installed (pip install 'beliefsim[fast]')")
