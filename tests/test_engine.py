@@ -197,3 +197,14 @@ def test_kernels_drawing_their_own_noise_equal_reading_it(name: str) -> None:
         if f.name != "kept":
             a, b = np.asarray(getattr(drawn, f.name)), np.asarray(getattr(fused, f.name))
             np.testing.assert_array_equal(a, b, err_msg=f.name)
+
+
+def test_a_wrong_ziggurat_table_is_caught_before_use() -> None:
+    pytest.importorskip("numba")
+    from beliefsim.engine import _rng
+
+    ki, wi, fi, r_tail, inv_r = _rng.ziggurat_tables()
+    bad = wi.copy()
+    bad[77] = np.nextafter(bad[77], 1.0)  # one ulp in one strip
+    with pytest.raises(_rng.GeneratorMismatch, match="standard_normal differs"):
+        _rng._check((ki, bad, fi, r_tail, inv_r))

@@ -276,3 +276,17 @@ def test_the_kernels_atan2_matches_libm() -> None:
     keep = ~((y == 0.0) & (x <= 0.0))  # the signed-zero branch cut: never reached (landmark)
     ulps = np.abs(out - ref)[keep] / np.spacing(np.abs(ref[keep]) + 1e-300)
     assert ulps.max() <= 2.0
+
+
+def test_without_the_compiled_generator_the_compiled_path_draws_with_numpy(monkeypatch) -> None:
+    # should a numpy change its normals, the kernels read numpy's draws instead:
+    # the same results, since the compiled generator is numpy's to the bit
+    pytest.importorskip("numba")
+    from beliefsim.engine import fast
+
+    sc = load("q2b", ["steps=120"])
+    own = monte_carlo(sc, 1100, 4, engine="numba")
+    monkeypatch.setattr(fast, "compiled_draws_ok", lambda: False)
+    assert not fast.fuses(sc)
+    drawn = monte_carlo(sc, 1100, 4, engine="numba")
+    assert npz_bytes(drawn.arrays) == npz_bytes(own.arrays)

@@ -231,6 +231,7 @@ def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> Chu
     if engine == "numba":
         from beliefsim.engine.batch import _WORKSPACE, draw_chunk
         from beliefsim.engine.fast import (
+            compiled_draws_ok,
             draw_chunk_fast,
             filter_chunk_fast,
             fuses,
@@ -241,8 +242,12 @@ def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> Chu
         if fuses(scenario):  # the kernel draws each lane's noise itself
             fused: ChunkStats = run_chunk_fused(scenario, seeds, first)
             return fused
-        if lanes(scenario):  # runs as vector lanes, time-major draws drawn compiled
-            draws = draw_chunk_fast(scenario, seeds, _WORKSPACE)
+        if lanes(scenario):  # runs as vector lanes, time-major draws
+            draws = (
+                draw_chunk_fast(scenario, seeds, _WORKSPACE)
+                if compiled_draws_ok()
+                else draw_chunk(scenario, seeds, _WORKSPACE, layout="time")
+            )
         else:  # one loop per run
             draws = draw_chunk(scenario, seeds, _WORKSPACE, layout="run")
         stats: ChunkStats = filter_chunk_fast(scenario, draws, seeds, first, _WORKSPACE)

@@ -200,6 +200,7 @@ def draw_time_major(  # type: ignore[no-untyped-def]
 
 GROUP = 32
 _TABLES: tuple[np.ndarray, np.ndarray, np.ndarray, float, float] | None = None
+_MISMATCH: str | None = None
 
 
 def ziggurat_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]:
@@ -214,9 +215,11 @@ def ziggurat_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]
     with fi[0] = 1, and r = wi[255] 2^52; a test draws millions of normals
     through the tail and the wedges against numpy's own.
     """
-    global _TABLES
+    global _TABLES, _MISMATCH
     if _TABLES is not None:
         return _TABLES
+    if _MISMATCH is not None:
+        raise GeneratorMismatch(_MISMATCH)
     inv_mult = pow(PCG_MULT, -1, 1 << 128)
     inc = 1
     bg = np.random.PCG64(0)
@@ -249,5 +252,30 @@ def ziggurat_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float]
     fi = np.exp(-0.5 * (wi * 2.0**52) ** 2)
     fi[0] = 1.0
     r = float(wi[255] * 2.0**52)
-    _TABLES = (ki, wi, fi, r, 1.0 / r)
+    tables = (ki, wi, fi, r, 1.0 / r)
+    try:
+        _check(tables)
+    except GeneratorMismatch as e:
+        _MISMATCH = str(e)  # once per process
+        raise
+    _TABLES = tables
     return _TABLES
+
+
+class GeneratorMismatch(RuntimeError):
+    """The installed numpy's normals are not the compiled copy's (a numpy that changed
+    its generator): the engine then draws with numpy itself."""
+
+
+def _check(tables: tuple[np.ndarray, np.ndarray, np.ndarray, float, float]) -> None:
+    """Draw 50,000 normals both ways from a fixed stream; any differing bit raises
+    GeneratorMismatch (the tests draw millions, tail included; this guards a run)."""
+    ss = np.random.SeedSequence(20261213)
+    ref = np.random.Generator(np.random.PCG64(ss)).standard_normal(50_000)
+    got = np.empty_like(ref)
+    fill_normals(ss.generate_state(4, np.uint64).reshape(1, 4), 0, got, *tables)
+    if not np.array_equal(got.view(np.uint64), ref.view(np.uint64)):
+        raise GeneratorMismatch(
+            f"numpy {np.__version__}'s standard_normal differs from beliefsim's compiled "
+            "copy; drawing with numpy instead"
+        )

@@ -123,11 +123,24 @@ def lanes(scenario: Scenario) -> bool:
     )
 
 
+def compiled_draws_ok() -> bool:
+    """True when the compiled generator reproduces the installed numpy's normals
+    (checked once per process, see engine._rng.ziggurat_tables)."""
+    from beliefsim.engine import _rng
+
+    try:
+        _rng.ziggurat_tables()
+    except _rng.GeneratorMismatch:
+        return False
+    return True
+
+
 def fuses(scenario: Scenario) -> bool:
     """The kernels that can draw their own noise (mode 1 of the lane kernels): q1's
-    shape (linear, n = m = 2) and differential drive with one 2-component sensor."""
+    shape (linear, n = m = 2) and differential drive with one 2-component sensor,
+    while the compiled generator is numpy's."""
     sc = scenario
-    if not (supports(sc) and lanes(sc)):
+    if not (supports(sc) and lanes(sc)) or not compiled_draws_ok():
         return False
     if is_lti(sc):
         return (
