@@ -1,15 +1,18 @@
-"""The compiled path of the engine (numba, extra ``fast``): one fused kernel per run.
+"""The compiled path of the engine (numba, extra ``fast``): fused kernels.
 
-For the scenarios the kernel knows (a linear or differential-drive motion model,
-one linear or range/bearing sensor, the KF/EKF of the SPEC) every run is a loop
-over time in machine code, runs in parallel over the cores (``prange``): truth,
-measurement, predict, Joseph update, NEES from P = L D L^T with the same pivot
-rule, squared errors. Its inputs are the engine's own draws (``draw_chunk``), so
-the truth is the one-run path's; it writes per-run, per-step arrays that the
-numpy code turns into the same ChunkStats. The numpy path is the reference: a
-test holds this one to it (1e-10). Compiled once and cached on disk.
+For the scenarios the kernels know (a linear or differential-drive motion model,
+one linear or range/bearing sensor, the KF/EKF of the SPEC) truth, measurement,
+predict, Joseph update, NEES from P = L D L^T with the same pivot rule and the
+squared errors run in machine code, blocks of runs in parallel over the cores
+(``prange``). Where the lane kernels apply (q1's shape; differential drive with
+a 2-component sensor) the runs of a 1024-run block are vector lanes and each lane
+draws its own noise from its own streams with numpy's generator compiled
+(engine._rng; ``fuses``), or reads draws made beforehand; elsewhere one loop per
+run reads the engine's numpy draws. The draws are the one-run path's to the bit.
+The kernels write per-block and per-run sums that become the same ChunkStats as
+the numpy path's, which is the reference: tests hold this path to it (1e-10)
+and to itself across chunkings (to the byte). Compiled once and cached on disk.
 """
-
 from __future__ import annotations
 
 import math
