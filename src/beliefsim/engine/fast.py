@@ -13,6 +13,7 @@ The kernels write per-block and per-run sums that become the same ChunkStats as
 the numpy path's, which is the reference: tests hold this path to it (1e-10)
 and to itself across chunkings (to the byte). Compiled once and cached on disk.
 """
+
 from __future__ import annotations
 
 import math
