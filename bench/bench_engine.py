@@ -33,6 +33,7 @@ import baselines
 from beliefsim.analysis.montecarlo import monte_carlo
 from beliefsim.engine.batch import draw_chunk, filter_chunk, simulate_chunk
 from beliefsim.scenarios import load
+from beliefsim.scenarios.schema import Scenario
 from beliefsim.sim.truth import schedule
 
 
@@ -95,18 +96,23 @@ def filtering_rate_processes(name: str, runs: int, chunk: int, procs: int) -> fl
         return float(sum(pool.map(_rate_after_barrier, args)))
 
 
+def normals_per_run(sc: Scenario) -> int:
+    """The standard normals one run draws: initial state, process noise, measurements."""
+    K, m = sc.steps, sc.truth_motion()
+    return (
+        K * m.nw
+        + m.n
+        + sum(len(schedule(K, s.every)) * len(s.measurement_names) for s in sc.sensors)
+    )
+
+
 def floor_seconds(name: str, runs: int) -> float:
     """Bulk normals for `runs` runs plus 2 sin/cos per step with numpy on one core,
     measured on a slice and scaled: into buffers already touched (a fresh 100 MB array
     costs more in page faults than the drawing), the trig 4096 angles at a time."""
     sc = load(name)
     K = sc.steps
-    m = sc.truth_motion()
-    per_run = (
-        K * m.nw
-        + m.n
-        + sum(len(schedule(K, s.every)) * len(s.measurement_names) for s in sc.sensors)
-    )
+    per_run = normals_per_run(sc)
     g = np.random.default_rng(0)
     sample = min(runs, 4096)
     buf = np.empty(per_run * sample)
@@ -139,12 +145,7 @@ def floor_compiled_seconds(name: str, runs: int) -> float | None:
 
     sc = load(name)
     K = sc.steps
-    m = sc.truth_motion()
-    per_run = (
-        K * m.nw
-        + m.n
-        + sum(len(schedule(K, s.every)) * len(s.measurement_names) for s in sc.sensors)
-    )
+    per_run = normals_per_run(sc)
     tables = _rng.ziggurat_tables()
     sample = min(runs, 2048)
     words = np.ascontiguousarray(generate_state_u64(pool(np.arange(sample, dtype=np.uint64), 0), 4))

@@ -164,11 +164,17 @@ def _source(draws: Draws | None, seeds: NDArray[np.uint64]) -> tuple[Any, ...]:
         ki, wi, fi = np.zeros(1, dtype=np.uint64), np.zeros(1), np.zeros(1)
         return (0, draws.e0, draws.w, draws.z[0], nw, nw, nw, ki, wi, fi, 0.0, 0.0)
     from beliefsim.engine import _rng
-    from beliefsim.engine.seeding import generate_state_u64, pool
 
     # the streams of make_streams(seed, S): children 2 initial, 0 process, 3 the sensor
-    words = [np.ascontiguousarray(generate_state_u64(pool(seeds, c), 4)) for c in (2, 0, 3)]
-    return (1, d2, d3, d3, *words, *_rng.ziggurat_tables())
+    return (1, d2, d3, d3, *_stream_words(seeds, (2, 0, 3)), *_rng.ziggurat_tables())
+
+
+def _stream_words(seeds: NDArray[np.uint64], children: tuple[int, ...]) -> list[Any]:
+    """SeedSequence(seed).spawn(...)[c].generate_state(4, uint64) of every seed, per child
+    (the words PCG64 is seeded from), vectorised over the seeds."""
+    from beliefsim.engine.seeding import generate_state_u64, pool
+
+    return [np.ascontiguousarray(generate_state_u64(pool(seeds, c), 4)) for c in children]
 
 
 def run_chunk_fused(scenario: Scenario, seeds: NDArray[np.uint64], first_run: int = 0) -> Any:
@@ -183,7 +189,6 @@ def draw_chunk_fast(
     """draw_chunk(layout="time") compiled: the same normals to the bit (numpy's PCG64
     and ziggurat in engine._rng), drawn over the runs in parallel, for one sensor."""
     from beliefsim.engine import _rng
-    from beliefsim.engine.seeding import generate_state_u64, pool
 
     sc = scenario
     (sensor,) = sc.truth_sensors()
@@ -195,7 +200,7 @@ def draw_chunk_fast(
     w = new("w", (K, motion.nw, N))
     z = new("z0", (M, sensor.m, N))
     # the streams of make_streams(seed, S): children 0 process, 2 initial, 3 the sensor
-    words = [np.ascontiguousarray(generate_state_u64(pool(seeds, c), 4)) for c in (0, 2, 3)]
+    words = _stream_words(seeds, (0, 2, 3))
     ki, wi, fi, r_tail, inv_r = _rng.ziggurat_tables()
     e3 = e0.reshape(1, *e0.shape)
     _rng.draw_time_major(words[0], words[1], words[2], e3, w, z, BLOCK, ki, wi, fi, r_tail, inv_r)
