@@ -13,7 +13,7 @@ import pytest
 
 from beliefsim.errors import RecordError
 from beliefsim.record import columns, load_run, write_run
-from beliefsim.record.writer import write_files
+from beliefsim.record.outputs import RUN, write_dir
 from beliefsim.scenarios import load
 from beliefsim.sim import run
 from conftest import preset_run
@@ -143,7 +143,7 @@ def test_interrupted_write_leaves_nothing(tmp_path: Path, monkeypatch) -> None:
 
     monkeypatch.setattr(os, "fsync", fsync)
     with pytest.raises(KeyboardInterrupt):
-        write_files(tmp_path / "x", {"a.txt": "fine", "b.txt": "never"})
+        write_dir(tmp_path / "x", {"steps.csv": "fine", "summary.json": "never"}, RUN)
     assert list(tmp_path.iterdir()) == []
 
 

@@ -9,11 +9,16 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
-from typing import Any, NoReturn
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from beliefsim import _log
 from beliefsim._version import __version__
 from beliefsim.errors import BeliefsimError
+
+if TYPE_CHECKING:
+    from beliefsim.analysis.montecarlo import MonteCarloResult
+    from beliefsim.scenarios import Scenario
 
 EXAMPLES_RUN = """\
 examples:
@@ -419,21 +424,17 @@ def _cmd_mc(args: argparse.Namespace) -> int:
         raise MonteCarloError(f"--runs: expected a positive integer, got {args.runs}")
     overrides = list(args.overrides)
     if args.filters:
-        from pathlib import Path
-
-        from beliefsim.compare import scenario_for
-        from beliefsim.record.writer import check_writable
+        from beliefsim.compare import check_comparison, scenario_for, write_comparison
+        from beliefsim.record.mc import write_mc
+        from beliefsim.record.outputs import MONTE_CARLO
 
         names = _filters_arg(args.filters)
         scenarios = [scenario_for(args.scenario, overrides, args.seed, n) for n in names]
         base = scenarios[0]
-        root = args.out or f"out/mc-{base.name}"
-        for name in names:
-            check_writable(Path(root) / name)
-        rows = []
-        for name, sc in zip(names, scenarios, strict=True):
-            s = _mc_one(sc, args, str(Path(root) / name))
-            rows.append((name, s))
+        root = Path(args.out or f"out/mc-{base.name}")
+        check_comparison(root, names, MONTE_CARLO)
+        results = [_mc_batch(sc, args) for sc in scenarios]
+        rows = [(name, r.summary()) for name, r in zip(names, results, strict=True)]
         lines = [
             f"# {base.name}: {args.runs} runs from seed {base.seed}",
             "",
@@ -449,28 +450,27 @@ def _cmd_mc(args: argparse.Namespace) -> int:
             lines.append(
                 f"| {name} | {v['verdict']} | {val} | {ci} | {anis} | {s['rmse_position_m']:.4g} |"
             )
-        import json
-
-        Path(root, "compare.md").write_text("\n".join(lines) + "\n")
-        Path(root, "compare.json").write_text(
-            json.dumps(dict(rows), indent=2, default=float) + "\n"
-        )
+        table = {"scenario": base.name, "seed": base.seed, "runs": args.runs}
+        write_comparison(root, {**table, "filters": dict(rows)}, lines)
+        for name, result in zip(names, results, strict=True):
+            _mc_said(result, write_mc(result, root / name))
         print("\n".join(lines[2:]))
         return 0
+    from beliefsim.record.mc import write_mc
+    from beliefsim.record.outputs import MONTE_CARLO, check_dir
+
     scenario = load(args.scenario, _overrides(args), seed=args.seed)
-    _mc_one(scenario, args, args.out or f"out/mc-{scenario.name}")
+    out = args.out or f"out/mc-{scenario.name}"
+    check_dir(Path(out), MONTE_CARLO)
+    result = _mc_batch(scenario, args)
+    _mc_said(result, write_mc(result, out))
     return 0
 
 
-def _mc_one(scenario: object, args: argparse.Namespace, out: str) -> dict[str, Any]:
+def _mc_batch(scenario: Scenario, args: argparse.Namespace) -> MonteCarloResult:
     from beliefsim.analysis.montecarlo import DEFAULT_CHUNK, monte_carlo
     from beliefsim.progress import Progress
-    from beliefsim.record.mc import write_mc
-    from beliefsim.record.writer import check_writable
-    from beliefsim.scenarios import Scenario
 
-    assert isinstance(scenario, Scenario)
-    check_writable(out)
     label = f"mc {scenario.name} {scenario.filter.type}"
     with Progress(args.runs, "runs", label=label, quiet=args.quiet) as bar:
         result = monte_carlo(
@@ -484,10 +484,14 @@ def _mc_one(scenario: object, args: argparse.Namespace, out: str) -> dict[str, A
             on_chunk=bar.advance,
             engine=args.engine,
         )
-    path = write_mc(result, out)
-    s = result.summary()
+    return result
+
+
+def _mc_said(result: MonteCarloResult, path: Path) -> None:
+    """What ``mc`` prints for a batch written to ``path``."""
+    scenario, s = result.scenario, result.summary()
     print(
-        f"{scenario.name} {scenario.filter.type}: {args.runs} runs from seed {scenario.seed} "
+        f"{scenario.name} {scenario.filter.type}: {s['runs']} runs from seed {scenario.seed} "
         f"-> {path}"
     )
     print("  " + result.verdict.get("words", result.verdict["verdict"]))
@@ -496,7 +500,6 @@ def _mc_one(scenario: object, args: argparse.Namespace, out: str) -> dict[str, A
             f"  mean ANIS {s['mean_anis']:.3f} (m={s['nis_dof']}); ANEES inside its band at "
             f"{100 * (s['fraction_steps_anees_inside_band'] or 0):.1f}% of steps"
         )
-    return s
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

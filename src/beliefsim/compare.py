@@ -16,11 +16,19 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from beliefsim.errors import RecordError
 from beliefsim.filters import registry
 from beliefsim.record.model import RunRecord
+from beliefsim.record.outputs import (
+    COMPARISON,
+    MARK_TEXT,
+    RUN,
+    OutputKind,
+    check_dir,
+    check_file,
+    write_dir,
+)
 from beliefsim.record.summary import summarize
-from beliefsim.record.writer import check_writable, write_run
+from beliefsim.record.writer import write_run
 from beliefsim.scenarios import load
 from beliefsim.scenarios.schema import Scenario
 from beliefsim.sim.runner import run_filter
@@ -79,19 +87,15 @@ def compare(
     seed: int | None = None,
     out: str | Path | None = None,
 ) -> Path:
+    from beliefsim.viz.plots import FIGURES, label_of, render_all, write_figures
+
     scenarios = [scenario_for(spec, overrides, seed, name) for name in names]
     scenario = scenarios[0]
     root = Path(out or f"out/compare-{scenario.name}")
-    if root.exists() and any(
-        p.name not in (*names, "figures", "compare.json", "compare.md") for p in root.iterdir()
-    ):
-        raise RecordError(f"--out {root}: expected a new directory or a compare output")
-    for name in names:
-        check_writable(root / name)
+    check_comparison(root, names, RUN, [f"{name}.png" for name in FIGURES])
     results = run_filters(scenarios)
     rows: list[dict[str, Any]] = []
     for name, record, per_step in results:
-        write_run(record, root / name)
         s = summarize(record)
         rows.append(
             {
@@ -106,7 +110,6 @@ def compare(
             }
         )
     table = {"scenario": scenario.name, "seed": scenario.seed, "filters": rows}
-    (root / "compare.json").write_text(json.dumps(table, indent=2) + "\n")
     lines = [
         f"# {scenario.name}, seed {scenario.seed}: {', '.join(names)} on one truth",
         "",
@@ -119,9 +122,35 @@ def compare(
             f"| {r['filter']} | {r['rmse_position_m']:.4g} | {h} | {r['mean_nees']:.3f} | "
             f"{r['mean_nis']:.3f} | {r['us_per_step']:.1f} |"
         )
-    (root / "compare.md").write_text("\n".join(lines) + "\n")
-    from beliefsim.viz.plots import label_of, render_all, write_figures
-
+    write_comparison(root, table, lines)
+    for name, record, _ in results:
+        write_run(record, root / name)
     write_figures(render_all([(label_of(r), r) for _, r, _ in results]), root / "figures")
     print("\n".join(lines[2:]))
     return root
+
+
+def check_comparison(
+    root: Path, names: Sequence[str], kind: OutputKind = RUN, figures: Sequence[str] = ()
+) -> None:
+    """Fail before any work when ``root`` could not receive a comparison of ``names``.
+
+    ``root`` must be new, empty or a comparison beliefsim wrote; each ROOT/<name> new
+    or an output of ``kind``; each of ``figures`` in ROOT/figures new or written by
+    beliefsim (record/outputs.py).
+    """
+    check_dir(root, COMPARISON)
+    for name in names:
+        check_dir(root / name, kind)
+    for fig in figures:
+        check_file(root / "figures" / fig)
+
+
+def write_comparison(root: Path, table: dict[str, Any], markdown: list[str]) -> Path:
+    """ROOT/compare.json (``table``, marked as beliefsim's) and ROOT/compare.md."""
+    index = {"written_by": MARK_TEXT, **table}
+    files = {
+        "compare.json": json.dumps(index, indent=2, default=float) + "\n",
+        "compare.md": "\n".join([*markdown, "", MARK_TEXT]) + "\n",
+    }
+    return write_dir(root, files, COMPARISON)

@@ -24,6 +24,7 @@ from beliefsim._version import __version__
 from beliefsim.analysis.metrics import chi2_band
 from beliefsim.errors import RecordError
 from beliefsim.record.model import RunRecord
+from beliefsim.record.outputs import MARK_TEXT, check_file, write_into
 from beliefsim.scenarios.schema import Scenario
 
 Cell = str | float | int | None
@@ -486,6 +487,7 @@ def to_html(title: str, sections: list[Section]) -> str:
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
+        f'<meta name="generator" content="{MARK_TEXT}">',
         f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>",
         f"<h1>{html.escape(title)}</h1>",
     ]
@@ -529,24 +531,30 @@ def to_markdown(title: str, sections: list[Section], figure_dir: str) -> str:
             lines.append("")
         for name, _ in sec.figures:
             lines += [f"![{name}]({figure_dir}/{name})", ""]
-    lines.append(f"beliefsim {__version__}")
+    lines.append(MARK_TEXT)
     return "\n".join(lines) + "\n"
 
 
 def write_report(paths: Sequence[str | Path], out: str | Path) -> list[Path]:
-    """Write out (HTML), out with .md beside it, and the Markdown's figures; atomically each."""
-    from beliefsim.viz.plots import write_figures
+    """Write out (HTML), out with .md beside it, and the Markdown's figures; atomically each.
 
+    Nothing is overwritten that beliefsim did not write (record/outputs.py); every
+    target is checked before the report is built.
+    """
     out = Path(out)
     if out.suffix.lower() not in (".html", ".htm"):
         raise RecordError(f"--out {out}: expected a file name ending in .html, got {out.name!r}")
+    fig_dir = out.parent / f"{out.stem}_figures"
+    check_file(out)
+    check_file(out.with_suffix(".md"))
     title, sections = build(paths)
-    fig_dir = f"{out.stem}_figures"
-    md = to_markdown(title, sections, fig_dir)
+    md = to_markdown(title, sections, fig_dir.name)
     page = to_html(title, sections)
     figures = {name: png for sec in sections for name, png in sec.figures}
-    written = write_figures(figures, out.parent / fig_dir)
-    written += write_figures(
+    for name in figures:
+        check_file(fig_dir / name)
+    written = write_into(figures, fig_dir)
+    written += write_into(
         {out.name: page.encode("utf-8"), out.with_suffix(".md").name: md.encode("utf-8")},
         out.parent,
     )

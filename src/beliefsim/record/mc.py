@@ -20,10 +20,10 @@ import numpy as np
 from beliefsim.analysis.montecarlo import MonteCarloResult
 from beliefsim.errors import RecordError
 from beliefsim.record.npz import npz_bytes
-from beliefsim.record.writer import write_files
+from beliefsim.record.outputs import MONTE_CARLO, write_dir
 from beliefsim.scenarios import dumps
 
-MC_FILES = ("scenario.toml", "summary.json", "results.npz")
+MC_FILES = ("scenario.toml", "summary.json", "results.npz")  # and the figures (record/outputs)
 
 #: Per-run arrays --keep-runs adds beyond the statistics (the engine's trace is for tests).
 KEEP = ("kept_nees", "kept_nis")
@@ -41,7 +41,7 @@ def write_mc(result: MonteCarloResult, out: Path | str, figures: bool = True) ->
         from beliefsim.viz.mc_figures import mc_figures
 
         files.update(mc_figures(result.scenario, arrays, result.verdict))
-    return write_files(Path(out), files)
+    return write_dir(Path(out), files, MONTE_CARLO)
 
 
 def _plain(obj: Any) -> Any:

@@ -1,31 +1,27 @@
 """Writing a run record atomically (SPEC, "The run record").
 
-The three files are written into a temporary sibling directory, which is then
+A new record is written into a temporary sibling directory, which is then
 renamed to the final name: a reader never sees a half-written record, and an
-interrupted or rejected run leaves no output directory behind. An existing
-record (or empty directory) at the target is replaced; any other directory is
-refused, so a mistyped --out never deletes a user's files.
+interrupted or rejected run leaves no output directory behind. An existing run
+record (or empty directory) gets the new record's files and loses the old
+record's own files only; anything else is refused (record/outputs.py), so a
+mistyped --out never deletes a user's files.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
-import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from beliefsim.errors import RecordError
 from beliefsim.record.model import EVENTS, RunRecord
+from beliefsim.record.outputs import RUN, check_dir, write_dir
 from beliefsim.record.schema import columns, cov_pairs
 from beliefsim.record.summary import summarize
 from beliefsim.scenarios import dumps as scenario_dumps
-
-RECORD_FILES = ("scenario.toml", "steps.csv", "summary.json")
 
 
 def _cell(x: float) -> str:
@@ -76,84 +72,13 @@ def summary_json(record: RunRecord) -> str:
     return json.dumps(_json_ready(summarize(record)), indent=2, allow_nan=False) + "\n"
 
 
-def _is_replaceable(path: Path) -> bool:
-    if not path.is_dir():
-        return False
-    entries = {p.name for p in path.iterdir()}
-    return not entries or "steps.csv" in entries or "summary.json" in entries
-
-
 def check_writable(out: Path | str) -> None:
-    """Fail early (before long work) when ``out`` could not receive a record.
+    """Fail early (before long work) when ``out`` could not receive a run record.
 
-    The same RecordError write_files would raise: ``out`` holds something other
-    than a beliefsim record, or its nearest existing parent is not writable.
+    The same RecordError write_run would raise (record/outputs.py: a new or empty
+    directory or a run record, in a writable place).
     """
-    out = Path(out)
-    if out.exists() and not _is_replaceable(out):
-        kind = "a directory with other files" if out.is_dir() else "a file"
-        raise RecordError(f"--out {out}: expected a new directory or a run record, got {kind}")
-    parent = out.parent if str(out.parent) else Path(".")
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
-        raise RecordError(f"--out {out}: cannot write there: {parent} is not a writable directory")
-
-
-def _fresh_dir(parent: Path, name: str, suffix: str) -> Path:
-    """A new, empty, ordinary (umask) directory ``parent/.name.<unique>suffix``.
-
-    What tempfile.mkdtemp does, without importing tempfile at every start: the process
-    id and a clock make the name; a clash only means trying the next one.
-    """
-    stamp = time.monotonic_ns()
-    for attempt in range(1000):
-        path = parent / f".{name}.{os.getpid()}-{stamp}-{attempt}{suffix}"
-        try:
-            os.mkdir(path)
-        except FileExistsError:
-            continue
-        return path
-    raise FileExistsError(f"no fresh directory name beside {parent / name}")
-
-
-def write_files(out: Path, files: dict[str, str | bytes]) -> Path:
-    """Atomically make directory ``out`` holding exactly ``files`` (name -> content).
-
-    RecordError (one line, naming --out) when ``out`` cannot be written or holds
-    something other than a run record.
-    """
-    out = Path(out)
-    if out.exists() and not _is_replaceable(out):
-        kind = "a directory with other files" if out.is_dir() else "a file"
-        raise RecordError(f"--out {out}: expected a new directory or a run record, got {kind}")
-    parent = out.parent if str(out.parent) else Path(".")
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        tmp = _fresh_dir(parent, out.name, ".tmp")
-    except OSError as e:
-        raise RecordError(f"--out {out}: cannot write there: {e.strerror or e}") from None
-    try:
-        for name, content in files.items():
-            data = content.encode("utf-8") if isinstance(content, str) else content
-            with open(tmp / name, "wb") as fh:
-                fh.write(data)
-                fh.flush()
-                os.fsync(fh.fileno())
-        old: Path | None = None
-        if out.exists():
-            old = _fresh_dir(parent, out.name, ".old")
-            os.replace(out, old / "record")
-        os.replace(tmp, out)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except OSError as e:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise RecordError(f"--out {out}: cannot write there: {e.strerror or e}") from None
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
+    check_dir(Path(out), RUN)
 
 
 def smoothed_columns(state_names: tuple[str, ...]) -> list[str]:
@@ -202,4 +127,4 @@ def write_run(record: RunRecord, out: Path | str) -> Path:
         files["particles.npz"] = npz_bytes(
             {"particles": record.particles, "k": record.k, "event": record.event}
         )
-    return write_files(Path(out), files)
+    return write_dir(Path(out), files, RUN)

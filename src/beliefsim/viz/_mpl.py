@@ -28,14 +28,20 @@ def new_figure(width: float = 8.0, height: float = 5.0, **kw: Any) -> Figure:
 
 
 def figure_bytes(fig: Figure, fmt: str = "png") -> bytes:
-    """The figure rendered as ``fmt`` (png, svg, pdf), without dates in the metadata."""
+    """The figure rendered as ``fmt`` (png, svg, pdf), without dates in the metadata.
+
+    The metadata carry beliefsim's mark (record/outputs.py), so a later command may
+    replace the file and no other.
+    """
+    from beliefsim.record.outputs import MARK_TEXT
+
     if fmt not in FORMATS:
         raise ValueError(f"format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
     buf = io.BytesIO()
-    metadata: dict[str, Any] = {"Software": None} if fmt == "png" else {}
+    metadata: dict[str, Any] = {"Software": MARK_TEXT}
     if fmt == "svg":
-        metadata = {"Date": None}
+        metadata = {"Date": None, "Creator": MARK_TEXT}
     elif fmt == "pdf":
-        metadata = {"CreationDate": None, "ModDate": None}
+        metadata = {"CreationDate": None, "ModDate": None, "Creator": MARK_TEXT}
     fig.savefig(buf, format=fmt, metadata=metadata)
     return buf.getvalue()

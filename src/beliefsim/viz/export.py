@@ -23,6 +23,7 @@ if TYPE_CHECKING:
 
 from beliefsim.errors import BeliefsimError
 from beliefsim.progress import Progress
+from beliefsim.record.outputs import MARK_TEXT, check_file
 from beliefsim.viz.scene import Scene, ViewState, require_pygame
 
 FORMATS = (".gif", ".mp4", ".png")
@@ -66,6 +67,7 @@ def export(
     if not speed > 0:
         raise BeliefsimError(f"--speed: expected a positive number, got {speed}")
     state.speed = speed
+    check_file(path, "--save")
     parent = path.parent if str(path.parent) else Path(".")
     if ext == ".mp4":
         try:
@@ -91,7 +93,11 @@ def export(
 
             e = scene.n_events - 1
             state.play_time = float(scene.t_disp[e])
-            Image.fromarray(scene.render(e, state)).save(tmp, format="PNG")
+            from PIL.PngImagePlugin import PngInfo
+
+            info = PngInfo()
+            info.add_text("Software", MARK_TEXT)
+            Image.fromarray(scene.render(e, state)).save(tmp, format="PNG", pnginfo=info)
         mask = os.umask(0)
         os.umask(mask)
         os.chmod(tmp, 0o666 & ~mask)
@@ -141,6 +147,7 @@ def _gif(scene: Scene, tmp: Path, fps: float, speed: float, state: ViewState, qu
         loop=0,
         optimize=False,
         disposal=1,
+        comment=MARK_TEXT.encode("ascii"),
     )
 
 
@@ -157,7 +164,7 @@ def _mp4(
         pix_fmt_out="yuv420p",
         quality=7,
         macro_block_size=1,
-        output_params=["-movflags", "+faststart"],
+        output_params=["-movflags", "+faststart", "-metadata", f"comment={MARK_TEXT}"],
         ffmpeg_log_level="error",
     )
     writer.send(None)

@@ -9,8 +9,6 @@ Every figure is a function of records only.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -22,6 +20,7 @@ from beliefsim.angles import wrap
 from beliefsim.errors import RecordError
 from beliefsim.gaussian import ellipse_area
 from beliefsim.record.model import PREDICT, UPDATE, RunRecord
+from beliefsim.record.outputs import write_into
 from beliefsim.viz._mpl import (
     FORMATS,
     MEASURE,
@@ -346,27 +345,6 @@ def render_all(records: Labelled, fmt: str = "png", scale: float = 1.0) -> dict[
 
 
 def write_figures(files: dict[str, bytes], out_dir: Path | str) -> list[Path]:
-    """Write each file atomically (temporary name, then rename) into ``out_dir``."""
-    out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise RecordError(f"--out {out}: cannot write there: {e.strerror or e}") from None
-    written = []
-    for name, data in files.items():
-        try:
-            fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=out)
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            os.chmod(tmp, 0o666 & ~_umask())
-            os.replace(tmp, out / name)
-        except OSError as e:
-            raise RecordError(f"--out {out}: cannot write {name}: {e.strerror or e}") from None
-        written.append(out / name)
-    return written
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    """Write each file atomically into ``out_dir``; refuse (before writing any) to
+    overwrite a file beliefsim did not write (record/outputs.py)."""
+    return write_into(files, out_dir)

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from beliefsim.errors import BeliefsimError
+from beliefsim.record.outputs import fresh_path
 from beliefsim.viz.scene import LAYERS, Scene, ViewState, require_pygame
 
 
@@ -21,8 +22,9 @@ def _screenshot(pygame: object, surf: object, scene: Scene, e: int, out_dir: Pat
     import tempfile
 
     sc = scene.base.scenario
-    name = out_dir / f"{sc.name}-seed{sc.seed}-k{int(scene.base.k[e]):05d}-e{e}.png"
     out_dir.mkdir(parents=True, exist_ok=True)
+    # a new name each time: a screenshot never replaces a file
+    name = fresh_path(out_dir / f"{sc.name}-seed{sc.seed}-k{int(scene.base.k[e]):05d}-e{e}.png")
     fd, tmp = tempfile.mkstemp(prefix=".shot.", suffix=".png", dir=out_dir)
     os.close(fd)
     pygame.image.save(surf, tmp)  # type: ignore[attr-defined]
