@@ -226,3 +226,36 @@ def test_report_rejects_a_directory_that_is_no_record(cli, tmp_path: Path) -> No
     r = cli("report", str(tmp_path / "nope"), "--out", str(tmp_path / "x.html"))
     assert r.code == 2 and "no such directory" in r.err
     assert not (tmp_path / "x.html").exists()
+
+
+def test_a_one_run_report_judges_the_state_by_a_monte_carlo_batch(cli, tmp_path: Path) -> None:
+    """q2b's one run has a mean NEES near 10 and innovations inside their band: the headline
+    must not say "consistent" from the NIS; it says what a batch of the scenario shows."""
+    rec = tmp_path / "q2b"
+    assert cli("run", "q2b", "--seed", "7", "--out", str(rec)).code == 0
+    out = tmp_path / "r.html"
+    r = cli("report", str(rec), "--out", str(out))
+    assert r.code == 0, r.err
+    assert "1000 runs" in r.err  # the batch shows its progress
+    doc = parse(out)
+    state = doc.tables["state-verdict"][1]
+    assert state[-1] == "overconfident" and state[-2] == 1000
+    # the same numbers as the command the report names
+    mc = tmp_path / "mc"
+    args = ("mc", str(rec / "scenario.toml"), "--runs", "1000", "--seed", "7", "--quiet")
+    assert cli(*args, "--engine", "numpy", "--out", str(mc)).code == 0
+    v = json.loads((mc / "summary.json").read_text())["verdict"]
+    assert state[1] == pytest.approx(v["value"], rel=1e-12)
+    assert [state[3], state[4]] == pytest.approx(v["ci95"], rel=1e-12)
+    text = out.read_text("utf-8")
+    assert "<strong>overconfident</strong>" in text and "<strong>consistent</strong>" not in text
+    assert doc.tables["verdict"][1][-1] == "consistent"  # the NIS, named for what it tests
+    assert "innovations look consistent" in text
+
+
+def test_report_tables_do_not_wrap_or_hide_in_a_small_box(cli, records, tmp_path: Path) -> None:
+    out = tmp_path / "r.html"
+    assert cli("report", str(records["q1"]), "--out", str(out), "--quiet").code == 0
+    css = out.read_text("utf-8").split("<style>")[1].split("</style>")[0]
+    assert "white-space:nowrap" in css  # a gain cell stays on one line
+    assert ".scroll{max-height:75vh" in css and "position:sticky" in css  # most of a screen

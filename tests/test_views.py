@@ -141,3 +141,106 @@ def test_each_figure_shows_the_numbers_of_its_record(q2b: Path) -> None:
     fig = uncertainty_figure([("ekf", rec)])
     tr = fig.get_axes()[0].get_lines()[0].get_ydata()
     np.testing.assert_allclose(tr, np.trace(rec.cov, axis1=1, axis2=2))
+
+
+# -- nothing hides the robot (issue: the HUD and legend covered the top of the world) ----------
+
+
+def _overlap(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
+    return a[0] < b[0] + b[2] and b[0] < a[0] + a[2] and a[1] < b[1] + b[3] and b[1] < a[1] + a[3]
+
+
+@pytest.fixture(scope="module")
+def q2b_full(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from beliefsim.cli import main
+
+    out = tmp_path_factory.mktemp("v") / "q2b"
+    assert main(["run", "q2b", "--seed", "7", "--out", str(out)]) == 0
+    return out
+
+
+@pytest.mark.parametrize("size", [(1000, 760), (640, 480), (420, 600), (1400, 500), (800, 800)])
+@pytest.mark.parametrize("n_records", [1, 3])
+def test_no_panel_covers_the_world_at_any_size_or_record_count(
+    q2b_full: Path, size: tuple[int, int], n_records: int
+) -> None:
+    rec = load_run(q2b_full)
+    sc = Scene([(f"filter {i}", rec) for i in range(n_records)], size=size)
+    lay = sc.layout
+    W, H = size
+    for name, r in (("hud", lay.hud), ("legend", lay.legend), ("world", lay.world)):
+        assert r[0] >= 0 and r[1] >= 0 and r[0] + r[2] <= W and r[1] + r[3] <= H, name
+    assert not _overlap(lay.world, lay.hud) and not _overlap(lay.world, lay.legend)
+    assert not _overlap(lay.hud, lay.legend)
+    x, y, w, h = lay.world
+    for p in sc.view.pts(np.concatenate([rec.truth[:, :2], rec.mean[:, :2]])):
+        assert x <= p[0] < x + w and y <= p[1] < y + h, p  # every robot position in the world
+    # the HUD's tallest content fits its panel: three lines per record at an update
+    f = sc.font(14)
+    assert lay.hud[3] >= f.get_linesize() * (2 + 3 * n_records)
+
+
+def test_the_robot_is_visible_in_every_frame_of_the_q2b_gif(cli, q2b_full: Path, tmp_path) -> None:
+    from PIL import Image
+
+    out = tmp_path / "q2b.gif"
+    r = cli("animate", str(q2b_full), "--save", str(out), "--fps", "2", "--speed", "5", "--quiet")
+    assert r.code == 0, r.err
+    rec = load_run(q2b_full)
+    sc = Scene([(q2b_full.name, rec)])  # the command's default size
+    times = sc.frame_times(2.0, 5.0)
+    hidden = []
+    with Image.open(out) as im:
+        assert im.n_frames == len(times)
+        for i, t in enumerate(times.tolist()):
+            im.seek(i)
+            img = np.asarray(im.convert("RGB")).astype(int)
+            x, y = sc.view.px(*rec.truth[sc.event_at(t), :2])
+            patch = img[y - 2 : y + 3, x - 2 : x + 3].reshape(-1, 3)
+            if not (np.abs(patch - TRUTH).max(axis=1) <= 8).any():
+                hidden.append(round(t, 2))
+    assert not hidden, f"robot hidden at t = {hidden}"
+
+
+def test_drive_lists_its_own_keys_and_its_status_stays_in_the_hud(q2b: Path) -> None:
+    from beliefsim.viz.drive import DRIVE_KEYS
+
+    rec = load_run(q2b)
+    sc = Scene([("live", rec)], size=(800, 600), keys_help=DRIVE_KEYS, status_line=True)
+    assert "turn" in DRIVE_KEYS and "event" not in DRIVE_KEYS  # the arrows steer in drive
+    e = sc.n_events - 1
+    a = sc.render(e, ViewState(play_time=float(sc.t_disp[e]), status="wheels 1.00 2.00"))
+    b = sc.render(e, ViewState(play_time=float(sc.t_disp[e]), status=""))
+    ys, xs = np.nonzero(np.any(a != b, axis=2))
+    x, y, w, h = sc.layout.hud
+    assert len(ys) and x <= xs.min() and xs.max() < x + w and y <= ys.min() and ys.max() < y + h
+
+
+def test_text_is_set_in_dejavu_sans() -> None:
+    from beliefsim.viz.scene import _font_path
+
+    path = _font_path()
+    assert path is not None and Path(path).name == "DejaVuSans.ttf" and Path(path).is_file()
+
+
+def test_figure_legends_sit_beside_the_data_and_estimates_avoid_layer_colours(q2b: Path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from beliefsim.viz._mpl import BAND, MEASURE, PRIOR, SERIES
+    from beliefsim.viz.plots import FIGURES, labels_for
+
+    rec = load_run(q2b)
+    records = labels_for([(rec, q2b), (rec, q2b.parent / "other")])
+    assert [lab for lab, _ in records] == [f"ekf ({q2b.name})", "ekf (other)"]  # told apart
+    assert labels_for([(rec, q2b)])[0][0] == "ekf"  # no folder name when none is needed
+    assert not {MEASURE, PRIOR, BAND} & set(SERIES[:4])
+    for name, make in FIGURES.items():
+        fig = make(records)
+        FigureCanvasAgg(fig)
+        fig.draw_without_rendering()
+        legends = [ax.get_legend() for ax in fig.get_axes() if ax.get_legend()] + fig.legends
+        assert legends, name
+        for leg in legends:
+            box = leg.get_window_extent()
+            for ax in fig.get_axes():
+                assert not box.overlaps(ax.get_window_extent()), (name, ax.get_title())

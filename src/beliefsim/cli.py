@@ -260,6 +260,7 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
     rp.add_argument("records", nargs="+", help="run record or Monte Carlo record directories")
     rp.add_argument("--out", help="the HTML file (default: <first record>/report.html)")
+    rp.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
 
@@ -267,7 +268,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from beliefsim.report import write_report
 
     out = args.out or f"{args.records[0]}/report.html"
-    for path in write_report(args.records, out):
+    for path in write_report(args.records, out, quiet=args.quiet):
         if path.suffix in (".html", ".md"):
             print(path)
     return 0
@@ -385,18 +386,9 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
 def _load_records(paths: Sequence[str]) -> list[tuple[str, object]]:
     from beliefsim.record.reader import load_run
-    from beliefsim.viz.plots import label_of
+    from beliefsim.viz.plots import labels_for
 
-    out: list[tuple[str, object]] = []
-    for p in paths:
-        rec = load_run(p)
-        out.append((label_of(rec, p), rec))
-    labels = [lab for lab, _ in out]
-    if len(set(labels)) < len(labels):  # same filter twice: tell them apart by directory
-        from pathlib import Path
-
-        out = [(f"{lab} ({Path(p).name})", rec) for (lab, rec), p in zip(out, paths, strict=True)]
-    return out
+    return list(labels_for([(load_run(p), p) for p in paths]))
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:

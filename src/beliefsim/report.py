@@ -23,7 +23,7 @@ import numpy as np
 from beliefsim._version import __version__
 from beliefsim.analysis.metrics import chi2_band
 from beliefsim.errors import RecordError
-from beliefsim.record.model import RunRecord
+from beliefsim.record.model import PREDICT, RunRecord
 from beliefsim.record.outputs import MARK_TEXT, check_file, write_into
 from beliefsim.scenarios.schema import Scenario
 
@@ -135,16 +135,76 @@ def _summary_table(records: Sequence[tuple[str, RunRecord, dict[str, Any]]]) -> 
     return t
 
 
+#: Runs of the Monte Carlo check behind a one-run report's state verdict: the batched
+#: engine's filters (KF, EKF) cost a fraction of a second; the UKF and PF run one by one.
+STATE_CHECK_RUNS = {"kf": 1000, "ekf": 1000, "ukf": 100, "pf": 40}
+
+
+def state_check_runs(rec: RunRecord) -> int:
+    """How many runs the report's state verdict uses for ``rec`` (0: none can be made)."""
+    sc = rec.scenario
+    steered = not np.array_equal(
+        rec.u[rec.event == PREDICT], np.broadcast_to(sc.control, rec.u[rec.event == PREDICT].shape)
+    )
+    return 0 if steered else STATE_CHECK_RUNS.get(sc.filter.type, 100)
+
+
+def _state_verdict(rec: RunRecord, path: Path, runs: int, quiet: bool) -> tuple[Table, str]:
+    """The state verdict of a simulated record: a Monte Carlo batch of its scenario.
+
+    One run's NEES is correlated in time and has no chi-square band, so one record
+    cannot say whether the filter's P matches its errors; ``runs`` runs of the same
+    scenario (the record's seed as the batch seed, the numpy engine) can.
+    """
+    from beliefsim.analysis.montecarlo import monte_carlo
+    from beliefsim.progress import Progress
+
+    sc = rec.scenario
+    t = Table(
+        "state-verdict",
+        "Verdict on the state, from a Monte Carlo batch of this scenario",
+        ["statistic", "value", "expected", "95% lower", "95% upper", "runs", "verdict"],
+    )
+    if runs <= 0:
+        t.rows.append(
+            ["time-averaged NEES", None, len(sc.state_names), None, None, 0, "not judged"]
+        )
+        return t, (
+            "The state is not judged: this record was steered (`beliefsim drive`), so a Monte "
+            "Carlo batch of its scenario is not the same experiment."
+        )
+    label = f"report: {runs} runs of {sc.name} {sc.filter.type}"
+    with Progress(runs, "runs", label=label, quiet=quiet) as bar:
+        result = monte_carlo(sc, runs, sc.seed, engine="numpy", on_chunk=bar.advance)
+    v = result.verdict
+    n = len(sc.state_names)
+    lo, hi = v.get("ci95", (None, None))
+    t.rows.append(["time-averaged NEES", v.get("value"), n, lo, hi, runs, v["verdict"]])
+    said = str(v.get("words", v["verdict"]))
+    if said.startswith(v["verdict"]):
+        said = said[len(v["verdict"]) :]
+    words = (
+        f"State: **{v['verdict']}**{said}. Judged from {runs} "
+        f"simulated runs of this scenario (`beliefsim mc {path / 'scenario.toml'} --runs {runs} "
+        f"--seed {sc.seed}` gives the same numbers), not from this one run: one run's NEES "
+        "(its mean here in the summary) is correlated in time and has no chi-square band."
+    )
+    return t, words
+
+
 def _verdict_one_run(rec: RunRecord) -> tuple[Table, str]:
     """NIS over the updates of one run: innovations of a consistent filter are white,
-    so the sum over U updates is chi2(U m) and the mean NIS has a chi-square band."""
+    so the sum over U updates is chi2(U m) and the mean NIS has a chi-square band.
+
+    This judges the innovations only: a filter can pass it and still be overconfident
+    in its state (q2b's EKF), which is why the state verdict is a Monte Carlo batch."""
     ups = rec.updates()
     nis = rec.nis[ups]
     nis = nis[np.isfinite(nis)]
     m = len(rec.scenario.sensors[0].measurement_names) if rec.scenario.sensors else 0
     t = Table(
         "verdict",
-        "Verdict from the innovations of this run",
+        "The innovations of this run (NIS)",
         ["statistic", "value", "expected", "95% lower", "95% upper", "updates", "verdict"],
     )
     if len(nis) == 0 or m == 0:
@@ -155,11 +215,12 @@ def _verdict_one_run(rec: RunRecord) -> tuple[Table, str]:
     mean = float(nis.mean())
     word = "consistent" if lo <= mean <= hi else ("overconfident" if mean > hi else "pessimistic")
     t.rows.append(["mean NIS", mean, m, lo, hi, U, word])
+    inside = "inside" if lo <= mean <= hi else "outside"
     words = (
-        f"**{word}**: the mean NIS over {U} updates is {mean:.3f}; a consistent filter's lies in "
-        f"[{lo:.3f}, {hi:.3f}] with 95% probability (chi-square({U}·{m})/{U}). "
-        "One run's NEES is correlated in time, so its mean has no chi-square band: use "
-        "`beliefsim mc` for the NEES verdict over many runs."
+        f"Innovations: the mean NIS over {U} updates is {mean:.3f}, {inside} the band "
+        f"[{lo:.3f}, {hi:.3f}] that holds a consistent filter's with 95% probability "
+        f"(chi-square({U}·{m})/{U}): the innovations look {word}. This tests what the filter "
+        "predicts one measurement ahead, not its state covariance."
     )
     return t, words
 
@@ -243,7 +304,7 @@ def _updates_sections(i: int, label: str, rec: RunRecord) -> Section:
 
 
 def _update_figure(label: str, effects: list[Any]) -> bytes:
-    from beliefsim.viz._mpl import MEASURE, PRIOR, figure_bytes, new_figure
+    from beliefsim.viz._mpl import MEASURE, PRIOR, figure_bytes, legend_outside, new_figure
 
     fig = new_figure(9, 4.2)
     ax1, ax2 = fig.subplots(1, 2)
@@ -263,7 +324,7 @@ def _update_figure(label: str, effects: list[Any]) -> bytes:
     ax1.set(
         xlabel="time t (s)", ylabel="95% ellipse area (m²)", title=f"{label}: area at each update"
     )
-    ax1.legend(fontsize=8)
+    legend_outside(ax1, "below", 2)
     ax1.grid(alpha=0.3)
     ax2.hist([u.area_reduction_pct for u in effects], bins=20, color=MEASURE, alpha=0.7)
     ax2.set(xlabel="area reduction (%)", ylabel="updates", title="reduction per update")
@@ -320,7 +381,7 @@ def _is_mc(path: Path) -> bool:
     return (path / "results.npz").is_file()
 
 
-def build(paths: Sequence[str | Path]) -> tuple[str, list[Section]]:
+def build(paths: Sequence[str | Path], quiet: bool = True) -> tuple[str, list[Section]]:
     """The title and sections of the report of the records at ``paths``."""
     ps = [Path(p) for p in paths]
     if not ps:
@@ -332,16 +393,15 @@ def build(paths: Sequence[str | Path]) -> tuple[str, list[Section]]:
         if len(ps) != 1:
             raise RecordError(f"{ps[0]}: a Monte Carlo record is reported alone")
         return _build_mc(ps[0])
-    return _build_runs(ps)
+    return _build_runs(ps, quiet)
 
 
-def _build_runs(ps: list[Path]) -> tuple[str, list[Section]]:
+def _build_runs(ps: list[Path], quiet: bool = True) -> tuple[str, list[Section]]:
     from beliefsim.record.reader import load_run
-    from beliefsim.viz.plots import label_of, render_all
+    from beliefsim.viz.plots import labels_for, render_all
 
-    recs = [(label_of(r, p), r, p) for p, r in ((p, load_run(p)) for p in ps)]
-    if len({lab for lab, _, _ in recs}) < len(recs):
-        recs = [(f"{lab} ({p.name})", r, p) for lab, r, p in recs]
+    loaded = [(load_run(p), p) for p in ps]
+    recs = [(lab, r, p) for (lab, r), (_, p) in zip(labels_for(loaded), loaded, strict=True)]
     summaries = []
     for lab, r, p in recs:
         summaries.append((lab, r, json.loads((p / "summary.json").read_text("utf-8"))))
@@ -355,22 +415,30 @@ def _build_runs(ps: list[Path]) -> tuple[str, list[Section]]:
     )
     summary = Section("Summary", tables=[_summary_table(summaries)])
     verdicts = Section("Verdict")
-    for lab, r in labelled:
-        t, words = _verdict_one_run(r)
-        if len(recs) > 1:
-            t.id = f"verdict-{len(verdicts.tables)}"
-            t.caption += f" — {lab}"
-            words = f"{lab}: {words}"
-        verdicts.tables.append(t)
-        verdicts.text.append(words)
+    for i, (lab, r, p) in enumerate(recs):
+        for t, words in (
+            _state_verdict(r, p, state_check_runs(r), quiet),
+            _verdict_one_run(r),
+        ):
+            if len(recs) > 1:
+                t.id = f"{t.id}-{i}"
+                t.caption += f" — {lab}"
+                words = f"{lab}: {words}"
+            verdicts.tables.append(t)
+            verdicts.text.append(words)
+    from beliefsim.progress import Progress
+    from beliefsim.viz.plots import FIGURES
+
     figs = Section("Figures")
-    figs.figures = list(render_all(labelled, "png").items())
-    sections = [intro, summary, verdicts, figs]
-    ss = _steady_state_section(recs[0][1])
-    if ss is not None:
-        sections.append(ss)
-    for i, (lab, r) in enumerate(labelled):
-        sections.append(_updates_sections(i, lab, r))
+    with Progress(len(FIGURES) + len(labelled), "figures", "report", quiet) as bar:
+        figs.figures = list(render_all(labelled, "png", on_figure=bar.advance).items())
+        sections = [intro, summary, verdicts, figs]
+        ss = _steady_state_section(recs[0][1])
+        if ss is not None:
+            sections.append(ss)
+        for i, (lab, r) in enumerate(labelled):
+            sections.append(_updates_sections(i, lab, r))
+            bar.advance()
     return title, sections
 
 
@@ -456,9 +524,10 @@ margin:2em auto;padding:0 1em;color:#222}
 h1{font-size:1.6em}h2{border-bottom:1px solid #ddd;padding-bottom:.2em;margin-top:2em}
 table{border-collapse:collapse;margin:1em 0;font-size:.85em}
 caption{text-align:left;font-weight:600;padding:.3em 0}
-th,td{border:1px solid #ccc;padding:.25em .5em;text-align:right}th{background:#f3f3f3}
+th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right;white-space:nowrap}
+th{background:#f3f3f3;position:sticky;top:0}
 td:first-child,th:first-child{text-align:left}
-.scroll{max-height:480px;overflow:auto}img{max-width:100%;border:1px solid #eee;margin:.5em 0}
+.scroll{max-height:75vh;overflow:auto}img{max-width:100%;border:1px solid #eee;margin:.5em 0}
 footer{color:#777;font-size:.8em;margin-top:3em}
 """
 
@@ -535,7 +604,16 @@ def to_markdown(title: str, sections: list[Section], figure_dir: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_report(paths: Sequence[str | Path], out: str | Path) -> list[Path]:
+def figure_names(paths: Sequence[str | Path]) -> list[str]:
+    """The files the report of ``paths`` puts in its figure folder (checked before work)."""
+    if len(paths) == 1 and _is_mc(Path(paths[0])):
+        return [f"{n}.png" for n in ("anees", "anis", "rmse")]
+    from beliefsim.viz.plots import FIGURES
+
+    return [f"{n}.png" for n in FIGURES] + [f"updates-{i}.png" for i in range(len(paths))]
+
+
+def write_report(paths: Sequence[str | Path], out: str | Path, quiet: bool = True) -> list[Path]:
     """Write out (HTML), out with .md beside it, and the Markdown's figures; atomically each.
 
     Nothing is overwritten that beliefsim did not write (record/outputs.py); every
@@ -545,14 +623,14 @@ def write_report(paths: Sequence[str | Path], out: str | Path) -> list[Path]:
     if out.suffix.lower() not in (".html", ".htm"):
         raise RecordError(f"--out {out}: expected a file name ending in .html, got {out.name!r}")
     fig_dir = out.parent / f"{out.stem}_figures"
-    check_file(out)
-    check_file(out.with_suffix(".md"))
-    title, sections = build(paths)
+    for path in (out, out.with_suffix(".md"), *(fig_dir / n for n in figure_names(paths))):
+        check_file(path)
+    title, sections = build(paths, quiet)
     md = to_markdown(title, sections, fig_dir.name)
     page = to_html(title, sections)
     figures = {name: png for sec in sections for name, png in sec.figures}
-    for name in figures:
-        check_file(fig_dir / name)
+    if not set(figures) <= set(figure_names(paths)):  # what was checked is what is written
+        raise ValueError(f"report figures {sorted(figures)} not all in figure_names")
     written = write_into(figures, fig_dir)
     written += write_into(
         {out.name: page.encode("utf-8"), out.with_suffix(".md").name: md.encode("utf-8")},

@@ -305,7 +305,7 @@ def write_dir(out: Path | str, files: Mapping[str, str | bytes], kind: OutputKin
         from beliefsim import _log
 
         _log.get(__name__).warning(
-            "--out %s: kept %s (not part of %s: made before this one, not rewritten)",
+            "--out %s: kept %s as they were (not part of %s)",
             out,
             _what_is_in_the_way(kept),
             kind.name,

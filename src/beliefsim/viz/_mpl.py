@@ -6,6 +6,7 @@ import io
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 FORMATS = ("png", "svg", "pdf")
@@ -16,7 +17,40 @@ ESTIMATE = "#1f77b4"
 MEASURE = "#d62728"
 PRIOR = "#ff7f0e"
 BAND = "#2ca02c"
-SERIES = ("#1f77b4", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf")
+#: One colour per estimate, none of them a layer's (the measurements' red, the prior's
+#: orange, the bands' green, the truth's black), the same in the figures and the window.
+SERIES = ("#1f77b4", "#9467bd", "#17becf", "#8c564b", "#e377c2", "#bcbd22")
+
+
+def rgb(hex_colour: str) -> tuple[int, int, int]:
+    """'#rrggbb' as an (r, g, b) tuple of 0-255 ints."""
+    h = hex_colour.lstrip("#")
+    return int(h[0:2], 16), int(h[2:4], 16), int(h[4:6], 16)
+
+
+def legend_outside(ax: Axes, where: str = "right", ncol: int = 1, *more: Axes) -> None:
+    """The legend of ``ax`` (and of ``more`` axes sharing it) beside ("right") the axes or
+    under the whole figure ("below"), never on the data.
+
+    The figures use constrained layout, which makes room for either.
+    """
+    handles, labels = ax.get_legend_handles_labels()
+    for other in more:
+        h, lab = other.get_legend_handles_labels()
+        handles, labels = handles + h, labels + lab
+    if where == "right":
+        ax.legend(
+            handles,
+            labels,
+            loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            borderaxespad=0.0,
+            fontsize=8,
+        )
+    else:
+        fig = ax.get_figure()
+        assert fig is not None
+        fig.legend(handles, labels, loc="outside lower center", ncol=ncol, fontsize=8)
 
 
 def new_figure(width: float = 8.0, height: float = 5.0, **kw: Any) -> Figure:

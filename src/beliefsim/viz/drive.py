@@ -22,6 +22,12 @@ from beliefsim.viz.window import KeyScript
 #: Wheel-rate change per key press (rad/s).
 STEP_RATE = 0.5
 
+#: The keys drive answers, as its HUD lists them (the arrows steer here).
+DRIVE_KEYS = (
+    "[\u2191/\u2193] faster/slower  [\u2190/\u2192] turn  [space] scenario's controls  "
+    "[Esc] end and save"
+)
+
 
 def drive(
     scenario: Scenario,
@@ -90,16 +96,16 @@ def drive(
             if session.k == 0:
                 continue
             rec = session.record()
-            scene = Scene([("live " + scenario.filter.type, rec)], size=screen.get_size())
+            scene = Scene(
+                [("live " + scenario.filter.type, rec)],
+                size=screen.get_size(),
+                keys_help=DRIVE_KEYS,
+                status_line=True,
+            )
             e = scene.n_events - 1
             state.play_time = float(scene.t_disp[e])
+            state.status = f"wheels u_r {u[0]:.2f}  u_l {u[1]:.2f} rad/s"
             scene.draw(screen, e, state)
-            f = scene.font(20)
-            screen.blit(
-                f.render(f"wheels u_r {u[0]:.2f}  u_l {u[1]:.2f} rad/s   arrows steer, "
-                         "space resets, Esc ends and saves", True, (214, 39, 40)),
-                (10, screen.get_size()[1] - 24),
-            )  # fmt: skip
             pygame.display.flip()
     finally:
         pygame.display.quit()

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from beliefsim.scenarios.schema import Scenario
-from beliefsim.viz._mpl import BAND, ESTIMATE, MEASURE, figure_bytes, new_figure
+from beliefsim.viz._mpl import BAND, ESTIMATE, MEASURE, figure_bytes, legend_outside, new_figure
 
 
 def mc_figures(
@@ -39,7 +39,7 @@ def mc_figures(
         title=f"{scenario.name} {scenario.filter.type}: ANEES over {runs} runs "
         f"({100 * inside:.1f}% of steps inside the band) — {verdict.get('verdict', '')}",
     )
-    ax.legend(loc="upper left", fontsize=8)
+    legend_outside(ax)
     ax.grid(alpha=0.3)
     out[f"anees.{fmt}"] = figure_bytes(fig, fmt)
 
@@ -67,7 +67,7 @@ def mc_figures(
             ylabel="average NIS over runs",
             title=f"{scenario.name} {scenario.filter.type}: ANIS over {runs} runs",
         )
-        ax.legend(loc="upper left", fontsize=8)
+        legend_outside(ax)
         ax.grid(alpha=0.3)
         out[f"anis.{fmt}"] = figure_bytes(fig, fmt)
 
@@ -84,9 +84,8 @@ def mc_figures(
         ax2 = ax.twinx()
         ax2.plot(t, a["rmse_heading"], color=MEASURE, lw=1.0, label="heading (rad)")
         ax2.set_ylabel("RMSE of heading (rad)")
-        lines = ax.get_lines() + ax2.get_lines()
-        ax.legend(lines, [str(x.get_label()) for x in lines], loc="upper left", fontsize=8)
+        legend_outside(ax, "below", 2, ax2)
     else:
-        ax.legend(loc="upper left", fontsize=8)
+        legend_outside(ax)
     out[f"rmse.{fmt}"] = figure_bytes(fig, fmt)
     return out

@@ -9,7 +9,7 @@ Every figure is a function of records only.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -28,6 +28,7 @@ from beliefsim.viz._mpl import (
     SERIES,
     TRUTH,
     figure_bytes,
+    legend_outside,
     new_figure,
 )
 from beliefsim.viz.geometry import ellipse_points, measurement_points
@@ -41,7 +42,7 @@ Labelled = Sequence[tuple[str, RunRecord]]
 UNITS = {"x": "m", "y": "m", "theta": "rad"}
 
 
-def label_of(record: RunRecord, path: str | Path | None = None) -> str:
+def label_of(record: RunRecord) -> str:
     """A legend label: the filter and its tuning when it is not the truth's."""
     f = record.scenario.filter
     parts = [f.type]
@@ -49,9 +50,16 @@ def label_of(record: RunRecord, path: str | Path | None = None) -> str:
         parts.append(f"Q x{f.process_noise_scale:g}")
     if f.measurement_noise_scale != 1.0:
         parts.append(f"R x{f.measurement_noise_scale:g}")
-    if path is not None and len(parts) == 1:
-        parts.append(f"({Path(path).name})")
     return " ".join(parts)
+
+
+def labels_for(records: Sequence[tuple[RunRecord, str | Path]]) -> list[tuple[str, RunRecord]]:
+    """(label, record) for records read from paths: label_of, and the folder's name only
+    where two records would otherwise share a label."""
+    labels = [label_of(rec) for rec, _ in records]
+    if len(set(labels)) < len(labels):
+        labels = [f"{lab} ({Path(p).name})" for lab, (_, p) in zip(labels, records, strict=True)]
+    return [(lab, rec) for lab, (rec, _) in zip(labels, records, strict=True)]
 
 
 def _colour(i: int) -> str:
@@ -138,7 +146,7 @@ def trajectory_figure(records: Labelled) -> Figure:
             label=f"estimate: {label}",
         )
     ax.set_title(_title(records, "trajectory and measurements"))
-    ax.legend(loc="best", fontsize=8)
+    legend_outside(ax, "below", ncol=2)
     return fig
 
 
@@ -165,7 +173,7 @@ def prior_figure(records: Labelled) -> Figure:
                 arrowprops={"arrowstyle": "->", "color": _colour(i), "lw": 0.8},
             )
     ax.set_title(_title(records, "predicted trajectory (arrows: the jump at each update)"))
-    ax.legend(loc="best", fontsize=8)
+    legend_outside(ax, "below", ncol=2)
     return fig
 
 
@@ -196,7 +204,7 @@ def covariance_figure(records: Labelled, confidence: float = 0.95, scale: float 
     if scale != 1.0:
         what += f" (axes exaggerated x{scale:g})"
     ax.set_title(_title(records, what))
-    ax.legend(loc="best", fontsize=8)
+    legend_outside(ax, "below", ncol=2)
     return fig
 
 
@@ -222,7 +230,8 @@ def errors_figure(records: Labelled) -> Figure:
         axes[s].set_ylabel(f"{name} error ({UNITS.get(name, '')})")
         axes[s].axhline(0.0, color="k", lw=0.5)
         axes[s].grid(alpha=0.3)
-    axes[0].legend(loc="upper left", fontsize=8, ncol=2)
+    for ax in axes:
+        legend_outside(ax)
     axes[-1].set_xlabel("time t (s)")
     axes[0].set_title(_title(records, "estimation error and its ±3σ band (heading wrapped)"))
     return fig
@@ -251,7 +260,7 @@ def uncertainty_figure(records: Labelled, confidence: float = 0.95) -> Figure:
     ax2.set(ylabel=f"{100 * confidence:g}% ellipse area (m²)", xlabel="time t (s)")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper left", fontsize=8)
+        legend_outside(ax)
     return fig
 
 
@@ -305,7 +314,7 @@ def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
     ax2.set(ylabel="NIS", xlabel="time t (s)")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
-        ax.legend(loc="upper left", fontsize=8)
+        legend_outside(ax)
     return fig
 
 
@@ -332,8 +341,13 @@ def same_truth(records: Labelled) -> None:
             )
 
 
-def render_all(records: Labelled, fmt: str = "png", scale: float = 1.0) -> dict[str, bytes]:
-    """{file name: bytes} of every figure."""
+def render_all(
+    records: Labelled,
+    fmt: str = "png",
+    scale: float = 1.0,
+    on_figure: Callable[[int], None] | None = None,
+) -> dict[str, bytes]:
+    """{file name: bytes} of every figure; ``on_figure(1)`` after each (progress)."""
     if fmt not in FORMATS:
         raise RecordError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
     same_truth(records)
@@ -341,6 +355,8 @@ def render_all(records: Labelled, fmt: str = "png", scale: float = 1.0) -> dict[
     for name, make in FIGURES.items():
         fig = covariance_figure(records, scale=scale) if name == "covariance" else make(records)
         out[f"{name}.{fmt}"] = figure_bytes(fig, fmt)
+        if on_figure is not None:
+            on_figure(1)
     return out
 
 

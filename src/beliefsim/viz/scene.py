@@ -26,6 +26,8 @@ from beliefsim.analysis.metrics import ellipse_scale
 from beliefsim.errors import BeliefsimError
 from beliefsim.gaussian import ellipse_area
 from beliefsim.record.model import EVENTS, UPDATE, RunRecord
+from beliefsim.viz import _mpl
+from beliefsim.viz._mpl import rgb
 from beliefsim.viz.geometry import ellipse_points, measurement_points
 
 if TYPE_CHECKING:
@@ -49,24 +51,42 @@ LAYERS = (
 
 BG: RGB = (252, 252, 250)
 GRID: RGB = (226, 226, 222)
-GRID_TEXT: RGB = (120, 120, 120)
+GRID_TEXT: RGB = (70, 70, 70)
+PANEL: RGB = (240, 240, 236)
 TRUTH: RGB = (34, 34, 34)
 MEASURE: RGB = (214, 39, 40)
 PRIOR: RGB = (255, 127, 14)
 LANDMARK: RGB = (230, 180, 0)
-SERIES: tuple[RGB, ...] = (
-    (31, 119, 180),
-    (148, 103, 189),
-    (44, 160, 44),
-    (140, 86, 75),
-    (227, 119, 194),
-    (23, 190, 207),
-)
+SERIES: tuple[RGB, ...] = tuple(rgb(c) for c in _mpl.SERIES)  # the figures' estimate colours
 
 #: Simulated seconds per real second by default: q1 (100 s) plays in about 20 s.
 DEFAULT_SPEED = 5.0
 #: How long (display seconds of simulated time) a measurement's cue stays on screen.
 CUE_SECONDS = 0.6
+
+#: The keys the window answers, as its HUD lists them.
+WINDOW_KEYS = "space pause  \u2190/\u2192 event  +/- speed  1-9 layers  r restart  s PNG  q quit"
+
+#: Text sizes (px): HUD and legend, tick labels; line heights follow the font.
+TEXT_SIZE = 14
+TICK_SIZE = 13
+PAD = 6
+
+
+def _font_path() -> str | None:
+    """DejaVu Sans from matplotlib's own data (a core dependency), without importing it.
+
+    pygame's built-in bitmap-hinted font spaces letters unevenly at small sizes
+    ("ground tru th"); DejaVu is the face the figures use. None: pygame's default.
+    """
+    import importlib.util
+
+    spec = importlib.util.find_spec("matplotlib")
+    for root in (spec.submodule_search_locations or []) if spec else []:
+        path = os.path.join(root, "mpl-data", "fonts", "ttf", "DejaVuSans.ttf")
+        if os.path.isfile(path):
+            return path
+    return None
 
 
 def require_pygame() -> Any:
@@ -100,28 +120,38 @@ def nice_step(span: float, target: int = 8) -> float:
     return 10.0 * mag
 
 
+Rect = tuple[int, int, int, int]  # x, y, width, height (px)
+
+
 @dataclass
 class View:
-    """World (m, y up) to screen (px, y down): fitted to bounds with margins."""
+    """World (m, y up) to screen (px, y down): ``bounds`` fitted into ``area`` with margins.
+
+    ``area`` is the part of the ``size`` window the world may use (default: all of
+    it); the overlays (HUD, legend) sit outside it, so they never hide the world.
+    """
 
     bounds: tuple[float, float, float, float]  # xmin, xmax, ymin, ymax
     size: tuple[int, int]
     margin: int = 56
+    area: Rect | None = None
     scale: float = field(init=False)
     ox: float = field(init=False)
     oy: float = field(init=False)
 
     def __post_init__(self) -> None:
-        self.fit(self.size)
+        self.fit(self.size, self.area)
 
-    def fit(self, size: tuple[int, int]) -> None:
+    def fit(self, size: tuple[int, int], area: Rect | None = None) -> None:
         self.size = size
+        self.area = area or (0, 0, size[0], size[1])
+        ax, ay, aw, ah = self.area
         xmin, xmax, ymin, ymax = self.bounds
-        w, h = max(size[0] - 2 * self.margin, 50), max(size[1] - 2 * self.margin, 50)
+        w, h = max(aw - 2 * self.margin, 50), max(ah - 2 * self.margin, 50)
         self.scale = min(w / max(xmax - xmin, 1e-9), h / max(ymax - ymin, 1e-9))
         cx, cy = 0.5 * (xmin + xmax), 0.5 * (ymin + ymax)
-        self.ox = size[0] / 2 - self.scale * cx
-        self.oy = size[1] / 2 + self.scale * cy
+        self.ox = ax + aw / 2 - self.scale * cx
+        self.oy = ay + ah / 2 + self.scale * cy
 
     def px(self, x: float, y: float) -> tuple[int, int]:
         return round(self.ox + self.scale * x), round(self.oy - self.scale * y)
@@ -143,6 +173,17 @@ class ViewState:
     speed: float = DEFAULT_SPEED
     paused: bool = False
     play_time: float = 0.0
+    #: A line of the HUD that its caller keeps current (``drive``: the wheel rates).
+    status: str = ""
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each part of a frame goes (px): the world never shares pixels with a panel."""
+
+    world: Rect
+    hud: Rect
+    legend: Rect
 
 
 class Scene:
@@ -155,6 +196,8 @@ class Scene:
         exaggerate: float = 1.0,
         size: tuple[int, int] = (1000, 760),
         particles: Sequence[Any] | None = None,
+        keys_help: str = WINDOW_KEYS,
+        status_line: bool = False,
     ) -> None:
         if not records:
             raise BeliefsimError("animate: expected at least one record")
@@ -196,8 +239,11 @@ class Scene:
         lo = np.minimum(lo, core.min(axis=0))
         hi = np.maximum(hi, core.max(axis=0))
         pad = 0.06 * max(float((hi - lo).max()), 1e-3)
-        self.view = View((lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad), size)
+        self.keys_help = keys_help
+        self.status_line = status_line
         self._fonts: dict[int, Any] = {}
+        self.view = View((lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad), size, margin=28)
+        self.layout = self.fit(size)
         self._ellipses: dict[tuple[int, int, int], Array] = {}
 
     # ---------------------------------------------------------------- timeline
@@ -223,16 +269,84 @@ class Scene:
         if size not in self._fonts:
             if not pygame.font.get_init():
                 pygame.font.init()
-            self._fonts[size] = pygame.font.Font(None, size)
+            self._fonts[size] = pygame.font.Font(_font_path(), size)
         return self._fonts[size]
+
+    def hud_lines_max(self) -> int:
+        """The most lines the HUD shows: title, keys, [status], three per record at an update."""
+        return 2 + int(self.status_line) + 3 * len(self.records)
+
+    def _hud_width(self, f: Any) -> int:
+        """The widest HUD line the records can produce (a template at the widest numbers)."""
+        label = max((lab for lab, _ in self.records), key=len) if len(self.records) > 1 else ""
+        sc = self.base.scenario
+        widest = [
+            f"{sc.name}  seed {sc.seed}   t = {sc.steps * sc.dt:7.3f} s   step {sc.steps}/"
+            f"{sc.steps}   event: predict   speed 500x   PAUSED",
+            self.keys_help,
+            f"{label + ': ' if label else ''}measurement at k={sc.steps}: trace(P) 0.0000 -> "
+            "0.0000 (-00.0%)",
+            "95% area 0.0000 -> 0.0000 m^2 (-00.0%)",
+            "innovation range +0.000, bearing +0.000   NIS 00.000",
+        ]
+        return int(max(f.size(t)[0] for t in widest)) + 2 * PAD
+
+    def fit(self, size: tuple[int, int]) -> Layout:
+        """Lay out a ``size`` frame so that no panel covers the world.
+
+        Two candidates: the HUD and legend in a band across the top (side by side
+        when both fit, else one above the other), or in a column on the right (the
+        HUD above the legend); the one that leaves the world the larger scale wins.
+        Panels are sized for the most the HUD can show, so the world does not move
+        while playing; every record count and window size gets the same rule.
+        """
+        W, H = size
+        f = self.font(TEXT_SIZE)
+        lh = f.get_linesize()
+        hud_w, hud_h = self._hud_width(f), lh * self.hud_lines_max() + 2 * PAD
+        items = self._legend_items()
+        leg_w = 34 + max(f.size(t)[0] for _, t, _ in items) + PAD
+        leg_h = lh * (len(items) + 1) + 2 * PAD
+        candidates = []
+        if hud_w + leg_w + 3 * PAD <= W:  # top band, side by side
+            band = max(hud_h, leg_h) + 2 * PAD
+            hud = (PAD, PAD, W - leg_w - 3 * PAD, hud_h)
+            candidates.append(
+                Layout((0, band, W, H - band), hud, (W - leg_w - PAD, PAD, leg_w, leg_h))
+            )
+        band = hud_h + leg_h + 3 * PAD  # top band, stacked
+        hud = (PAD, PAD, W - 2 * PAD, hud_h)
+        legend = (PAD, hud_h + 2 * PAD, min(leg_w, W - 2 * PAD), leg_h)
+        candidates.append(Layout((0, band, W, H - band), hud, legend))
+        if leg_w + 2 * PAD < W:  # HUD across the top, the legend in a column below it
+            band, x = hud_h + 2 * PAD, W - leg_w - PAD
+            hud = (PAD, PAD, W - 2 * PAD, hud_h)
+            world = (0, band, W - leg_w - 2 * PAD, H - band)
+            candidates.append(Layout(world, hud, (x, band, leg_w, leg_h)))
+        col = max(hud_w, leg_w) + 2 * PAD  # right column
+        if col < W:
+            x = W - col + PAD
+            hud, legend = (x, PAD, col - 2 * PAD, hud_h), (x, hud_h + 2 * PAD, col - 2 * PAD, leg_h)
+            candidates.append(Layout((0, 0, W - col, H), hud, legend))
+        best, best_scale = candidates[0], -1.0
+        for c in candidates:
+            x, y, w, h = c.world
+            c = Layout((x, y, max(w, 1), max(h, 1)), c.hud, c.legend)
+            self.view.fit(size, c.world)
+            if self.view.scale > best_scale:
+                best, best_scale = c, self.view.scale
+        self.view.fit(size, best.world)
+        self.layout = best
+        return best
 
     def draw(self, surf: pygame.Surface, e: int, state: ViewState) -> None:
         """Draw the frame of event row ``e`` (at playback time state.play_time) on ``surf``."""
         pygame = require_pygame()
         if surf.get_size() != self.view.size:
-            self.view.fit(surf.get_size())
+            self.fit(surf.get_size())
         L = state.layers
         surf.fill(BG)
+        surf.set_clip(pygame.Rect(self.layout.world))  # the world stays in its own area
         if L["grid"]:
             self._grid(surf)
         base = self.base
@@ -262,6 +376,7 @@ class Scene:
                 pygame.draw.lines(surf, TRUTH, False, self.view.pts(base.truth[step_rows, :2]), 2)
             self._robot(surf, base.truth[e], TRUTH, hollow=False)
         self._cue(surf, e, state)
+        surf.set_clip(None)
         if L["hud"]:
             self._hud(surf, e, state)
         if L["legend"]:
@@ -269,28 +384,29 @@ class Scene:
 
     def _grid(self, surf: pygame.Surface) -> None:
         pygame = require_pygame()
-        W, H = surf.get_size()
         v = self.view
-        x0, y1 = v.world(0, 0)
-        x1, y0 = v.world(W, H)
+        ax, ay, aw, ah = self.layout.world
+        x0, y1 = v.world(ax, ay)
+        x1, y0 = v.world(ax + aw, ay + ah)
         step = nice_step(max(x1 - x0, y1 - y0), 10)
-        f = self.font(15)
+        f = self.font(TICK_SIZE)
+        th = f.get_linesize()
         x = math.floor(x0 / step) * step
         while x <= x1:
             px, _ = v.px(x, 0.0)
-            pygame.draw.line(surf, GRID, (px, 0), (px, H), 1)
-            surf.blit(f.render(f"{x:g}", True, GRID_TEXT), (px + 2, H - 16))
+            pygame.draw.line(surf, GRID, (px, ay), (px, ay + ah), 1)
+            surf.blit(f.render(f"{x:g}", True, GRID_TEXT), (px + 3, ay + ah - th - 1))
             x += step
         y = math.floor(y0 / step) * step
         while y <= y1:
             _, py = v.px(0.0, y)
-            pygame.draw.line(surf, GRID, (0, py), (W, py), 1)
-            surf.blit(f.render(f"{y:g}", True, GRID_TEXT), (3, py - 14))
+            pygame.draw.line(surf, GRID, (ax, py), (ax + aw, py), 1)
+            surf.blit(f.render(f"{y:g}", True, GRID_TEXT), (ax + 3, py - th))
             y += step
         # scale bar, bottom left, a 1-2-5 length of about 1/6 of the width
         bar = nice_step((x1 - x0) / 6.0, 1)
         blen = int(bar * v.scale)
-        bx, by = 24, H - 34
+        bx, by = ax + 28, ay + ah - th - 14
         pygame.draw.line(surf, TRUTH, (bx, by), (bx + blen, by), 3)
         pygame.draw.line(surf, TRUTH, (bx, by - 5), (bx, by + 5), 2)
         pygame.draw.line(surf, TRUTH, (bx + blen, by - 5), (bx + blen, by + 5), 2)
@@ -414,14 +530,14 @@ class Scene:
     def _hud(self, surf: pygame.Surface, e: int, state: ViewState) -> None:
         base = self.base
         sc = base.scenario
-        f = self.font(20)
+        f = self.font(TEXT_SIZE)
+        lh = f.get_linesize()
         k = int(base.k[e])
         lines = [
             f"{sc.name}  seed {sc.seed}   t = {k * sc.dt:7.3f} s   step {k}/{sc.steps}   "
-            f"event: {EVENTS[int(base.event[e])]}",
-            f"speed {state.speed:g}x{'   PAUSED' if state.paused else ''}   "
-            "[space] pause  [<-/->] event  [+/-] speed  [1-9] layers  [r] restart  "
-            "[s] save  [q] quit",
+            f"event: {EVENTS[int(base.event[e])]}   speed {state.speed:g}x"
+            f"{'   PAUSED' if state.paused else ''}",
+            self.keys_help,
         ]
         u = self.last_update(e)
         cue: list[str] = []
@@ -432,25 +548,26 @@ class Scene:
                     t = [f"{label}: {t[0]}", *t[1:]]
                 cue += t
         pygame = require_pygame()
-        n_lines = len(lines) + len(cue)
-        width = max(f.size(ln)[0] for ln in lines + cue) + 16
-        panel = pygame.Surface((width, 20 * n_lines + 12), pygame.SRCALPHA)
-        panel.fill((*BG, 225))
-        surf.blit(panel, (2, 2))
-        y = 8
+        box = pygame.Rect(self.layout.hud)
+        pygame.draw.rect(surf, PANEL, box)
+        surf.set_clip(box)
+        x, y = box.x + PAD, box.y + PAD
         for ln in lines:
-            surf.blit(f.render(ln, True, TRUTH), (10, y))
-            y += 20
+            surf.blit(f.render(ln, True, TRUTH), (x, y))
+            y += lh
+        if self.status_line:
+            surf.blit(f.render(state.status, True, MEASURE), (x, y))
+            y += lh
         if cue:
             fresh = u == e or (state.play_time - float(self.t_disp[u])) < CUE_SECONDS * 3
             col = MEASURE if fresh else GRID_TEXT
             for ln in cue:
-                surf.blit(f.render(ln, True, col), (10, y))
-                y += 19
+                surf.blit(f.render(ln, True, col), (x, y))
+                y += lh
+        surf.set_clip(None)
 
-    def _legend(self, surf: pygame.Surface, state: ViewState) -> None:
-        pygame = require_pygame()
-        f = self.font(18)
+    def _legend_items(self) -> list[tuple[RGB, str, str]]:
+        """(colour, text, symbol) of each legend row."""
         items: list[tuple[RGB, str, str]] = [(TRUTH, "ground truth", "fill")]
         for i, (label, _) in enumerate(self.records):
             items.append((SERIES[i % len(SERIES)], f"estimate: {label}", "ring"))
@@ -458,30 +575,31 @@ class Scene:
         ell = f"{pct} ellipse" + (f" (axes x{self.exaggerate:g})" if self.exaggerate != 1.0 else "")
         items += [
             (SERIES[0], ell + ", update trail", "line"),
-            (PRIOR, "ellipse trail at each predict", "line"),
+            (PRIOR, "ellipse at each predict", "line"),
             (
                 MEASURE,
-                "measurement"
-                + (
-                    ": landmark as measured, ray from the estimate"
-                    if self.landmarks
-                    else ": implied position"
-                ),
+                "measured landmark, ray from estimate"
+                if self.landmarks
+                else "measurement: implied position",
                 "cross",
             ),
         ]
         if self.landmarks:
             items.append((LANDMARK, "landmark", "star"))
-        W = surf.get_size()[0]
-        w = 20 + max(f.size(t)[0] for _, t, _ in items) + 30
-        x0, y = W - w - 10, 50
-        box = pygame.Rect(x0 - 6, y - 6, w + 6, 20 * len(items) + 36)
-        panel = pygame.Surface(box.size, pygame.SRCALPHA)
-        panel.fill((*BG, 215))
-        surf.blit(panel, box.topleft)
+        return items
+
+    def _legend(self, surf: pygame.Surface, state: ViewState) -> None:
+        pygame = require_pygame()
+        f = self.font(TEXT_SIZE)
+        lh = f.get_linesize()
+        items = self._legend_items()
+        box = pygame.Rect(self.layout.legend)
+        pygame.draw.rect(surf, PANEL, box)
         pygame.draw.rect(surf, GRID, box, 1)
+        surf.set_clip(box)
+        x0, y = box.x + PAD, box.y + PAD
         for col, text, kind in items:
-            cx, cy = x0 + 10, y + 8
+            cx, cy = x0 + 10, y + lh // 2
             if kind == "fill":
                 pygame.draw.circle(surf, col, (cx, cy), 6)
             elif kind == "ring":
@@ -494,9 +612,10 @@ class Scene:
             else:
                 self._star(surf, (cx, cy), 7)
             surf.blit(f.render(text, True, TRUTH), (x0 + 24, y))
-            y += 20
+            y += lh
         on = " ".join(str(i + 1) if state.layers[n] else "-" for i, n in enumerate(LAYERS))
-        surf.blit(f.render(f"layers {on}", True, GRID_TEXT), (x0 + 4, y + 4))
+        surf.blit(f.render(f"layers {on}", True, GRID_TEXT), (x0 + 4, y))
+        surf.set_clip(None)
 
     # ---------------------------------------------------------------- frames as arrays
 
