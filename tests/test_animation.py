@@ -267,5 +267,15 @@ def test_drive_window_turns_with_the_arrow_keys(xdotool_ok: str, tmp_path: Path)
     u = rec.u[rec.event == 1]
     turn = u[:, 0] - u[:, 1]
     assert turn[0] == pytest.approx(0.15) and turn.max() == pytest.approx(0.15 + 4 * 0.5)
-    # the robot turned: its heading rate grew with the wheels' difference
-    assert rec.truth[-1, 2] != pytest.approx(rec.truth[0, 2] + 0.05 * rec.k[-1] * 0.125, abs=0.2)
+    # The robot turned as the recorded wheels say, whatever the timing of the key presses:
+    # step by step the unwrapped heading moves by T (r/L)(u_r - u_l) plus the turn-rate
+    # noise (sd 0.1 rad/s, so T * 0.1 per step), and it turned more than a radian beyond
+    # the unsteered 0.05 rad/s.
+    sc = rec.scenario
+    T, r_over_l = sc.dt, sc.motion.wheel_radius / sc.motion.wheelbase
+    theta = np.unwrap(rec.truth[rec.step_end(), 2])
+    expected = T * r_over_l * turn
+    residual = float(np.sum(np.diff(theta) - expected))
+    K = len(turn)
+    assert abs(residual) < 5 * T * 0.1 * np.sqrt(K), (residual, K)
+    assert float(expected.sum()) - 0.05 * T * K > 1.0, (expected.sum(), K)

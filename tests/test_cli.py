@@ -252,3 +252,125 @@ def test_building_only_the_named_commands_parser_parses_the_same(argv: list[str]
     assert vars(_build_parser(only=_command_in(argv)).parse_args(argv)) == vars(
         _build_parser().parse_args(argv)
     )
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["run", "q2b", "--set", "motion.wheel_radius=1e160"], "step 2: the estimate's covariance"),
+        (["run", "q2b", "--set", "dt=1e300"], "step 1: the estimate's covariance"),
+        (["run", "q2b", "--set", "control.u_r=1e305"], "left the finite numbers"),
+        (
+            ["run", "q1", "--set", "motion.A=[[2.0,0.0],[0.0,2.0]]", "--set", "steps=2000"],
+            "step 1029: the true state x left the finite numbers",
+        ),
+        (["mc", "q2b", "--runs", "64", "--set", "dt=1e300", "--quiet"], "run 0 (seed "),
+        (
+            [
+                "mc",
+                "q2b",
+                "--runs",
+                "64",
+                "--engine",
+                "numpy",
+                "--quiet",
+                "--set",
+                "motion.wheel_radius=1e160",
+            ],
+            "left the finite numbers",
+        ),
+    ],
+)
+def test_overflow_stops_with_the_step_and_the_quantity(cli, tmp_path: Path, args, message) -> None:
+    out = tmp_path / "out"
+    r = cli(*args, "--out", str(out))
+    assert r.code == 2, r.out + r.err
+    assert r.err.count("\n") == 1 and message in r.err, r.err
+    assert "Traceback" not in r.err and not out.exists()
+
+
+def test_a_preset_name_wins_over_a_folder_of_that_name(cli, tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "q2b").mkdir()  # e.g. a folder of results named after the preset
+    r = cli("validate", "q2b")
+    assert r.code == 0 and "diff_drive motion, range_bearing" in r.out, r.out + r.err
+    r = cli("validate", "./q2b")  # written as a path: the folder, which holds no scenario
+    assert r.code == 2 and "record directory holding scenario.toml" in r.err
+    assert cli("run", "q1", "--set", "steps=8", "--out", "q1rec").code == 0
+    r = cli("validate", "q1rec")  # a record directory stands for its scenario.toml
+    assert r.code == 0 and "q1" in r.out, r.err
+
+
+def test_plot_and_animate_say_what_a_monte_carlo_record_is(cli, tmp_path: Path) -> None:
+    mc = tmp_path / "mc"
+    assert (
+        cli("mc", "q1", "--runs", "8", "--set", "steps=16", "--quiet", "--out", str(mc)).code == 0
+    )
+    for args in (["plot", str(mc)], ["animate", str(mc), "--save", str(tmp_path / "a.gif")]):
+        r = cli(*args)
+        assert r.code == 2 and "got a Monte Carlo record" in r.err and "report" in r.err, r.err
+        assert r.err.count("\n") == 1
+
+
+def test_validate_and_presets_help_have_examples_and_filter_lists_them(cli) -> None:
+    for cmd in ("validate", "presets"):
+        r = cli(cmd, "--help")
+        assert "examples:" in r.out, cmd
+    r = cli("run", "--help")
+    assert "kf, ekf" in r.out.replace("ekf, kf", "kf, ekf") and "ukf" in r.out and "pf" in r.out
+
+
+BAD_EVERYWHERE = """\
+name = "bad"
+steps = 0
+dt = -1
+colour = "red"
+[motion]
+type = "diff_drive"
+wheel_radius = 0.1
+wheelbase = -0.3
+noise_cov = [[0.1, 0.0], [0.0, 0.01]]
+[control]
+u_r = "fast"
+u_l = 1.0
+[initial]
+state = [0.0, 0.0]
+cov = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+[[sensors]]
+type = "range_bearing"
+every = 0
+landmark = [10.0, 10.0]
+noise_cov = [[0.1, 0.0], [0.0, 0.01]]
+[filter]
+type = "ekf"
+"""
+
+
+def test_validate_lists_every_error_of_a_file(cli, tmp_path: Path) -> None:
+    p = tmp_path / "bad.toml"
+    p.write_text(BAD_EVERYWHERE)
+    r = cli("validate", str(p))
+    assert r.code == 2
+    fields = [line.split(": ")[1] for line in r.err.strip().splitlines()]
+    assert fields == [
+        "colour",
+        "steps",
+        "dt",
+        "motion.wheelbase",
+        "control.u_r",
+        "initial.state",
+        "sensors[0].every",
+    ], r.err
+    r = cli("run", str(p), "--out", str(tmp_path / "o"))  # other commands: one line, a count
+    assert r.code == 2 and r.err.count("\n") == 1 and "and 6 more" in r.err, r.err
+    assert not (tmp_path / "o").exists()
+
+
+def test_validate_warns_about_a_scenario_that_never_updates_or_runs_long(cli) -> None:
+    r = cli("validate", "q2b", "--set", "sensors[0].every=2000")
+    assert r.code == 0 and "sensors[0].every: 2000 is more than steps (1006)" in r.err, r.err
+    assert "the filter only predicts" in r.err
+    r = cli("validate", "q2b", "--set", "filter.type=pf", "--set", "filter.particles=1000000")
+    assert r.code == 0 and "minutes for one run" in r.err, r.err
+    r = cli("validate", "q2b")
+    assert r.code == 0 and r.err == ""

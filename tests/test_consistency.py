@@ -9,8 +9,12 @@ Two statistics per scenario, both with tolerances derived from a variance:
   deviation over runs / sqrt(N)) of n. Time-averaging makes steps correlated, so
   the chi2 band does not apply to it; the run-to-run variance does.
 
-N = 200 runs (the issue's minimum): the band half-width is then about 14% of n,
-enough to catch a filter whose Q or R is off by a factor of 1.5.
+N = 200 runs (the issue's minimum): the final-step band's half-width is then about
+14% of n. What each can catch, measured on q1 (and asserted below,
+test_what_each_statistic_catches): the final-step band catches Q or R scaled by
+2/3 (overconfident: ANEES 2.60, 2.90 above 2.29) but not by 1.5 (pessimistic:
+1.94, 1.74 inside [1.73, 2.29]); the time average, with its run-to-run standard
+error, catches all four by more than 18 standard errors.
 """
 
 from __future__ import annotations
@@ -79,3 +83,24 @@ def test_a_mistuned_filter_is_caught() -> None:
         se = per_run.std(ddof=1) / np.sqrt(RUNS)
         excess = (per_run.mean() - n) / se
         assert excess > 4 if too_big else excess < -4, (scale, per_run.mean(), se)
+
+
+@pytest.mark.parametrize(
+    ("setting", "final_step_catches"),
+    [
+        ("filter.process_noise_scale=1.5", False),
+        ("filter.measurement_noise_scale=1.5", False),
+        ("filter.process_noise_scale=0.667", True),
+        ("filter.measurement_noise_scale=0.667", True),
+    ],
+)
+def test_what_each_statistic_catches(setting: str, final_step_catches: bool) -> None:
+    """Q or R off by 1.5 either way: the time average always catches it; the final-step
+    band only when the filter is overconfident (the module docstring says so)."""
+    nees, _, n = nees_table("q1", (setting,))
+    lo, hi = chi2_band(n, RUNS)
+    final = float(nees[:, -1].mean())
+    assert (not lo <= final <= hi) == final_step_catches, (setting, final, lo, hi)
+    per_run = nees[:, 1:].mean(axis=1)
+    z = (per_run.mean() - n) / (per_run.std(ddof=1) / np.sqrt(RUNS))
+    assert abs(z) > 4, (setting, z)

@@ -64,6 +64,23 @@ def _set_option(p: argparse.ArgumentParser) -> None:
     )
 
 
+SCENARIO_HELP = (
+    "a preset (q1, q2a, q2b: see `beliefsim presets`), a .toml file or a record directory "
+    "(its scenario.toml); a preset name wins over a folder of that name: write ./q2b for it"
+)
+
+
+def _scenario_options(p: argparse.ArgumentParser, filter_option: bool = True) -> None:
+    """The scenario argument (and --filter) of run, validate, mc, compare and drive."""
+    p.add_argument("scenario", help=SCENARIO_HELP)
+    if filter_option:
+        from beliefsim.filters.registry import names
+
+        p.add_argument(
+            "--filter", help=f"the filter to run (sets filter.type): {', '.join(names())}"
+        )
+
+
 def _overrides(args: argparse.Namespace) -> list[str]:
     """--set entries, then --filter and --smooth where the command has them."""
     out = list(args.overrides)
@@ -122,10 +139,9 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
         epilog=EXAMPLES_RUN,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    r.add_argument("scenario", help="preset name (see `beliefsim presets`) or path to a .toml")
+    _scenario_options(r)
     r.add_argument("--seed", type=int, help="the run's seed (default: the scenario's)")
     r.add_argument("--out", help="output directory (default: out/<scenario name>)")
-    r.add_argument("--filter", help="the filter to run (sets filter.type)")
     r.add_argument("--animate", action="store_true", help="then play the record in a window")
     r.add_argument(
         "--smooth", action="store_true", help="add the RTS smoother's estimate (smoothed.csv)"
@@ -135,12 +151,24 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
     v = sub.add_parser(
         "validate",
         help="check a scenario file and print what it describes",
-        description="Validate a scenario (file or preset) without running it.",
+        description="Validate a scenario (file or preset) without running it: every error "
+        "of the file is listed, one per line (exit 2); warnings say what would surprise.",
+        epilog="examples:\n  beliefsim validate my-scenario.toml\n"
+        "  beliefsim validate q2b --set sensors[0].every=4\n"
+        "  beliefsim validate out/q1            # a record's scenario.toml\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    v.add_argument("scenario")
+    _scenario_options(v, filter_option=False)
     _set_option(v)
 
-    sub.add_parser("presets", help="list the shipped scenarios", description="List the presets.")
+    sub.add_parser(
+        "presets",
+        help="list the shipped scenarios",
+        description="List the presets, one line each.",
+        epilog="examples:\n  beliefsim presets\n  beliefsim run q2b --seed 7 --out out/q2b\n"
+        "  beliefsim run q2b --set steps=200 --out out/q2b-short   # a preset, changed\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
 
     mc = sub.add_parser(
         "mc",
@@ -151,11 +179,10 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
         epilog=EXAMPLES_MC,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    mc.add_argument("scenario", help="preset name or path to a .toml")
+    _scenario_options(mc)
     mc.add_argument("--runs", type=int, default=1000, help="number of runs (default 1000)")
     mc.add_argument("--seed", type=int, help="the batch's seed (default: the scenario's)")
     mc.add_argument("--out", help="output directory (default: out/mc-<scenario name>)")
-    mc.add_argument("--filter", help="the filter to run (sets filter.type)")
     mc.add_argument(
         "--filters", help="compare filters: comma-separated names, one record each in OUT/<name>"
     )
@@ -234,7 +261,7 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
         "  beliefsim report out/cmp/ekf out/cmp/ukf out/cmp/pf --out out/cmp/report.html\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    cp.add_argument("scenario", help="preset name or path to a .toml")
+    _scenario_options(cp, filter_option=False)
     cp.add_argument("--filters", required=True, help="comma-separated filter names")
     cp.add_argument("--seed", type=int, help="the run's seed (default: the scenario's)")
     cp.add_argument("--out", help="output directory (default: out/compare-<scenario name>)")
@@ -248,10 +275,9 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
         epilog="examples:\n  beliefsim drive q2b\n  beliefsim drive q2a --out out/my-drive\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    dr.add_argument("scenario", help="preset name or path to a .toml")
+    _scenario_options(dr)
     dr.add_argument("--seed", type=int, help="the run's seed (default: the scenario's)")
     dr.add_argument("--out", help="output directory (default: out/drive-<scenario name>)")
-    dr.add_argument("--filter", help="the filter to run (sets filter.type)")
     _set_option(dr)
     dr.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second")
     dr.add_argument("--size", default="1000x760", help="window size WxH")
@@ -501,6 +527,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     scenario = load(args.scenario, _overrides(args), seed=args.seed)
     out = args.out or f"out/{scenario.name}"
+    _warn_about(scenario)
     record = run(scenario)
     path = write_run(record, out)
     from beliefsim.record.summary import summarize
@@ -543,10 +570,27 @@ def _describe(scenario: object) -> str:
     )
 
 
-def _cmd_validate(args: argparse.Namespace) -> int:
-    from beliefsim.scenarios import load
+def _warn_about(scenario: Scenario) -> None:
+    """Log what `validate` would warn about (a sensor that never reports, a long run)."""
+    from beliefsim.scenarios.advice import warnings_of
 
-    scenario = load(args.scenario, args.overrides)
+    for line in warnings_of(scenario):
+        _log.get("beliefsim").warning(line)
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from beliefsim.errors import ScenarioErrors
+    from beliefsim.scenarios import load
+    from beliefsim.scenarios.advice import warnings_of
+
+    try:
+        scenario = load(args.scenario, args.overrides)
+    except ScenarioErrors as e:  # every error of the file, one per line
+        for err in e.errors:
+            print(str(err), file=sys.stderr)
+        return 2
+    for line in warnings_of(scenario):
+        print(f"warning: {line}", file=sys.stderr)
     print(f"ok: {args.scenario}: {scenario.name}: {_describe(scenario)}")
     return 0
 

@@ -34,8 +34,34 @@ class ScenarioError(BeliefsimError):
         return ScenarioError(self.field, self.message, source)
 
 
+class ScenarioErrors(ScenarioError):
+    """Several independent problems of one scenario, each a ScenarioError.
+
+    It reads as the first (one line, so every command but ``validate`` prints one
+    line) with the count of the others; ``validate`` lists them all.
+    """
+
+    def __init__(self, errors: list[ScenarioError], source: str = "") -> None:
+        self.errors = [e.with_source(source) if source else e for e in errors]
+        first = self.errors[0]
+        self.extra = len(self.errors) - 1
+        super().__init__(first.field, first.message, first.source)
+
+    def _render(self) -> str:
+        more = f" (and {self.extra} more: `beliefsim validate` lists them)" if self.extra else ""
+        return super()._render() + more
+
+    def with_source(self, source: str) -> ScenarioErrors:
+        return ScenarioErrors([e.with_source(source) for e in self.errors])
+
+
 class ModelError(BeliefsimError):
     """A model or filter was given inputs it cannot work with (shapes, types)."""
+
+
+class NumericalError(BeliefsimError):
+    """A simulation or filter left the finite numbers (overflow from huge inputs, an
+    unstable model): stopped with the step and the quantity, nothing written."""
 
 
 class RecordError(BeliefsimError):

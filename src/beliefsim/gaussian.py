@@ -164,8 +164,14 @@ def joseph_update(P: Array, K: Array, H: Array, R: Array) -> Array:
 
 def ellipse_area(P2: Array, c: float) -> float:
     """Area of the ellipse {p : p^T P2^-1 p = c} for a 2x2 covariance: pi c sqrt(det P2)."""
-    det = float(P2[0, 0] * P2[1, 1] - P2[0, 1] * P2[1, 0])
-    return math.pi * c * math.sqrt(max(det, 0.0))
+    s = float(max(abs(P2[0, 0]), abs(P2[1, 1]), abs(P2[0, 1]), abs(P2[1, 0])))
+    if s < 1e150:  # det cannot overflow
+        det = float(P2[0, 0] * P2[1, 1] - P2[0, 1] * P2[1, 0])
+        return math.pi * c * math.sqrt(max(det, 0.0))
+    if not s < math.inf:
+        return math.nan
+    a, b, c2, d = P2[0, 0] / s, P2[0, 1] / s, P2[1, 0] / s, P2[1, 1] / s  # scaled: no overflow
+    return math.pi * c * s * math.sqrt(max(float(a * d - b * c2), 0.0))
 
 
 def noise_factor(S: Array) -> Array:

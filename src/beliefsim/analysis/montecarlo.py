@@ -253,7 +253,8 @@ def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> Chu
         stats: ChunkStats = filter_chunk_fast(scenario, draws, seeds, first, _WORKSPACE)
         return stats
     if engine == "numpy":
-        return run_chunk(scenario, seeds, first, keep)
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported after
+            return run_chunk(scenario, seeds, first, keep)
     return run_chunk_onerun(scenario, seeds, first, keep)  # UKF, PF: run by run
 
 
@@ -334,10 +335,28 @@ def monte_carlo(
             take(_chunk_job(j))
 
     arrays = _arrays(scenario, seeds, totals, steps_of, per_run, kept)
+    _require_finite_runs(scenario, arrays)
     verdict = verdict_of(arrays["run_mean_nees"], len(scenario.state_names))
     return MonteCarloResult(
         scenario=scenario, seed=seed, runs=runs, arrays=arrays, verdict=verdict, engine=path
     )
+
+
+def _require_finite_runs(scenario: Scenario, arrays: dict[str, Array]) -> None:
+    """NumericalError naming the first run whose numbers left the finite ones (overflow
+    from huge inputs): its seed, with the one-run command that names the step."""
+    from beliefsim.errors import NumericalError
+
+    bad = ~np.isfinite(arrays["run_rmse_position"]) | np.isinf(arrays["run_mean_nees"])
+    bad |= np.isinf(arrays["run_mean_nis"])
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        seed = int(arrays["seeds"][i])
+        raise NumericalError(
+            f"run {i} (seed {seed}) left the finite numbers: inputs too large for doubles "
+            f"(dt, controls, wheel radius) or an unstable model; `beliefsim run` of this "
+            f"scenario with --seed {seed} names the step"
+        )
 
 
 def _run_dask(

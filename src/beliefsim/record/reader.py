@@ -38,6 +38,19 @@ def load_run(path: Path | str) -> RunRecord:
     root = Path(path)
     if not root.is_dir():
         raise RecordError(f"{root}: expected a run record directory, got no such directory")
+    from beliefsim.record.outputs import COMPARISON, MONTE_CARLO, kind_of
+
+    kind = kind_of(root)
+    if kind is MONTE_CARLO:
+        raise RecordError(
+            f"{root}: expected a run record, got a Monte Carlo record (its figures are "
+            f"anees.png, anis.png, rmse.png beside it; `beliefsim report {root}` reads it)"
+        )
+    if kind is COMPARISON:
+        raise RecordError(
+            f"{root}: expected a run record, got a comparison's folder: name its records "
+            f"({root}/<filter>) instead"
+        )
     for name in ("scenario.toml", "steps.csv", "summary.json"):
         if not (root / name).is_file():
             raise RecordError(f"{root}: not a run record: missing {name}")

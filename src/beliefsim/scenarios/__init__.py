@@ -116,14 +116,36 @@ def apply_overrides(raw: dict[str, Any], overrides: list[str]) -> dict[str, Any]
     return doc
 
 
+def looks_like_path(spec: str) -> bool:
+    """Whether ``spec`` names a file rather than a preset: it has a folder part, ends in
+    .toml or starts with ``.`` or ``~``."""
+    return "/" in spec or os.sep in spec or spec.endswith(".toml") or spec.startswith((".", "~"))
+
+
 def load(spec: str, overrides: list[str] | None = None, seed: int | None = None) -> Scenario:
-    """A preset name or a TOML path, with overrides and an optional seed, validated.
+    """A preset name, a TOML path or a record directory, with overrides and a seed, validated.
+
+    A preset name wins over a file or folder of the same name in the current folder
+    (``q2b`` is the preset; ``./q2b`` the folder): a name is a path when it looks
+    like one (looks_like_path) or is no preset. A record directory stands for its
+    scenario.toml.
 
     Errors name the source: ``my.toml: sensors[0].every: expected a positive integer, got 0``.
     """
     path = Path(spec)
-    if spec.endswith(".toml") or path.exists():
+    if not (spec in preset_names() and not looks_like_path(spec)) and (
+        looks_like_path(spec) or path.exists()
+    ):
         source = spec
+        if path.is_dir():
+            if not (path / "scenario.toml").is_file():
+                raise ScenarioError(
+                    "",
+                    "cannot read the scenario file: expected a .toml file or a record "
+                    "directory holding scenario.toml, got a directory without one",
+                    spec,
+                )
+            path = path / "scenario.toml"
         try:
             raw = _read_file(path)
         except ScenarioError as e:

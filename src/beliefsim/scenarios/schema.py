@@ -11,17 +11,18 @@ beside this module in ``presets/``.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
-from beliefsim.errors import ScenarioError
+from beliefsim.errors import ScenarioError, ScenarioErrors
 from beliefsim.filters import registry
 from beliefsim.models import DiffDrive, LinearMotion, LinearSensor, RangeBearing
 from beliefsim.models.base import MeasurementModel, MotionModel
 
+T = TypeVar("T")
 Matrix = tuple[tuple[float, ...], ...]
 Vector = tuple[float, ...]
 
@@ -232,15 +233,45 @@ def _table(
     if not isinstance(raw, Mapping):
         raise _fail(path, "a table", raw)
     allowed = set(required) | set(optional)
+    errors = []
     for key in raw:
         if key not in allowed:
             where = f"{path}.{key}" if path else key
-            raise ScenarioError(where, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+            errors.append(
+                ScenarioError(where, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+            )
     for key in required:
         if key not in raw:
             where = f"{path}.{key}" if path else key
-            raise ScenarioError(where, "missing required key")
+            errors.append(ScenarioError(where, "missing required key"))
+    if errors:
+        raise errors[0] if len(errors) == 1 else ScenarioErrors(errors)
     return dict(raw)
+
+
+class _Errors:
+    """Collects the ScenarioErrors of independent parts of a file (validate lists them all).
+
+    ``part(fn, *args)`` is fn(*args), or None after recording what it raised.
+    """
+
+    def __init__(self) -> None:
+        self.errors: list[ScenarioError] = []
+
+    def part(self, fn: Callable[..., T], *args: Any) -> T | None:
+        try:
+            return fn(*args)
+        except ScenarioErrors as e:
+            self.errors.extend(e.errors)
+        except ScenarioError as e:
+            self.errors.append(e)
+        return None
+
+    def raise_any(self) -> None:
+        if len(self.errors) == 1:
+            raise self.errors[0]
+        if self.errors:
+            raise ScenarioErrors(self.errors)
 
 
 def _number(value: Any, path: str) -> float:
@@ -353,37 +384,40 @@ def from_dict(raw: Mapping[str, Any], source: str = "") -> Scenario:
 
 
 def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
-    top = _table(raw, "", TOP_REQUIRED, TOP_OPTIONAL)
-    name = _string(top["name"], "name")
-    description = _string(top.get("description", ""), "description")
-    seed = _check_seed(top.get("seed", 0), "seed")
-    steps = _positive_int(top["steps"], "steps")
-    dt = _positive(top["dt"], "dt")
-    motion = _parse_motion(top["motion"])
-    n = motion.n
+    """Each independent part is checked even when another fails, so that ``validate``
+    can list every error of a file; parts that build on a failed one are skipped."""
+    errs = _Errors()
+    if not isinstance(raw, Mapping):
+        raise _fail("", "a table", raw)
+    errs.part(_table, raw, "", TOP_REQUIRED, TOP_OPTIONAL)
+    top: Mapping[str, Any] = raw
 
-    ctl = _table(top["control"], "control", ("u_r", "u_l"))
-    control = (_number(ctl["u_r"], "control.u_r"), _number(ctl["u_l"], "control.u_l"))
+    def get(key: str, fn: Callable[[Any, str], T], default: Any = None) -> T | None:
+        if key not in top and default is None:
+            return None
+        return errs.part(fn, top.get(key, default), key)
 
-    init = _table(top["initial"], "initial", ("state", "cov"))
-    initial_state = _vector(init["state"], "initial.state", n)
-    initial_cov = _covariance(init["cov"], "initial.cov", n)
-
-    if not isinstance(top["sensors"], list):
-        raise _fail("sensors", "an array of tables ([[sensors]])", top["sensors"])
-    sensors = tuple(_parse_sensor(s, f"sensors[{i}]", motion) for i, s in enumerate(top["sensors"]))
-    seen: dict[str, int] = {}
-    for i, s in enumerate(sensors):
-        for mname in s.measurement_names:
-            if mname in seen:
-                raise ScenarioError(
-                    f"sensors[{i}]",
-                    f"expected measurement names distinct from sensors[{seen[mname]}], "
-                    f"got {mname!r} twice",
-                )
-            seen[mname] = i
-
-    filt = _parse_filter(top["filter"], motion, sensors)
+    name = get("name", _string)
+    description = get("description", _string, "")
+    seed = get("seed", _check_seed, 0)
+    steps = get("steps", _positive_int)
+    dt = get("dt", _positive)
+    motion = errs.part(_parse_motion, top["motion"]) if "motion" in top else None
+    control = errs.part(_parse_control, top["control"]) if "control" in top else None
+    initial = sensors = filt = None
+    shape = motion or _motion_shape(top.get("motion"))  # enough to check what builds on it
+    if shape is not None:
+        if "initial" in top:
+            initial = errs.part(_parse_initial, top["initial"], shape.n)
+        if "sensors" in top:
+            sensors = _parse_sensors(top["sensors"], shape, errs)
+    if motion is not None and sensors is not None and "filter" in top:
+        filt = errs.part(_parse_filter, top["filter"], motion, sensors)
+    errs.raise_any()
+    assert name is not None and description is not None and seed is not None
+    assert steps is not None and dt is not None and motion is not None and control is not None
+    assert initial is not None and sensors is not None and filt is not None
+    initial_state, initial_cov = initial
     return Scenario(
         name=name,
         description=description,
@@ -398,6 +432,67 @@ def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
         filter=filt,
         source=source,
     )
+
+
+def _motion_shape(raw: Any) -> MotionSpec | None:
+    """A stand-in for a ``[motion]`` that failed its checks but whose type and state size
+    are clear (a bad wheelbase, a bad noise): the sensors and the initial state can still
+    be checked against it. None when even those are unclear."""
+    if not isinstance(raw, Mapping) or raw.get("type") not in MOTION_TYPES:
+        return None
+    zero2 = ((0.0, 0.0), (0.0, 0.0))
+    if raw["type"] == "diff_drive":
+        return MotionSpec(type="diff_drive", noise_cov=zero2, wheel_radius=1.0, wheelbase=1.0)
+    A = raw.get("A")
+    if not isinstance(A, list) or not A or not all(isinstance(r, list) for r in A):
+        return None
+    n = len(A)
+    eye = tuple(tuple(float(i == j) for j in range(n)) for i in range(n))
+    return MotionSpec(type="linear", noise_cov=eye, A=eye)
+
+
+def _parse_control(raw: Any) -> tuple[float, float]:
+    ctl = _table(raw, "control", ("u_r", "u_l"))
+    return (_number(ctl["u_r"], "control.u_r"), _number(ctl["u_l"], "control.u_l"))
+
+
+def _parse_initial(raw: Any, n: int) -> tuple[Vector, Matrix]:
+    init = _table(raw, "initial", ("state", "cov"))
+    errs = _Errors()
+    state = errs.part(_vector, init["state"], "initial.state", n)
+    cov = errs.part(_covariance, init["cov"], "initial.cov", n)
+    errs.raise_any()
+    assert state is not None and cov is not None
+    return state, cov
+
+
+def _parse_sensors(raw: Any, motion: MotionSpec, errs: _Errors) -> tuple[SensorSpec, ...] | None:
+    """Every sensor checked on its own; None when any failed."""
+    if not isinstance(raw, list):
+        errs.part(_raise, _fail("sensors", "an array of tables ([[sensors]])", raw))
+        return None
+    parsed = [errs.part(_parse_sensor, s, f"sensors[{i}]", motion) for i, s in enumerate(raw)]
+    if any(s is None for s in parsed):
+        return None
+    sensors = tuple(s for s in parsed if s is not None)
+    seen: dict[str, int] = {}
+    for i, s in enumerate(sensors):
+        for mname in s.measurement_names:
+            if mname in seen:
+                errs.errors.append(
+                    ScenarioError(
+                        f"sensors[{i}]",
+                        f"expected measurement names distinct from sensors[{seen[mname]}], "
+                        f"got {mname!r} twice",
+                    )
+                )
+                return None
+            seen[mname] = i
+    return sensors
+
+
+def _raise(err: ScenarioError) -> None:
+    raise err
 
 
 def _parse_motion(raw: Any) -> MotionSpec:

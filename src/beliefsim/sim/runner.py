@@ -18,6 +18,7 @@ from beliefsim.filters import registry
 from beliefsim.filters.base import Belief, Filter, UpdateInfo
 from beliefsim.record.model import INIT, PREDICT, UPDATE, RunRecord, Skip
 from beliefsim.scenarios.schema import Scenario
+from beliefsim.sim.finite import require_finite, step_failed
 from beliefsim.sim.streams import make_streams
 from beliefsim.sim.truth import Simulation, simulate
 
@@ -97,28 +98,38 @@ def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
     keep = int(scenario.filter_params.get("cloud", 0))
     clouds: list[np.ndarray] = [] if belief.particles is None else [_cloud(belief.particles, keep)]
     predict = filt.predict
-    for k, uk in enumerate(list(sim.controls), start=1):
-        belief, _ = predict(belief, uk, motion)
-        mean_l.append(belief.mean)
-        cov_l.append(belief.cov)
-        if belief.particles is not None:
-            clouds.append(_cloud(belief.particles, keep))
-        if k in due:
-            for j, i in due[k]:
-                belief, info = filt.update(belief, sim.sensors[j].z[i], sensors[j])
-                infos.append(info)
-                if info.skipped is not None:
-                    _log.get(__name__).warning(
-                        "k=%d sensor %d: update skipped: %s", k, j, info.skipped
-                    )
-                    skipped.append(Skip(k=k, sensor=j, reason=info.skipped))
-                if info.note is not None:
-                    _log.get(__name__).warning("k=%d sensor %d: %s", k, j, info.note)
-                    notes.append(Skip(k=k, sensor=j, reason=info.note))
+    pairs = [f"P_{a}_{b}" for a in scenario.state_names for b in scenario.state_names]
+    k = 0
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported, below
+        try:
+            for k, uk in enumerate(list(sim.controls), start=1):
+                belief, _ = predict(belief, uk, motion)
                 mean_l.append(belief.mean)
                 cov_l.append(belief.cov)
                 if belief.particles is not None:
                     clouds.append(_cloud(belief.particles, keep))
+                if k in due:
+                    for j, i in due[k]:
+                        belief, info = filt.update(belief, sim.sensors[j].z[i], sensors[j])
+                        infos.append(info)
+                        if info.skipped is not None:
+                            if not np.isfinite(belief.cov).all():  # overflow, not a skip
+                                rows = k_rows[: len(cov_l)]  # stop now, at its first step
+                                require_finite(np.array(cov_l), rows, "the estimate's covariance",
+                                               pairs)  # fmt: skip
+                            _log.get(__name__).warning(
+                                "k=%d sensor %d: update skipped: %s", k, j, info.skipped
+                            )
+                            skipped.append(Skip(k=k, sensor=j, reason=info.skipped))
+                        if info.note is not None:
+                            _log.get(__name__).warning("k=%d sensor %d: %s", k, j, info.note)
+                            notes.append(Skip(k=k, sensor=j, reason=info.note))
+                        mean_l.append(belief.mean)
+                        cov_l.append(belief.cov)
+                        if belief.particles is not None:
+                            clouds.append(_cloud(belief.particles, keep))
+        except (ArithmeticError, ValueError) as err:
+            raise step_failed(k, f"the {scenario.filter.type} filter", err) from None
 
     E = len(k_rows)
     mean = np.array(mean_l)
@@ -144,7 +155,13 @@ def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
         if done:
             nu[[e for e, _ in done], cols] = np.array([info.innovation for _, info in done])
             nis[[e for e, _ in done]] = [info.nis for _, info in done]
-    nees = nees_metric(motion.residual(truth, mean), cov)
+    with np.errstate(over="ignore", invalid="ignore"):
+        nees = nees_metric(motion.residual(truth, mean), cov)
+    require_finite(mean, k_rows, "the estimate's", scenario.state_names)
+    require_finite(cov, k_rows, "the estimate's covariance", pairs)
+    require_finite(nu, k_rows, "the innovation", mnames, allow_nan=True)
+    require_finite(nis[:, None], k_rows, "the", ["NIS"], allow_nan=True)
+    require_finite(nees[:, None], k_rows, "the", ["NEES"], allow_nan=True)
     return RunRecord(
         scenario=scenario,
         k=k_rows,

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from beliefsim.gaussian import noise_factor
 from beliefsim.scenarios.schema import Scenario
+from beliefsim.sim.finite import require_finite, step_failed
 from beliefsim.sim.streams import Streams, make_streams
 
 Array = NDArray[np.float64]
@@ -63,16 +64,24 @@ def simulate(scenario: Scenario, streams: Streams | None = None) -> Simulation:
     states = np.empty((K + 1, n))
     states[0] = x0
     x = x0
-    for k in range(1, K + 1):
-        x = motion.f(x, controls[k - 1], w[k - 1])
-        states[k] = x
+    steps = np.arange(K + 1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(1, K + 1):
+            try:
+                x = motion.f(x, controls[k - 1], w[k - 1])
+            except (ArithmeticError, ValueError) as err:
+                raise step_failed(k, "the truth's motion", err) from None
+            states[k] = x
+    require_finite(states, steps, "the true state", motion.state_names)
 
-    tracks = []
+    tracks: list[SensorTrack] = []
     for spec, model, rng in zip(
         scenario.sensors, scenario.truth_sensors(), streams.sensors, strict=True
     ):
         ks = schedule(K, spec.every)
         noise = rng.standard_normal((len(ks), model.m)) @ noise_factor(model.noise_cov).T
-        z = model.measure(states[ks], noise)
+        with np.errstate(over="ignore", invalid="ignore"):
+            z = model.measure(states[ks], noise)
+        require_finite(z, ks, f"sensor {len(tracks)}'s measurement", model.names)
         tracks.append(SensorTrack(steps=ks, z=z, noise=noise))
     return Simulation(controls=controls, states=states, process_noise=w, sensors=tuple(tracks))
