@@ -73,6 +73,7 @@ bench: $(VENV)/.installed-bench
 	$(BIN)/python bench/bench_filter_step.py
 	$(BIN)/python bench/bench_engine.py
 	SDL_VIDEODRIVER=dummy $(BIN)/python bench/bench_render.py
+	$(BIN)/python bench/readme_figures.py
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .mypy_cache .ruff_cache

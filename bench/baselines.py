@@ -127,6 +127,75 @@ def jax_vmap(sc: Scenario, x: np.ndarray, z: np.ndarray) -> tuple[float, np.ndar
     return _best(lambda: run_all(xj, zj).block_until_ready())
 
 
+def jax_vmap_shared_cov(
+    sc: Scenario, x: np.ndarray, z: np.ndarray
+) -> tuple[float, np.ndarray] | None:
+    """The like-for-like JAX baseline of beliefsim's q1 path: a linear filter's covariance
+    does not depend on the data, so P, the gains and P^-1 are computed once per pass (one
+    scan, not vmapped) and each run only propagates its mean and its NEES (vmapped).
+    (seconds per pass, each run's mean NEES over steps 1..K); None without JAX."""
+    try:
+        import jax
+        import jax.numpy as jnp
+    except ImportError:
+        return None
+    jax.config.update("jax_enable_x64", True)
+    if sc.motion.type != "linear":
+        raise ValueError("the shared covariance holds for linear models only")
+    K, every = sc.steps, sc.sensors[0].every
+    s = sc.filter_sensors()[0]
+    m_ = sc.filter_motion()
+    n = x.shape[1]
+    A = jnp.asarray(m_.A)  # type: ignore[attr-defined]
+    Bu = jnp.asarray(np.asarray(m_.B) @ np.asarray(sc.control))  # type: ignore[attr-defined]
+    Q = jnp.asarray(m_.Q_step)  # type: ignore[attr-defined]
+    C = jnp.asarray(s.C)  # type: ignore[attr-defined]
+    R = jnp.asarray(s.noise_cov)
+    m = C.shape[0]
+
+    def cov_step(P: Any, k: Any) -> Any:
+        P = A @ P @ A.T + Q
+
+        def update(P: Any) -> Any:
+            S = C @ P @ C.T + R
+            Kg = jnp.linalg.solve(S, C @ P).T
+            IKH = jnp.eye(n) - Kg @ C
+            return IKH @ P @ IKH.T + Kg @ R @ Kg.T, Kg
+
+        P, Kg = jax.lax.cond(k % every == 0, update, lambda P: (P, jnp.zeros((n, m))), P)
+        minors = [jnp.linalg.det(P[: i + 1, : i + 1]) for i in range(n)]
+        pivots = [minors[0]] + [minors[i] / minors[i - 1] for i in range(1, n)]
+        ok = jnp.all(jnp.array(pivots) > 1e-12 * jnp.max(jnp.diag(P)))
+        Pinv = jnp.where(ok, jnp.linalg.inv(jnp.where(ok, P, jnp.eye(n))), 0.0)
+        return P, (Kg, Pinv, ok)
+
+    def one_run(x_run: Any, z_run: Any, gains: Any, pinvs: Any, oks: Any) -> Any:
+        def step(carry: Any, k: Any) -> Any:
+            mu, acc = carry
+            mu = A @ mu + Bu
+            upd = k % every == 0
+            zk = z_run[jnp.maximum(k // every - 1, 0)]
+            mu = jnp.where(upd, mu + gains[k - 1] @ (zk - C @ mu), mu)
+            e = x_run[k] - mu
+            q = e @ pinvs[k - 1] @ e
+            return (mu, (acc[0] + q, acc[1] + oks[k - 1])), None
+
+        init = (jnp.asarray(sc.initial_state, dtype=jnp.float64), (0.0, 0))
+        (_, acc), _ = jax.lax.scan(step, init, jnp.arange(1, K + 1))
+        return acc[0] / acc[1]
+
+    def run_all(xj: Any, zj: Any) -> Any:
+        _, (gains, pinvs, oks) = jax.lax.scan(
+            cov_step, jnp.asarray(sc.initial_cov), jnp.arange(1, K + 1)
+        )
+        return jax.vmap(one_run, in_axes=(0, 0, None, None, None))(xj, zj, gains, pinvs, oks)
+
+    run_jit = jax.jit(run_all)
+    xj = jnp.asarray(np.ascontiguousarray(x.transpose(2, 0, 1)))
+    zj = jnp.asarray(np.ascontiguousarray(z.transpose(2, 0, 1)))
+    return _best(lambda: run_jit(xj, zj).block_until_ready())
+
+
 def simdkalman_q1(sc: Scenario, x: np.ndarray, z: np.ndarray) -> tuple[float, np.ndarray] | None:
     """(seconds per pass, each run's mean NEES) of simdkalman's filter over a q1 chunk."""
     try:

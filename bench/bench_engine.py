@@ -134,8 +134,10 @@ def floor_seconds(name: str, runs: int) -> float:
 
 def floor_compiled_seconds(name: str, runs: int) -> float | None:
     """The floor with the engine's compiled generator: each run's normals drawn from
-    its own seeded stream into a buffer (no layout) plus 2 sin/cos per step, on one
-    core, measured on a slice, scaled to `runs` and divided by the cores (ideal scaling)."""
+    its own seeded stream into a buffer (no layout) plus 2 sin/cos per step with the
+    kernels' own polynomial sin/cos (what q2b's kernel computes; libm's would cost more
+    and not be a floor), on one core, measured on a slice, scaled to `runs` and divided
+    by the cores (ideal scaling)."""
     try:
         import numba
     except ImportError:
@@ -151,11 +153,14 @@ def floor_compiled_seconds(name: str, runs: int) -> float | None:
     words = np.ascontiguousarray(generate_state_u64(pool(np.arange(sample, dtype=np.uint64), 0), 4))
     buf = np.empty(per_run)
 
-    @numba.njit(cache=False)
+    from beliefsim.engine._kernel import sincos
+
+    @numba.njit(cache=False, error_model="numpy")
     def trig(a):  # type: ignore[no-untyped-def]
         acc = 0.0
-        for i in range(a.shape[0]):
-            acc += math.sin(a[i]) + math.cos(a[i])
+        for i in range(a.shape[0]):  # the kernels' own sin/cos: the floor of the same work
+            s, c = sincos(a[i])
+            acc += s + c
         return acc
 
     ang = np.random.default_rng(1).uniform(-3, 3, 2 * K * sample)
@@ -329,8 +334,9 @@ def main() -> None:
         floor = floor_seconds(name, N)
         floor_c = floor_compiled_seconds(name, N)
         if floor_c is not None:
-            print(f"{name}: floor with the compiled generator {floor_c:6.2f} s "
-                  f"(numpy's bulk normals, one core: {floor:6.2f} s)")  # fmt: skip
+            print(f"{name}: floor with the compiled generator and sin/cos {floor_c:6.2f} s "
+                  f"(numpy reference: bulk normals and libm sin/cos, one core: "
+                  f"{floor:6.2f} s)")  # fmt: skip
             floor = floor_c
         per_script = filterpy_script(name, args.script_runs)
         for engine in ("numpy", "auto"):
@@ -343,8 +349,9 @@ def main() -> None:
             print(
                 f"{name} [{res.engine}]: mc {whole:6.2f} s (2 workers {whole2:6.2f} s) | floor "
                 f"{floor:6.2f} s -> {whole / floor:4.2f}x floor (2 workers {whole2 / floor:4.2f}x)"
-                f" | filterpy script {per_script * 1e3:6.2f} ms/run -> "
-                f"{per_script * N / whole:7.1f}x faster (2 workers {per_script * N / whole2:7.1f}x)"
+                f" | filterpy script {per_script * 1e3:6.2f} ms/run (timed on "
+                f"{args.script_runs} runs, scaled to {N}) -> {per_script * N / whole:7.1f}x faster "
+                f"(2 workers {per_script * N / whole2:7.1f}x)"
             )
     rss = peak_rss_mib("q2b", N)
     print(f"q2b: peak memory of `beliefsim mc q2b --runs {N}`: {rss:.0f} MiB (target < 1024)")
@@ -362,9 +369,22 @@ def other_tools(best: dict[str, float], chunk: int) -> None:
         seeds = np.arange(chunk, dtype=np.uint64)
         truth = simulate_chunk(sc, draw_chunk(sc, seeds))
         ours = filter_chunk(sc, truth, seeds).run_mean_nees
-        others = [("JAX vmap (jit, float64)", baselines.jax_vmap(sc, truth.x, truth.z[0]))]
-        if name == "q1":
-            others.append(("simdkalman", baselines.simdkalman_q1(sc, truth.x, truth.z[0])))
+        others = [
+            (
+                "JAX vmap (jit, float64), covariance per run",
+                baselines.jax_vmap(sc, truth.x, truth.z[0]),
+            )
+        ]
+        if name == "q1":  # like for like: beliefsim's q1 path computes P once for all runs
+            others.append(
+                (
+                    "JAX vmap (jit, float64), covariance shared as beliefsim's q1 path",
+                    baselines.jax_vmap_shared_cov(sc, truth.x, truth.z[0]),
+                )
+            )
+            others.append(
+                ("simdkalman, covariance per run", baselines.simdkalman_q1(sc, truth.x, truth.z[0]))
+            )
         for label, got in others:
             if got is None:
                 print(f"{name}: {label}: not installed (pip install 'beliefsim[bench]')")

@@ -238,8 +238,16 @@ def test_the_kernels_sincos_and_wrap_match_libm() -> None:
     x = np.concatenate([x, [0.0, -0.0, math.pi, -math.pi, math.pi / 2, 3 * math.pi / 4, 1e-300]])
     s, c, w, wv = (np.empty_like(x) for _ in range(4))
     apply(x, s, c, w, wv)
-    assert np.max(np.abs(s - np.sin(x))) <= 2.3e-16  # about an ulp of 1
-    assert np.max(np.abs(c - np.cos(x))) <= 2.3e-16
+    assert np.max(np.abs(s - np.sin(x))) <= 1.12e-16  # half an ulp of 1, everywhere
+    assert np.max(np.abs(c - np.cos(x))) <= 1.12e-16
+    # in ulps of the result: 2, away from the non-zero zeros; near them, not bounded
+    for got, ref, zero in ((s, np.sin(x), 0.0), (c, np.cos(x), math.pi / 2)):
+        k = np.round((x - zero) / math.pi)
+        far = (np.abs(x - zero - k * math.pi) > 1e-4) | ((k == 0) & (zero == 0.0))
+        ulps = np.abs(got - ref) / np.spacing(np.abs(ref))
+        assert ulps[far].max() <= 2.0
+    at_pi = np.flatnonzero(x == math.pi)[0]
+    assert abs(s[at_pi] - math.sin(math.pi)) / np.spacing(math.sin(math.pi)) > 1e5  # stated
     np.testing.assert_allclose(w, wrap(x), rtol=0, atol=1e-15)
     assert np.all((w >= -math.pi) & (w < math.pi))
     np.testing.assert_array_equal(wv, w)  # the same selects where |x| < 3 pi

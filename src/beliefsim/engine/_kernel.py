@@ -552,7 +552,11 @@ def kernel_lti_lanes(  # type: ignore[no-untyped-def]
 # sin and cos on |x| <= 2 pi in straight-line arithmetic the compiler can vectorise
 # (numba here has no vector libm): Cody-Waite reduction by pi/2 (fdlibm's split),
 # Taylor polynomials to degree 17 / 16 on [-pi/4, pi/4] (truncation < 5e-17), the
-# quadrant chosen by arithmetic selects. A test holds it to math.sin/cos (2 ulp).
+# quadrant chosen by arithmetic selects. Measured against libm (a test holds it): within
+# 1.2e-16 absolute (half an ulp of 1) on |x| <= 2 pi, and within 2 ulp of the result
+# except within 1e-4 of the non-zero zeros (sin at +-pi, +-2 pi; cos at +-pi/2, +-3 pi/2),
+# where the two-constant reduction leaves the tiny result many ulps off (at x = pi:
+# 1.1e-16 for libm's 1.2e-16, some 286,000 ulp).
 _TWO_OVER_PI = 0.6366197723675814
 _PIO2_1 = 1.57079632673412561417e00
 _PIO2_1T = 6.07710050650619224932e-11

@@ -1,0 +1,129 @@
+"""Every number of the README's findings, recomputed by the command the README names.
+
+The README may say no more than was measured: each figure below is computed
+here (seeded, so exact) and must appear in the README as written (whitespace
+folded). A figure that takes minutes (the UKF and PF batches, costs per step)
+comes from `make bench` (bench/readme_figures.py) instead and says so there.
+Monte Carlo batches use the numpy engine; the compiled one agrees to 1e-10.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from beliefsim.analysis.montecarlo import MonteCarloResult, monte_carlo
+from beliefsim.analysis.updates import effect_statistics, update_effects
+from beliefsim.compare import run_filters, scenario_for
+from beliefsim.record.summary import summarize
+from beliefsim.scenarios import load
+from beliefsim.sim import run
+
+README = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text("utf-8").split())
+
+
+def says(phrase: str) -> None:
+    assert phrase in README, f"the README should say (as measured now):\n{phrase}"
+
+
+@cache
+def mc(name: str, runs: int, *overrides: str) -> MonteCarloResult:
+    """`beliefsim mc NAME --runs RUNS --seed 0 [--set ...]`."""
+    return monte_carlo(load(name, list(overrides)), runs, 0, engine="numpy")
+
+
+def test_what_a_run_of_each_preset_shows() -> None:
+    """`make demo`: `beliefsim run NAME --seed 7`."""
+    s = {n: summarize(run(load(n, seed=7))) for n in ("q1", "q2a", "q2b")}
+    says(
+        f"Position RMSE {s['q1']['rmse_position_m']:.2f} m, mean NEES "
+        f"{s['q1']['mean_nees']:.2f} for n = 2."
+    )
+    says(
+        f"Position RMSE {s['q2a']['rmse_position_m']:.2f} m, heading RMSE "
+        f"{s['q2a']['rmse_heading_rad']:.3f} rad."
+    )
+    says(
+        f"Position RMSE {s['q2b']['rmse_position_m']:.1f} m, heading RMSE "
+        f"{s['q2b']['rmse_heading_rad']:.2f} rad"
+    )
+
+
+def test_what_a_measurement_does_table() -> None:
+    """`beliefsim report out/NAME` of the seed-7 records: statistics over the updates."""
+    for name, label in (("q1", "q1 (KF)"), ("q2a", "q2a (EKF)"), ("q2b", "q2b (EKF)")):
+        effects = update_effects(run(load(name, seed=7)))
+        st = effect_statistics(effects)
+        tb, ta = st["trace before"]["mean"], st["trace after"]["mean"]
+        tr, ar = st["trace reduction (%)"]["mean"], st["area reduction (%)"]
+        row = (
+            f"| {label} | {len(effects)} | {tb:.3g} -> {ta:.3g} (-{tr:.1f}%) | "
+            f"{ar['mean']:.1f}% ({ar['min']:.1f} to {ar['max']:.1f}%) | "
+            f"{st['mean moved (m)']['mean']:.2f} m"
+        )
+        if name != "q2b":  # the way toward a position fix; q2b's sensor gives none
+            row += f", {100 * st['fraction of the way to the measurement']['mean']:.0f}% of the way"
+        says(row + " |")
+
+
+@pytest.mark.parametrize(
+    ("name", "label", "words"),
+    [
+        ("q1", "q1 (KF)", "consistent"),
+        ("q2a", "q2a (EKF)", "overconfident by 1%"),
+        ("q2b", "q2b (EKF)", "**overconfident** in the state, calibrated in the innovations"),
+    ],
+)
+def test_consistency_table(name: str, label: str, words: str) -> None:
+    """`beliefsim mc NAME --runs 1000 --seed 0`."""
+    r = mc(name, 1000)
+    v, s = r.verdict, r.summary()
+    lo, hi = v["ci95"]
+    n = len(r.scenario.state_names)
+    says(
+        f"| {label} | {v['value']:.3f} ({lo:.3f} to {hi:.3f}) ({n}) | {s['mean_anis']:.3f} | "
+        f"{words}"
+    )
+    assert v["verdict"] in words
+
+
+def test_q2b_anees_along_the_loop() -> None:
+    r = mc("q2b", 1000)
+    a, s = r.arrays, r.summary()
+    t = a["t"]
+    first = float(np.nanmean(a["anees"][(t > 0) & (t <= 60)]))
+    says(f"from about {first:.1f} in the first minute to {a['anees'][-1]:.1f} at the end")
+    says(f"only {100 * s['fraction_steps_anees_inside_band']:.0f}% of the steps")
+    says(f"while {100 * s['fraction_updates_anis_inside_band']:.0f}% of the updates")
+
+
+def test_the_ekf_row_of_which_filter_is_consistent_on_q2b() -> None:
+    """`beliefsim mc q2b --runs 200 --seed 0` (the UKF and PF rows: `make bench`)."""
+    r = mc("q2b", 200)
+    v, s = r.verdict, r.summary()
+    lo, hi = v["ci95"]
+    inside = 100 * s["fraction_steps_anees_inside_band"]
+    says(f"| EKF | {v['value']:.2f} ({lo:.2f} to {hi:.2f}) | {inside:.0f}% | {v['verdict']} |")
+
+
+def test_mistuning_is_detected() -> None:
+    """`beliefsim mc q1 --runs 2048 --set filter.process_noise_scale=S`."""
+    over = mc("q1", 2048, "filter.process_noise_scale=0.1").verdict
+    under = mc("q1", 2048, "filter.process_noise_scale=10").verdict
+    assert over["verdict"] == "overconfident" and under["verdict"] == "pessimistic"
+    says(f"Q scaled by 0.1 gives a time-averaged NEES of {over['value']:.1f} on q1")
+    says(f"Q scaled by 10 gives {under['value']:.2f}")
+
+
+def test_filters_side_by_side_table() -> None:
+    """`beliefsim compare q2b --filters ekf,ukf,pf --seed 3 --set filter.particles=2000`."""
+    scs = [scenario_for("q2b", ["filter.particles=2000"], 3, f) for f in ("ekf", "ukf", "pf")]
+    for name, rec, _ in run_filters(scs):
+        s = summarize(rec)
+        says(
+            f"| {name} | {s['rmse_position_m']:.3f} | {s['rmse_heading_rad']:.4f} | "
+            f"{s['mean_nees']:.2f} | {s['mean_nis']:.2f} |"
+        )
