@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 OUT    ?= out
 
-.PHONY: demo test lint typecheck unit bench clean xvfb
+.PHONY: demo test lint typecheck layers unit bench clean xvfb
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -53,6 +53,10 @@ lint: $(VENV)/.installed-dev
 typecheck: $(VENV)/.installed-dev
 	$(BIN)/mypy
 
+# The floors (docs/ARCHITECTURE.md), as import-linter's layers contract in pyproject.toml.
+layers: $(VENV)/.installed-dev
+	$(BIN)/lint-imports
+
 unit: $(VENV)/.installed-dev
 	SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
@@ -67,7 +71,7 @@ xvfb:
 	      || echo "warning: could not install xvfb: the window test will be skipped"; \
 	  else echo "warning: Xvfb not found and not root: the window test will be skipped"; fi; }
 
-test: lint typecheck xvfb unit
+test: lint typecheck layers xvfb unit
 
 bench: $(VENV)/.installed-bench
 	$(BIN)/python bench/bench_filter_step.py

@@ -4,8 +4,10 @@ Every figure is a ratio against a baseline measured in this same run:
 
 1. Filtering throughput (truth and measurements given, filter steps per second):
    one chunk's truth is simulated once and filtered repeatedly (`filter_chunk`).
-2. The floor: drawing the same number of normals in bulk from one generator, plus
-   the sin/cos of two angles per step (truth and filter), for N runs.
+2. A reference cost (not a floor): drawing the same number of normals into memory,
+   plus the sin/cos of two angles per step (truth and filter), for N runs. The
+   compiled kernels draw their normals in registers and never write them, so a
+   whole `mc` can beat it (q2b does).
 3. The whole Monte Carlo (`monte_carlo`: draws from every run's own streams,
    simulation, filtering, statistics) against a plain script doing the same work
    the way a filterpy user would (numpy simulation step by step, filterpy's
@@ -30,8 +32,8 @@ from typing import Any
 import numpy as np
 
 import baselines
-from beliefsim.analysis.montecarlo import monte_carlo
 from beliefsim.engine.batch import draw_chunk, filter_chunk, simulate_chunk
+from beliefsim.engine.driver import monte_carlo
 from beliefsim.scenarios import load
 from beliefsim.scenarios.schema import Scenario
 from beliefsim.sim.truth import schedule
@@ -106,7 +108,7 @@ def normals_per_run(sc: Scenario) -> int:
     )
 
 
-def floor_seconds(name: str, runs: int) -> float:
+def reference_seconds(name: str, runs: int) -> float:
     """Bulk normals for `runs` runs plus 2 sin/cos per step with numpy on one core,
     measured on a slice and scaled: into buffers already touched (a fresh 100 MB array
     costs more in page faults than the drawing), the trig 4096 angles at a time."""
@@ -132,11 +134,11 @@ def floor_seconds(name: str, runs: int) -> float:
     return ((t1 - t0) + trig) * runs / sample
 
 
-def floor_compiled_seconds(name: str, runs: int) -> float | None:
-    """The floor with the engine's compiled generator: each run's normals drawn from
+def reference_compiled_seconds(name: str, runs: int) -> float | None:
+    """The reference with the engine's compiled generator: each run's normals drawn from
     its own seeded stream into a buffer (no layout) plus 2 sin/cos per step with the
     kernels' own polynomial sin/cos (what q2b's kernel computes; libm's would cost more
-    and not be a floor), on one core, measured on a slice, scaled to `runs` and divided
+    and not be a fair reference), on one core, measured on a slice, scaled to `runs` and divided
     by the cores (ideal scaling)."""
     try:
         import numba
@@ -158,7 +160,7 @@ def floor_compiled_seconds(name: str, runs: int) -> float | None:
     @numba.njit(cache=False, error_model="numpy")
     def trig(a):  # type: ignore[no-untyped-def]
         acc = 0.0
-        for i in range(a.shape[0]):  # the kernels' own sin/cos: the floor of the same work
+        for i in range(a.shape[0]):  # the kernels' own sin/cos: the same work
             s, c = sincos(a[i])
             acc += s + c
         return acc
@@ -331,10 +333,11 @@ def main() -> None:
                       f"{own / 1e6:8.1f} M steps/s")  # fmt: skip
     for name in ("q1", "q2b"):
         sc = load(name)
-        floor = floor_seconds(name, N)
-        floor_c = floor_compiled_seconds(name, N)
+        floor = reference_seconds(name, N)
+        floor_c = reference_compiled_seconds(name, N)
         if floor_c is not None:
-            print(f"{name}: floor with the compiled generator and sin/cos {floor_c:6.2f} s "
+            print(f"{name}: reference (normals drawn to memory by the compiled generator, "
+                  f"the kernels' sin/cos, ideal {os.cpu_count()} cores) {floor_c:6.2f} s "
                   f"(numpy reference: bulk normals and libm sin/cos, one core: "
                   f"{floor:6.2f} s)")  # fmt: skip
             floor = floor_c
@@ -347,8 +350,8 @@ def main() -> None:
             monte_carlo(sc, N, 0, chunk=args.chunk, workers=2, engine=engine)
             whole2 = time.perf_counter() - t0
             print(
-                f"{name} [{res.engine}]: mc {whole:6.2f} s (2 workers {whole2:6.2f} s) | floor "
-                f"{floor:6.2f} s -> {whole / floor:4.2f}x floor (2 workers {whole2 / floor:4.2f}x)"
+                f"{name} [{res.engine}]: mc {whole:6.2f} s (2 workers {whole2:6.2f} s) | reference "
+                f"{floor:6.2f} s -> {whole / floor:4.2f}x it (2 workers {whole2 / floor:4.2f}x)"
                 f" | filterpy script {per_script * 1e3:6.2f} ms/run (timed on "
                 f"{args.script_runs} runs, scaled to {N}) -> {per_script * N / whole:7.1f}x faster "
                 f"(2 workers {per_script * N / whole2:7.1f}x)"

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import time
 
-from beliefsim.analysis.montecarlo import monte_carlo
 from beliefsim.compare import run_filters, scenario_for
+from beliefsim.engine.driver import monte_carlo
 from beliefsim.scenarios import load
 
 

@@ -24,7 +24,7 @@ from functools import cache
 import numpy as np
 import pytest
 
-from beliefsim.analysis.metrics import chi2_band
+from beliefsim.metrics import chi2_band
 from beliefsim.scenarios import load
 from beliefsim.sim import run
 

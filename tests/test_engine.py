@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from beliefsim.engine import entries as en
+from beliefsim import entries as en
 from beliefsim.engine.batch import run_chunk
 from beliefsim.scenarios import load
 from beliefsim.sim import run

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from beliefsim.analysis.metrics import chi2_band, ellipse_scale, nees, nis, rmse
+from beliefsim.metrics import chi2_band, ellipse_scale, nees, nis, rmse
 
 
 def test_nees_by_hand() -> None:

@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from beliefsim.analysis.montecarlo import MonteCarloError, monte_carlo, run_seeds
+from beliefsim.engine.driver import monte_carlo, run_seeds
+from beliefsim.errors import MonteCarloError
 from beliefsim.record.mc import load_mc
 from beliefsim.record.npz import npz_bytes
 from beliefsim.record.summary import summarize

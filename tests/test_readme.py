@@ -15,9 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from beliefsim.analysis.montecarlo import MonteCarloResult, monte_carlo
 from beliefsim.analysis.updates import effect_statistics, update_effects
 from beliefsim.compare import run_filters, scenario_for
+from beliefsim.engine.driver import monte_carlo
+from beliefsim.record.mc import MonteCarloResult
 from beliefsim.record.summary import summarize
 from beliefsim.scenarios import load
 from beliefsim.sim import run

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from beliefsim.analysis.geometry import ellipse_axes, ellipse_points
 from beliefsim.record.reader import load_run
-from beliefsim.viz.geometry import ellipse_axes, ellipse_points
 from beliefsim.viz.scene import LAYERS, SERIES, TRUTH, Scene, View, ViewState
 
 
@@ -203,7 +203,7 @@ def test_the_robot_is_visible_in_every_frame_of_the_q2b_gif(cli, q2b_full: Path,
 
 
 def test_drive_lists_its_own_keys_and_its_status_stays_in_the_hud(q2b: Path) -> None:
-    from beliefsim.viz.drive import DRIVE_KEYS
+    from beliefsim.drive import DRIVE_KEYS
 
     rec = load_run(q2b)
     sc = Scene([("live", rec)], size=(800, 600), keys_help=DRIVE_KEYS, status_line=True)

@@ -17,7 +17,7 @@ from beliefsim._version import __version__
 from beliefsim.errors import BeliefsimError
 
 if TYPE_CHECKING:
-    from beliefsim.analysis.montecarlo import MonteCarloResult
+    from beliefsim.record.mc import MonteCarloResult
     from beliefsim.scenarios import Scenario
 
 EXAMPLES_RUN = """\
@@ -384,9 +384,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _cmd_drive(args: argparse.Namespace) -> int:
     import os
 
+    from beliefsim.drive import drive
     from beliefsim.record.writer import check_writable, write_run
     from beliefsim.scenarios import load
-    from beliefsim.viz.drive import drive
     from beliefsim.viz.scene import require_pygame
 
     scenario = load(args.scenario, _overrides(args), seed=args.seed)
@@ -437,7 +437,7 @@ def _cmd_mc(args: argparse.Namespace) -> int:
     from beliefsim.scenarios import load
 
     if args.runs <= 0:
-        from beliefsim.analysis.montecarlo import MonteCarloError
+        from beliefsim.errors import MonteCarloError
 
         raise MonteCarloError(f"--runs: expected a positive integer, got {args.runs}")
     overrides = list(args.overrides)
@@ -471,7 +471,7 @@ def _cmd_mc(args: argparse.Namespace) -> int:
         table = {"scenario": base.name, "seed": base.seed, "runs": args.runs}
         write_comparison(root, {**table, "filters": dict(rows)}, lines)
         for name, result in zip(names, results, strict=True):
-            _mc_said(result, write_mc(result, root / name))
+            _mc_said(result, write_mc(result, root / name, _mc_figures(result)))
         print("\n".join(lines[2:]))
         return 0
     from beliefsim.record.mc import write_mc
@@ -481,12 +481,12 @@ def _cmd_mc(args: argparse.Namespace) -> int:
     out = args.out or f"out/mc-{scenario.name}"
     check_dir(Path(out), MONTE_CARLO)
     result = _mc_batch(scenario, args)
-    _mc_said(result, write_mc(result, out))
+    _mc_said(result, write_mc(result, out, _mc_figures(result)))
     return 0
 
 
 def _mc_batch(scenario: Scenario, args: argparse.Namespace) -> MonteCarloResult:
-    from beliefsim.analysis.montecarlo import DEFAULT_CHUNK, monte_carlo
+    from beliefsim.engine.driver import DEFAULT_CHUNK, monte_carlo
     from beliefsim.progress import Progress
 
     label = f"mc {scenario.name} {scenario.filter.type}"
@@ -503,6 +503,12 @@ def _mc_batch(scenario: Scenario, args: argparse.Namespace) -> MonteCarloResult:
             engine=args.engine,
         )
     return result
+
+
+def _mc_figures(result: MonteCarloResult) -> dict[str, bytes]:
+    from beliefsim.viz.mc_figures import mc_figures
+
+    return mc_figures(result.scenario, result.arrays, result.verdict)
 
 
 def _mc_said(result: MonteCarloResult, path: Path) -> None:

@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +30,7 @@ from beliefsim.record.summary import summarize
 from beliefsim.record.writer import write_run
 from beliefsim.scenarios import load
 from beliefsim.scenarios.schema import Scenario
-from beliefsim.sim.runner import run_filter
+from beliefsim.sim.runner import run_filter, smoothed
 from beliefsim.sim.streams import make_streams
 from beliefsim.sim.truth import simulate
 
@@ -53,9 +52,7 @@ def run_filters(scenarios: Sequence[Scenario]) -> list[tuple[str, RunRecord, flo
             best = min(best, time.perf_counter() - t0)
         assert record is not None
         if sc.filter.smooth:
-            from beliefsim.filters.smoother import rts
-
-            record = replace(record, smoothed=rts(record))
+            record = smoothed(record)
         out.append((name, record, best / sc.steps))
     return out
 

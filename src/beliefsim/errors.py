@@ -64,5 +64,9 @@ class NumericalError(BeliefsimError):
     unstable model): stopped with the step and the quantity, nothing written."""
 
 
+class MonteCarloError(BeliefsimError):
+    """Bad Monte Carlo arguments (runs, chunk, workers)."""
+
+
 class RecordError(BeliefsimError):
     """A run record on disk is missing, malformed or cannot be written."""

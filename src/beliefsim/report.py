@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from beliefsim._version import __version__
-from beliefsim.analysis.metrics import chi2_band
 from beliefsim.errors import RecordError
+from beliefsim.metrics import chi2_band
 from beliefsim.record.model import PREDICT, RunRecord
 from beliefsim.record.outputs import MARK_TEXT, check_file, write_into
 from beliefsim.scenarios.schema import Scenario
@@ -156,7 +156,7 @@ def _state_verdict(rec: RunRecord, path: Path, runs: int, quiet: bool) -> tuple[
     cannot say whether the filter's P matches its errors; ``runs`` runs of the same
     scenario (the record's seed as the batch seed, the numpy engine) can.
     """
-    from beliefsim.analysis.montecarlo import monte_carlo
+    from beliefsim.engine.driver import monte_carlo
     from beliefsim.progress import Progress
 
     sc = rec.scenario

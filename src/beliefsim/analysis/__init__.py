@@ -1,5 +1,5 @@
 """Analysis of run records: metrics (NEES, NIS, RMSE) and consistency bounds."""
 
-from beliefsim.analysis.metrics import chi2_band, ellipse_scale, nees, nis, rmse
+from beliefsim.metrics import chi2_band, ellipse_scale, nees, nis, rmse
 
 __all__ = ["chi2_band", "ellipse_scale", "nees", "nis", "rmse"]

@@ -19,10 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from beliefsim.analysis.metrics import ellipse_scale
+from beliefsim.analysis.geometry import measurement_points
 from beliefsim.gaussian import ellipse_area
+from beliefsim.metrics import ellipse_scale
 from beliefsim.record.model import RunRecord
-from beliefsim.viz.geometry import measurement_points
 
 Array = NDArray[np.float64]
 

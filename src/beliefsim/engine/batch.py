@@ -3,7 +3,7 @@
 For a chunk of per-run seeds: every run's noise is drawn from its own streams
 exactly as ``beliefsim run --seed`` draws it (``sim.streams``; blocks in time
 order), then truth, sensors and filter of all runs advance together, time-major,
-with matrices held one array per entry (``engine.entries``). Nothing per step is
+with matrices held one array per entry (``beliefsim.entries``). Nothing per step is
 kept for every run unless asked: the chunk returns per-step sums over fixed
 blocks of runs (so the totals do not depend on the chunking) and per-run
 statistics (mean NEES, mean NIS, RMSE, skipped updates).
@@ -25,12 +25,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from beliefsim.analysis.metrics import PIVOT_RTOL
+from beliefsim import entries as en
 from beliefsim.angles import wrap
-from beliefsim.engine import entries as en
 from beliefsim.engine.seeding import StreamFactory, pcg64_states
 from beliefsim.errors import ModelError
 from beliefsim.gaussian import noise_factor
+from beliefsim.metrics import PIVOT_RTOL
 from beliefsim.models.base import MeasurementModel
 from beliefsim.scenarios.schema import Scenario
 from beliefsim.sim.truth import schedule

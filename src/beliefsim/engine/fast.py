@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from beliefsim.analysis.metrics import PIVOT_RTOL
 from beliefsim.engine.batch import BLOCK, ChunkStats, Draws, Workspace
 from beliefsim.gaussian import noise_factor
+from beliefsim.metrics import PIVOT_RTOL
 from beliefsim.scenarios.schema import Scenario
 from beliefsim.sim.truth import schedule
 
@@ -74,7 +74,7 @@ def lti_sequence(scenario: Scenario) -> tuple[Array, Array, Array, Array, NDArra
     Per update u: the gain K_u (U, n, m) and S_u^-1 (U, m, m); per step end k: P_k^-1
     (K+1, n, n) and whether NEES is defined there (the pivot rule of the metrics).
     """
-    from beliefsim.engine import entries as en
+    from beliefsim import entries as en
 
     sc = scenario
     m_ = sc.filter_motion()

@@ -1,4 +1,4 @@
-"""Rauch-Tung-Striebel smoothing of a run record (KF, EKF; the unscented RTS for the UKF).
+"""Rauch-Tung-Striebel smoothing on arrays (KF, EKF; the unscented RTS for the UKF).
 
 Over the beliefs at the end of each step, k = K-1 down to 0:
 
@@ -15,12 +15,14 @@ covariance go in smoothed.csv beside steps.csv (steps.csv stays the SPEC's).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from beliefsim.errors import ModelError
 from beliefsim.filters.base import Array
 from beliefsim.gaussian import noise_factor, psd_sqrt
-from beliefsim.record.model import PREDICT, RunRecord
+from beliefsim.models.base import MotionModel
 
 SMOOTHABLE = ("kf", "ekf", "ukf")
 
@@ -31,7 +33,7 @@ def _cross_linear(motion, m: Array, P: Array, u: Array) -> Array:  # type: ignor
     return out
 
 
-def _cross_unscented(motion, m: Array, P: Array, u: Array, params: dict[str, float]) -> Array:  # type: ignore[no-untyped-def]
+def _cross_unscented(motion, m: Array, P: Array, u: Array, params: Mapping[str, float]) -> Array:  # type: ignore[no-untyped-def]
     from beliefsim.filters.ukf import sigma_points, sigma_weights
 
     n, nw = motion.n, motion.nw
@@ -50,27 +52,36 @@ def _cross_unscented(motion, m: Array, P: Array, u: Array, params: dict[str, flo
     return out
 
 
-def rts(record: RunRecord) -> tuple[Array, Array]:
-    """Smoothed means (K + 1, n) and covariances (K + 1, n, n) at the end of each step."""
-    sc = record.scenario
-    kind = sc.filter.type
+def rts(
+    kind: str,
+    motion: MotionModel,
+    params: Mapping[str, float],
+    post: tuple[Array, Array],
+    prior: tuple[Array, Array],
+    controls: Array,
+) -> tuple[Array, Array]:
+    """Smoothed means (K + 1, n) and covariances (K + 1, n, n) at the end of each step.
+
+    ``post``: the filter's belief at the end of each step k = 0..K, means (K + 1, n)
+    and covariances (K + 1, n, n); ``prior``: its prediction of each step k = 1..K,
+    (K, n) and (K, n, n); ``controls`` (K, p) the inputs of those predictions;
+    ``kind`` the filter (kf, ekf, ukf) and ``params`` its options (the UKF's spread).
+    """
     if kind not in SMOOTHABLE:
         raise ModelError(
             f"--smooth: expected filter.type one of {', '.join(SMOOTHABLE)}, got {kind!r}"
         )
-    motion = sc.filter_motion()
-    ends = record.step_end()
-    pred = np.flatnonzero(record.event == PREDICT)  # the prior of step k is pred[k - 1]
-    K = len(ends) - 1
-    ms = np.empty((K + 1, len(sc.state_names)))
-    Ps = np.empty((K + 1, ms.shape[1], ms.shape[1]))
-    ms[K] = record.mean[ends[K]]
-    Ps[K] = record.cov[ends[K]]
-    params = sc.filter_params
+    means, covs = post
+    prior_means, prior_covs = prior
+    K = len(means) - 1
+    ms = np.empty_like(means)
+    Ps = np.empty_like(covs)
+    ms[K] = means[K]
+    Ps[K] = covs[K]
     for k in range(K - 1, -1, -1):
-        m, P = record.mean[ends[k]], record.cov[ends[k]]
-        mp, Pp = record.mean[pred[k]], record.cov[pred[k]]
-        u = record.u[pred[k]]
+        m, P = means[k], covs[k]
+        mp, Pp = prior_means[k], prior_covs[k]
+        u = controls[k]
         D = (
             _cross_unscented(motion, m, P, u, params)
             if kind == "ukf"

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from beliefsim.engine import entries as en
+    from beliefsim import entries as en
 
 Array = NDArray[np.float64]
 
@@ -64,7 +64,7 @@ class MotionModel(Protocol):
         ...
 
     def f_entries(self, x: en.Vec, u: tuple[float, float], w: en.Vec | None) -> en.Vec:
-        """f for a batch of runs, one array (or float) per component (engine.entries)."""
+        """f for a batch of runs, one array (or float) per component (beliefsim.entries)."""
         ...
 
     def moments_entries(
@@ -106,7 +106,7 @@ class MeasurementModel(Protocol):
         ...
 
     def h_entries(self, x: en.Vec) -> en.Vec:
-        """h for a batch of runs, one array (or float) per component (engine.entries)."""
+        """h for a batch of runs, one array (or float) per component (beliefsim.entries)."""
         ...
 
     def H_entries(self, x: en.Vec) -> en.Mat:

@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from beliefsim import entries as en
 from beliefsim.angles import wrap
-from beliefsim.engine import entries as en
 from beliefsim.errors import ModelError
 
 Array = NDArray[np.float64]
@@ -104,7 +104,7 @@ class LinearMotion:
     def residual(self, a: Array, b: Array) -> Array:
         return a - b
 
-    # ---- batches, one array per entry (beliefsim.engine.entries)
+    # ---- batches, one array per entry (beliefsim.entries)
 
     def f_entries(self, x: en.Vec, u: tuple[float, float], w: en.Vec | None) -> en.Vec:
         """f for a batch: x (n entries), u the same in every run, w (n entries) or None."""
@@ -251,7 +251,7 @@ class DiffDrive:
         d[..., 2] = wrap(d[..., 2])
         return d
 
-    # ---- batches, one array per entry (beliefsim.engine.entries)
+    # ---- batches, one array per entry (beliefsim.entries)
 
     def f_entries(self, x: en.Vec, u: tuple[float, float], w: en.Vec | None) -> en.Vec:
         """f for a batch: x (3 entries), u the same in every run, w (2 entries) or None."""

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from beliefsim import entries as en
 from beliefsim.angles import wrap
-from beliefsim.engine import entries as en
 from beliefsim.errors import ModelError
 
 Array = NDArray[np.float64]
@@ -77,7 +77,7 @@ class LinearSensor:
     def singularity(self, x: Array) -> str | None:
         return None
 
-    # ---- batches, one array per entry (beliefsim.engine.entries)
+    # ---- batches, one array per entry (beliefsim.entries)
 
     def h_entries(self, x: en.Vec) -> en.Vec:
         return en.matvec(en.const_mat(self.C), x)
@@ -162,7 +162,7 @@ class RangeBearing:
             )
         return None
 
-    # ---- batches, one array per entry (beliefsim.engine.entries)
+    # ---- batches, one array per entry (beliefsim.entries)
 
     def h_entries(self, x: en.Vec) -> en.Vec:
         mx, my = self.landmark.tolist()

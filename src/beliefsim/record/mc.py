@@ -12,35 +12,86 @@ from __future__ import annotations
 
 import json
 import zipfile
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
-from beliefsim.analysis.montecarlo import MonteCarloResult
+from beliefsim._version import __version__
 from beliefsim.errors import RecordError
+from beliefsim.metrics import finite_or_none, fraction_inside
 from beliefsim.record.npz import npz_bytes
 from beliefsim.record.outputs import MONTE_CARLO, write_dir
 from beliefsim.scenarios import dumps
+from beliefsim.scenarios.schema import Scenario
+
+Array = NDArray[np.float64]
 
 MC_FILES = ("scenario.toml", "summary.json", "results.npz")  # and the figures (record/outputs)
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarloResult:
+    """The statistics of N runs of one scenario; ``arrays`` are what results.npz holds."""
+
+    scenario: Scenario
+    seed: int
+    runs: int
+    arrays: dict[str, Array]
+    verdict: dict[str, Any]
+    engine: str = "numpy"
+
+    def summary(self) -> dict[str, Any]:
+        """The summary.json document."""
+        a = self.arrays
+        sc = self.scenario
+        nees_inside = fraction_inside(a["anees"], a["anees_lo"], a["anees_hi"])
+        nis_inside = fraction_inside(a["anis"], a["anis_lo"], a["anis_hi"])
+        return {
+            "kind": "monte_carlo",
+            "scenario": sc.name,
+            "seed": self.seed,
+            "runs": self.runs,
+            "filter": sc.filter.type,
+            "engine": self.engine,
+            "steps": sc.steps,
+            "updates": len(a["update_k"]),
+            "nees_dof": len(sc.state_names),
+            "nis_dof": int(a["nis_dof"][0]) if len(a["nis_dof"]) else None,
+            "mean_anees": finite_or_none(np.nanmean(a["anees"][1:])),
+            "mean_anis": finite_or_none(np.nanmean(a["anis"])) if len(a["anis"]) else None,
+            "rmse_position_m": finite_or_none(np.sqrt(np.mean(a["rmse_position"][1:] ** 2))),
+            "rmse_heading_rad": finite_or_none(np.sqrt(np.mean(a["rmse_heading"][1:] ** 2)))
+            if "theta" in sc.state_names
+            else None,
+            "fraction_steps_anees_inside_band": nees_inside,
+            "fraction_updates_anis_inside_band": nis_inside,
+            "skipped_updates": int(a["run_skipped"].sum()),
+            "verdict": self.verdict,
+            "arrays": sorted(a),
+            "version": __version__,
+        }
+
 
 #: Per-run arrays --keep-runs adds beyond the statistics (the engine's trace is for tests).
 KEEP = ("kept_nees", "kept_nis")
 
 
-def write_mc(result: MonteCarloResult, out: Path | str, figures: bool = True) -> Path:
-    """Write the record of a Monte Carlo batch to ``out`` atomically."""
+def write_mc(
+    result: MonteCarloResult, out: Path | str, figures: Mapping[str, bytes] | None = None
+) -> Path:
+    """Write the record of a Monte Carlo batch to ``out`` atomically, with ``figures``
+    (name -> PNG bytes: what viz.mc_figures draws; a record never draws them itself)."""
     arrays = {k: v for k, v in result.arrays.items() if not k.startswith("kept_") or k in KEEP}
     files: dict[str, str | bytes] = {
         "scenario.toml": dumps(result.scenario),
         "summary.json": json.dumps(_plain(result.summary()), indent=2) + "\n",
         "results.npz": npz_bytes(arrays),
     }
-    if figures:
-        from beliefsim.viz.mc_figures import mc_figures
-
-        files.update(mc_figures(result.scenario, arrays, result.verdict))
+    files.update(figures or {})
     return write_dir(Path(out), files, MONTE_CARLO)
 
 

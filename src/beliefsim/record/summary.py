@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 
 from beliefsim._version import __version__
-from beliefsim.analysis.metrics import ellipse_scale
 from beliefsim.angles import wrap
 from beliefsim.gaussian import ellipse_area
+from beliefsim.metrics import ellipse_scale
 from beliefsim.record.model import RunRecord
 
 CONFIDENCE = 0.95
@@ -45,7 +45,7 @@ def _smoother_summary(record: RunRecord) -> dict[str, Any] | None:
     """RMSE and mean NEES of the RTS estimate over k = 1..K, like the filter's."""
     if record.smoothed is None:
         return None
-    from beliefsim.analysis.metrics import nees
+    from beliefsim.metrics import nees
 
     ms, Ps = record.smoothed
     sc = record.scenario

@@ -94,7 +94,7 @@ def smoothed_columns(state_names: tuple[str, ...]) -> list[str]:
 
 def smoothed_csv(record: RunRecord) -> str:
     """The smoother's estimate at the end of each step k = 0..K, with its NEES."""
-    from beliefsim.analysis.metrics import nees
+    from beliefsim.metrics import nees
 
     assert record.smoothed is not None
     ms, Ps = record.smoothed

@@ -13,9 +13,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim import _log
-from beliefsim.analysis.metrics import nees as nees_metric
 from beliefsim.filters import registry
 from beliefsim.filters.base import Belief, Filter, UpdateInfo
+from beliefsim.metrics import nees as nees_metric
 from beliefsim.record.model import INIT, PREDICT, UPDATE, RunRecord, Skip
 from beliefsim.scenarios.schema import Scenario
 from beliefsim.sim.finite import require_finite, step_failed
@@ -29,13 +29,22 @@ def run(scenario: Scenario) -> RunRecord:
     sim = simulate(scenario, streams)
     filt = registry.make(scenario.filter.type, streams.filter, scenario.filter_params)
     record = run_filter(scenario, sim, filt)
-    if scenario.filter.smooth:
-        from dataclasses import replace
+    return smoothed(record) if scenario.filter.smooth else record
 
-        from beliefsim.filters.smoother import rts
 
-        record = replace(record, smoothed=rts(record))
-    return record
+def smoothed(record: RunRecord) -> RunRecord:
+    """``record`` with the RTS smoother's estimate at the end of each step (smoothed.csv)."""
+    from dataclasses import replace
+
+    from beliefsim.filters.smoother import rts
+
+    sc = record.scenario
+    ends = record.step_end()
+    pred = np.flatnonzero(record.event == PREDICT)  # the prior of step k is pred[k - 1]
+    post = (record.mean[ends], record.cov[ends])
+    prior = (record.mean[pred], record.cov[pred])
+    ms_ps = rts(sc.filter.type, sc.filter_motion(), sc.filter_params, post, prior, record.u[pred])
+    return replace(record, smoothed=ms_ps)
 
 
 def event_table(

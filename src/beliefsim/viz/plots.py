@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import stats
 
+from beliefsim.analysis.geometry import ellipse_points, measurement_points
 from beliefsim.angles import wrap
 from beliefsim.errors import RecordError
 from beliefsim.gaussian import ellipse_area
@@ -31,7 +32,6 @@ from beliefsim.viz._mpl import (
     legend_outside,
     new_figure,
 )
-from beliefsim.viz.geometry import ellipse_points, measurement_points
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -239,7 +239,7 @@ def errors_figure(records: Labelled) -> Figure:
 
 def uncertainty_figure(records: Labelled, confidence: float = 0.95) -> Figure:
     """trace(P) and the 95% position-ellipse area at every event: the sawtooth."""
-    from beliefsim.analysis.metrics import ellipse_scale
+    from beliefsim.metrics import ellipse_scale
 
     c = ellipse_scale(confidence, 2)
     fig = new_figure(9, 6)

@@ -22,13 +22,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from beliefsim.analysis.metrics import ellipse_scale
+from beliefsim.analysis.geometry import ellipse_points, measurement_points
 from beliefsim.errors import BeliefsimError
 from beliefsim.gaussian import ellipse_area
+from beliefsim.metrics import ellipse_scale
 from beliefsim.record.model import EVENTS, UPDATE, RunRecord
 from beliefsim.viz import _mpl
 from beliefsim.viz._mpl import rgb
-from beliefsim.viz.geometry import ellipse_points, measurement_points
 
 if TYPE_CHECKING:
     import pygame

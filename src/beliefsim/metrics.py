@@ -10,6 +10,7 @@ so its two-sided 95% band is [chi2.ppf(0.025, N n), chi2.ppf(0.975, N n)] / N.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,7 +30,7 @@ def nees(err: Array, P: Array) -> Array:
     it is undefined: where a pivot is not above PIVOT_RTOL times the largest
     diagonal entry of P (P_0 = 0, a rank-deficient first prior).
     """
-    from beliefsim.engine import entries as en
+    from beliefsim import entries as en
 
     err = np.asarray(err, dtype=np.float64)
     P = np.asarray(P, dtype=np.float64)
@@ -90,3 +91,17 @@ def ellipse_scale(confidence: float = 0.95, dof: int = 2) -> float:
     from scipy import stats
 
     return float(stats.chi2.ppf(confidence, dof))
+
+
+def finite_or_none(x: float | np.floating[Any]) -> float | None:
+    """``x`` as a float, or None when it is not finite (JSON has no NaN)."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def fraction_inside(v: Array, lo: Array, hi: Array) -> float | None:
+    """The fraction of the finite values of ``v`` inside [lo, hi] (None: none finite)."""
+    ok = np.isfinite(v)
+    if not ok.any():
+        return None
+    return float(np.mean((v[ok] >= lo[ok]) & (v[ok] <= hi[ok])))

@@ -11,7 +11,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from beliefsim.analysis.metrics import ellipse_scale
+from beliefsim.metrics import ellipse_scale
 from beliefsim.record.model import UPDATE, RunRecord
 from beliefsim.scenarios.schema import SensorSpec
 
