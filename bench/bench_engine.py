@@ -33,7 +33,7 @@ import numpy as np
 
 import baselines
 from beliefsim.engine.batch import draw_chunk, filter_chunk, simulate_chunk
-from beliefsim.engine.driver import monte_carlo
+from beliefsim.engine.driver import AUTO_COMPILE_RUN_STEPS, monte_carlo
 from beliefsim.scenarios import load
 from beliefsim.scenarios.schema import Scenario
 from beliefsim.sim.truth import schedule
@@ -272,6 +272,49 @@ def peak_rss_mib(name: str, runs: int) -> float:
     return float(out.stdout.strip()) / 1024.0
 
 
+def _best_process(cmd: list[str], repeat: int = 3, env: dict[str, str] | None = None) -> float:
+    """Best wall time of ``cmd`` as a fresh process, as a user types it."""
+    t = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env)
+        t = min(t, time.perf_counter() - t0)
+    return t
+
+
+def whole_process_mc(runs: int = 1000) -> None:
+    """`beliefsim mc q2b --runs 1000` as a user types it: against importing numpy and
+    matplotlib.pyplot (target <= 3x), and with an empty compile cache (NUMBA_CACHE_DIR,
+    as after a fresh install) against `--engine numpy` (target <= 1.5x)."""
+    with tempfile.TemporaryDirectory() as d:
+
+        def mc(*extra: str, env: dict[str, str] | None = None, repeat: int = 3) -> float:
+            out = os.path.join(d, "mc")
+            cmd = [sys.executable, "-m", "beliefsim", "mc", "q2b", "--runs", str(runs),
+                   "--quiet", "--out", out, *extra]  # fmt: skip
+            return _best_process(cmd, repeat, env)
+
+        base = _best_process([sys.executable, "-c", "import numpy, matplotlib.pyplot"])
+        auto = mc()
+        print(f"whole process: mc q2b --runs {runs} {auto:.2f} s, import numpy + "
+              f"matplotlib.pyplot {base:.2f} s -> {auto / base:.2f}x (target <= 3x)")  # fmt: skip
+        cold = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(d, "empty-cache")}
+        numpy_t = mc("--engine", "numpy", env=cold)
+        auto_cold = mc(env=cold, repeat=1)
+        print(f"empty compile cache: mc q2b --runs {runs} {auto_cold:.2f} s, --engine numpy "
+              f"{numpy_t:.2f} s -> {auto_cold / numpy_t:.2f}x (target <= 1.5x)")  # fmt: skip
+        for big in (runs, 100 * runs):
+            first = os.path.join(d, f"cache-{big}")
+            env = {**os.environ, "NUMBA_CACHE_DIR": first}
+            cmd = [sys.executable, "-m", "beliefsim", "mc", "q2b", "--runs", str(big), "--quiet",
+                   "--engine", "numba", "--out", os.path.join(d, "mcb")]  # fmt: skip
+            c0 = _best_process(cmd, 1, env)  # compiles
+            c1 = _best_process(cmd, 1, env)  # from the cache
+            print(f"--engine numba, mc q2b --runs {big}: first after install {c0:.1f} s, "
+                  f"then {c1:.1f} s (what auto spares a batch under "
+                  f"{AUTO_COMPILE_RUN_STEPS // 1_000_000} M run-steps)")  # fmt: skip
+
+
 def cold_start() -> tuple[float, float]:
     """Best of 5 of `beliefsim run q1` and of `python -c "import numpy"`, each a fresh process.
 
@@ -358,6 +401,7 @@ def main() -> None:
             )
     rss = peak_rss_mib("q2b", N)
     print(f"q2b: peak memory of `beliefsim mc q2b --runs {N}`: {rss:.0f} MiB (target < 1024)")
+    whole_process_mc()
     ours, numpy_t = cold_start()
     print(f"cold start: beliefsim run q1 {ours:.3f} s, import numpy {numpy_t:.3f} s -> "
           f"{ours / numpy_t:.2f}x (target <= 2x)")  # fmt: skip

@@ -297,3 +297,17 @@ def test_without_the_compiled_generator_the_compiled_path_draws_with_numpy(monke
     assert not fast.fuses(sc)
     drawn = monte_carlo(sc, 1100, 4, engine="numba")
     assert npz_bytes(drawn.arrays) == npz_bytes(own.arrays)
+
+
+def test_auto_compiles_only_for_a_batch_that_repays_it() -> None:
+    """The rule reads the inputs only (runs x steps), never a cache (decision 0013)."""
+    pytest.importorskip("numba")
+    from beliefsim.engine.driver import AUTO_COMPILE_RUN_STEPS, resolve_engine
+
+    sc = load("q2b")
+    small = AUTO_COMPILE_RUN_STEPS // sc.steps  # just under the threshold
+    assert resolve_engine("auto", sc, runs=small) == "numpy"
+    assert resolve_engine("auto", sc, runs=small + 1) == "numba"
+    assert resolve_engine("numba", sc, runs=10) == "numba"  # forced
+    assert resolve_engine("auto", load("q2b", ["filter.type=ukf"]), runs=10**6) == "one-run"
+    assert monte_carlo(load("q2b", ["steps=40"]), 50, 0).engine == "numpy"

@@ -63,6 +63,15 @@ def rmse(err: Array, axis: int | tuple[int, ...] | None = 0) -> Array:
     return out
 
 
+def chi2_quantile(q: float, dof: float) -> float:
+    """The ``q`` quantile of chi2(dof): what scipy.stats.chi2.ppf(q, dof) computes, to
+    the bit, from scipy.special (a fifth of scipy.stats' import time, paid by every
+    command that draws a band)."""
+    from scipy import special
+
+    return float(2.0 * special.gammaincinv(0.5 * dof, q))
+
+
 def chi2_band(dof: int, runs: int = 1, confidence: float = 0.95) -> tuple[float, float]:
     """Two-sided band of the mean of ``runs`` independent chi2(dof) values.
 
@@ -70,14 +79,9 @@ def chi2_band(dof: int, runs: int = 1, confidence: float = 0.95) -> tuple[float,
     """
     if dof <= 0 or runs <= 0:
         raise ValueError(f"chi2_band: expected positive dof and runs, got {dof}, {runs}")
-    from scipy import stats  # lazily: scipy.stats costs half a second to import
-
     lo_q = (1.0 - confidence) / 2.0
     total = dof * runs
-    return (
-        float(stats.chi2.ppf(lo_q, total)) / runs,
-        float(stats.chi2.ppf(1.0 - lo_q, total)) / runs,
-    )
+    return chi2_quantile(lo_q, total) / runs, chi2_quantile(1.0 - lo_q, total) / runs
 
 
 def ellipse_scale(confidence: float = 0.95, dof: int = 2) -> float:
@@ -88,9 +92,7 @@ def ellipse_scale(confidence: float = 0.95, dof: int = 2) -> float:
     """
     if dof == 2:
         return -2.0 * math.log1p(-confidence)
-    from scipy import stats
-
-    return float(stats.chi2.ppf(confidence, dof))
+    return chi2_quantile(confidence, dof)
 
 
 def finite_or_none(x: float | np.floating[Any]) -> float | None:

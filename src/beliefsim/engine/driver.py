@@ -83,9 +83,23 @@ def _chunks(runs: int, chunk: int) -> Iterator[tuple[int, int]]:
 
 ENGINES = ("auto", "numba", "numpy")
 
+#: ``auto`` compiles only for a batch of at least this many run-steps (runs x steps):
+#: the numpy path does 2 x 10^7 q2b run-steps in about 2 s here, while the first
+#: compile after an install takes about 40 s (docs/decisions/0013). The rule reads
+#: the inputs only, never whether a compile cache is warm, so a batch runs the same
+#: path on every machine.
+AUTO_COMPILE_RUN_STEPS = 20_000_000
 
-def resolve_engine(engine: str, scenario: Scenario, keep_runs: bool = False) -> str:
-    """Which path runs: "numba" (compiled), "numpy" (batched) or "one-run" (UKF, PF)."""
+
+def resolve_engine(
+    engine: str, scenario: Scenario, keep_runs: bool = False, runs: int | None = None
+) -> str:
+    """Which path runs: "numba" (compiled), "numpy" (batched) or "one-run" (UKF, PF).
+
+    ``auto``: the compiled path when numba is installed, it covers the scenario and
+    the batch is big enough to repay a compile (AUTO_COMPILE_RUN_STEPS; ``runs`` None:
+    big enough); else numpy.
+    """
     from beliefsim.engine import fast
 
     if engine not in ENGINES:
@@ -101,7 +115,8 @@ def resolve_engine(engine: str, scenario: Scenario, keep_runs: bool = False) -> 
                 "--keep-runs; use --engine numpy"
             )
         return "numba"
-    if engine == "auto" and fast.available() and fast.supports(scenario) and not keep_runs:
+    big = runs is None or runs * scenario.steps >= AUTO_COMPILE_RUN_STEPS
+    if engine == "auto" and big and fast.available() and fast.supports(scenario) and not keep_runs:
         return "numba"
     return "numpy"
 
@@ -165,7 +180,7 @@ def monte_carlo(
     chunk = -(-chunk // BLOCK) * BLOCK
     if workers <= 0:
         raise MonteCarloError(f"--workers: expected a positive integer, got {workers}")
-    path = resolve_engine(engine, scenario, keep_runs)
+    path = resolve_engine(engine, scenario, keep_runs, runs)
     seeds = run_seeds(seed, runs)
     K = scenario.steps
     steps_of = [schedule(K, s.every) for s in scenario.sensors]

@@ -14,12 +14,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy import stats
 
 from beliefsim.analysis.geometry import ellipse_points, measurement_points
 from beliefsim.angles import wrap
 from beliefsim.errors import RecordError
 from beliefsim.gaussian import ellipse_area
+from beliefsim.metrics import chi2_quantile
 from beliefsim.record.model import PREDICT, UPDATE, RunRecord
 from beliefsim.record.outputs import write_into
 from beliefsim.viz._mpl import (
@@ -270,7 +270,7 @@ def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     q = (1.0 - confidence) / 2.0
     n = len(records[0][1].state_names)
-    lo, hi = stats.chi2.ppf(q, n), stats.chi2.ppf(1 - q, n)
+    lo, hi = chi2_quantile(q, n), chi2_quantile(1 - q, n)
     ax1.axhspan(
         lo, hi, color="#2ca02c", alpha=0.15, label=f"{100 * confidence:g}% band of chi2({n})"
     )
@@ -299,8 +299,8 @@ def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
             ms.add(len(rec.scenario.sensors[j].measurement_names))
     for m in sorted(ms):
         ax2.axhspan(
-            stats.chi2.ppf(q, m),
-            stats.chi2.ppf(1 - q, m),
+            chi2_quantile(q, m),
+            chi2_quantile(1 - q, m),
             color="#2ca02c",
             alpha=0.15,
             label=f"{100 * confidence:g}% band of chi2({m})",
