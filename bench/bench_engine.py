@@ -303,6 +303,17 @@ def whole_process_mc(runs: int = 1000) -> None:
         auto_cold = mc(env=cold, repeat=1)
         print(f"empty compile cache: mc q2b --runs {runs} {auto_cold:.2f} s, --engine numpy "
               f"{numpy_t:.2f} s -> {auto_cold / numpy_t:.2f}x (target <= 1.5x)")  # fmt: skip
+        ukf = mc("--filter", "ukf", "--runs", str(2 * runs), repeat=1)
+        ekf = mc("--engine", "numpy", "--runs", str(2 * runs), repeat=1)
+        sc_u, sc_e = load("q2b", ["filter.type=ukf"]), load("q2b")
+        t0 = time.perf_counter()
+        monte_carlo(sc_u, 2 * runs, 0)
+        t1 = time.perf_counter()
+        monte_carlo(sc_e, 2 * runs, 0, engine="numpy")
+        t2 = time.perf_counter()
+        print(f"mc q2b --filter ukf --runs {2 * runs}: {ukf:.2f} s, the EKF (--engine numpy) "
+              f"{ekf:.2f} s -> {ukf / ekf:.1f}x (target <= 10x); in-process {t1 - t0:.2f} s "
+              f"vs {t2 - t1:.2f} s -> {(t1 - t0) / (t2 - t1):.1f}x")  # fmt: skip
         for big in (runs, 100 * runs):
             first = os.path.join(d, f"cache-{big}")
             env = {**os.environ, "NUMBA_CACHE_DIR": first}

@@ -1,9 +1,9 @@
 """The README's figures that take minutes: printed as the README writes them.
 
-`make bench` runs this (about 5 minutes on the 2-core development machine): the
-consistency of the UKF and the PF on q2b over Monte Carlo batches (their runs go
-one by one through the one-run path), and the cost per step of each filter on
-q2b as `beliefsim compare` measures it. The README's other numbers are checked
+`make bench` runs this (about 4 minutes on the 2-core development machine): the
+consistency of the PF on q2b over Monte Carlo batches (its runs go one by one
+through the one-run path), and the cost per step of each filter on q2b as
+`beliefsim compare` measures it. The README's other numbers are checked
 by tests/test_readme.py in `make test`.
 """
 
@@ -31,13 +31,11 @@ def consistency_row(label: str, overrides: list[str], runs: int) -> str:
 def main() -> None:
     print("Which filter is consistent on q2b (README, `beliefsim mc q2b --filter F --runs 200`):")
     for label, overrides in (
-        ("UKF", ["filter.type=ukf"]),
         ("PF, 250 particles", ["filter.type=pf", "filter.particles=250"]),
         ("PF, 1000 particles", ["filter.type=pf", "filter.particles=1000"]),
         ("PF, 4000 particles", ["filter.type=pf", "filter.particles=4000"]),
     ):
         print(consistency_row(label, overrides, 200), flush=True)
-    print(consistency_row("UKF, 1000 runs", ["filter.type=ukf"], 1000), flush=True)
     print("Cost per step on q2b (`beliefsim compare q2b --seed 3`, best of a few runs):")
     for particles in (250, 1000, 2000, 4000):
         names = ["ekf", "ukf", "pf"]

@@ -220,7 +220,8 @@ def test_auto_falls_back_to_numpy_without_numba(monkeypatch) -> None:
     assert monte_carlo(load("q1", ["steps=40"]), 10, 0).engine == "numpy"
     with pytest.raises(MonteCarloError, match=r"beliefsim\[fast\]"):
         monte_carlo(load("q1", ["steps=40"]), 10, 0, engine="numba")
-    assert monte_carlo(load("q2a", ["steps=40", "filter.type=ukf"]), 3, 0).engine == "one-run"
+    assert monte_carlo(load("q2a", ["steps=40", "filter.type=ukf"]), 3, 0).engine == "numpy"
+    assert monte_carlo(load("q2a", ["steps=40", "filter.type=pf"]), 2, 0).engine == "one-run"
 
 
 def test_the_kernels_sincos_and_wrap_match_libm() -> None:
@@ -309,5 +310,66 @@ def test_auto_compiles_only_for_a_batch_that_repays_it() -> None:
     assert resolve_engine("auto", sc, runs=small) == "numpy"
     assert resolve_engine("auto", sc, runs=small + 1) == "numba"
     assert resolve_engine("numba", sc, runs=10) == "numba"  # forced
-    assert resolve_engine("auto", load("q2b", ["filter.type=ukf"]), runs=10**6) == "one-run"
+    assert resolve_engine("auto", load("q2b", ["filter.type=ukf"]), runs=10**6) == "numpy"
+    assert resolve_engine("auto", load("q2b", ["filter.type=pf"]), runs=10**6) == "one-run"
     assert monte_carlo(load("q2b", ["steps=40"]), 50, 0).engine == "numpy"
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [
+        ("q1", []),
+        ("q2a", []),
+        ("q2b", []),
+        # the estimate sits on the landmark: every update skipped, by every run
+        ("q2b", ["initial.state=[10.0, 10.0, 0.0]", "control.u_r=0.0", "control.u_l=0.0"]),
+        ("q2b", ["filter.alpha=0.5", "filter.kappa=1.0", "sensors[0].every=3"]),
+    ],
+)
+def test_the_batched_ukf_equals_the_one_run_ukf(name: str, overrides: list[str]) -> None:
+    """Sigma points of every run stacked (engine/ukf_batch.py) against `beliefsim run`
+    run by run: every mean, covariance, NEES and NIS to 1e-10, skips in the same places."""
+    from beliefsim.engine.batch import run_chunk_onerun
+    from beliefsim.engine.ukf_batch import run_chunk_ukf
+
+    sc = load(name, ["filter.type=ukf", "steps=160", *overrides])
+    seeds = run_seeds(5, 24)
+    ref = run_chunk_onerun(sc, seeds, 0, keep=True)
+    got = run_chunk_ukf(sc, seeds, 0, keep=True)
+    for key in ("mean", "cov", "truth", "nees", "nis"):
+        a, b = ref.kept[key], got.kept[key]
+        assert np.array_equal(np.isnan(a), np.isnan(b)), key
+        ok = ~np.isnan(a)
+        np.testing.assert_allclose(b[ok], a[ok], rtol=1e-10, atol=1e-12, err_msg=key)
+    np.testing.assert_array_equal(got.run_skipped, ref.run_skipped)
+    for key in ("run_mean_nees", "run_mean_nis", "run_rmse_position"):
+        np.testing.assert_allclose(getattr(got, key), getattr(ref, key), rtol=1e-10)
+
+
+def test_the_batched_ukf_skips_a_singular_innovation_per_run() -> None:
+    """S not positive definite in some runs only (P = 0, R = 0 there): those keep the
+    prior and get no NIS, the others update, as the one-run UKF does each alone."""
+    from beliefsim.engine.ukf_batch import BatchUKF
+    from beliefsim.filters.base import Belief
+    from beliefsim.filters.ukf import UKF
+    from beliefsim.models.sensors import LinearSensor
+
+    sc = load("q1", ["filter.type=ukf"])
+    flt = BatchUKF(sc, 3)
+    flt.cov = np.stack([np.zeros((2, 2)), 0.1 * np.eye(2), np.diag([0.2, 0.05])])
+    flt.mean = np.array([[0.0, 0.0], [1.0, 2.0], [-1.0, 0.5]])
+    sensor = LinearSensor(np.eye(2), np.zeros((2, 2)))
+    z = np.array([[0.1, 0.2], [1.1, 1.9], [-0.8, 0.4]])
+    prior_mean, prior_cov = flt.mean.copy(), flt.cov.copy()
+    nis = flt.update(z, sensor)
+    assert np.isnan(nis[0]) and np.all(np.isfinite(nis[1:]))
+    np.testing.assert_array_equal(flt.mean[0], prior_mean[0])
+    one = UKF()
+    for r in range(3):
+        b, info = one.update(Belief.of(prior_mean[r], prior_cov[r], (False, False)), z[r], sensor)
+        if r == 0:
+            assert info.skipped is not None
+            continue
+        np.testing.assert_allclose(flt.mean[r], b.mean, rtol=1e-12)
+        np.testing.assert_allclose(flt.cov[r], b.cov, rtol=1e-12, atol=1e-15)
+        assert nis[r] == pytest.approx(info.nis, rel=1e-12)

@@ -101,13 +101,21 @@ def test_q2b_anees_along_the_loop() -> None:
     says(f"while {100 * s['fraction_updates_anis_inside_band']:.0f}% of the updates")
 
 
-def test_the_ekf_row_of_which_filter_is_consistent_on_q2b() -> None:
-    """`beliefsim mc q2b --runs 200 --seed 0` (the UKF and PF rows: `make bench`)."""
-    r = mc("q2b", 200)
+@pytest.mark.parametrize(("label", "filt"), [("EKF", "ekf"), ("UKF", "ukf")])
+def test_the_batched_rows_of_which_filter_is_consistent_on_q2b(label: str, filt: str) -> None:
+    """`beliefsim mc q2b --filter F --runs 200 --seed 0` (the PF rows: `make bench`)."""
+    r = mc("q2b", 200, f"filter.type={filt}")
     v, s = r.verdict, r.summary()
     lo, hi = v["ci95"]
     inside = 100 * s["fraction_steps_anees_inside_band"]
-    says(f"| EKF | {v['value']:.2f} ({lo:.2f} to {hi:.2f}) | {inside:.0f}% | {v['verdict']} |")
+    says(f"| {label} | {v['value']:.2f} ({lo:.2f} to {hi:.2f}) | {inside:.0f}% | {v['verdict']} |")
+
+
+def test_the_ukf_over_1000_runs() -> None:
+    ukf, ekf = mc("q2b", 1000, "filter.type=ukf").verdict, mc("q2b", 1000).verdict
+    lo, hi = ukf["ci95"]
+    says(f"Over 1000 runs the UKF's NEES is {ukf['value']:.2f} ({lo:.2f} to {hi:.2f})")
+    says(f"by half as much as the EKF ({ekf['value']:.2f})")
 
 
 def test_mistuning_is_detected() -> None:

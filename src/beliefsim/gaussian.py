@@ -49,14 +49,15 @@ def is_psd(P: Array, tol: float = 1e-10) -> bool:
 
 
 def psd_sqrt(P: Array) -> Array:
-    """A matrix L with L L^T = P for a symmetric PSD P, singular P included.
+    """A matrix L with L L^T = P for a symmetric PSD P (n, n), or a stack (..., n, n),
+    singular P included.
 
     Built from the eigen-decomposition (P = V diag(l) V^T, L = V diag(sqrt(l))),
     with eigenvalues clipped at zero, so P = 0 gives L = 0 instead of the failure
     a Cholesky factorisation has there.
     """
     w, V = np.linalg.eigh(symmetrize(P))
-    out: Array = V * np.sqrt(np.clip(w, 0.0, None))
+    out: Array = V * np.sqrt(np.clip(w, 0.0, None))[..., None, :]  # P (n, n) or a stack
     return out
 
 

@@ -136,8 +136,9 @@ def _summary_table(records: Sequence[tuple[str, RunRecord, dict[str, Any]]]) -> 
 
 
 #: Runs of the Monte Carlo check behind a one-run report's state verdict: the batched
-#: engine's filters (KF, EKF) cost a fraction of a second; the UKF and PF run one by one.
-STATE_CHECK_RUNS = {"kf": 1000, "ekf": 1000, "ukf": 100, "pf": 40}
+#: engine's filters cost a fraction of a second (KF, EKF) or a few seconds (UKF); the PF
+#: runs one by one.
+STATE_CHECK_RUNS = {"kf": 1000, "ekf": 1000, "ukf": 1000, "pf": 40}
 
 
 def state_check_runs(rec: RunRecord) -> int:

@@ -83,6 +83,9 @@ def _chunks(runs: int, chunk: int) -> Iterator[tuple[int, int]]:
 
 ENGINES = ("auto", "numba", "numpy")
 
+#: Filters the numpy engine runs a chunk at a time (the UKF by engine/ukf_batch.py).
+NUMPY_FILTERS = (*BATCH_FILTERS, "ukf")
+
 #: ``auto`` compiles only for a batch of at least this many run-steps (runs x steps):
 #: the numpy path does 2 x 10^7 q2b run-steps in about 2 s here, while the first
 #: compile after an install takes about 40 s (docs/decisions/0013). The rule reads
@@ -94,7 +97,8 @@ AUTO_COMPILE_RUN_STEPS = 20_000_000
 def resolve_engine(
     engine: str, scenario: Scenario, keep_runs: bool = False, runs: int | None = None
 ) -> str:
-    """Which path runs: "numba" (compiled), "numpy" (batched) or "one-run" (UKF, PF).
+    """Which path runs: "numba" (compiled), "numpy" (batched: KF, EKF, UKF) or "one-run"
+    (the PF, run by run).
 
     ``auto``: the compiled path when numba is installed, it covers the scenario and
     the batch is big enough to repay a compile (AUTO_COMPILE_RUN_STEPS; ``runs`` None:
@@ -104,7 +108,7 @@ def resolve_engine(
 
     if engine not in ENGINES:
         raise MonteCarloError(f"--engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
-    if scenario.filter.type not in BATCH_FILTERS:
+    if scenario.filter.type not in NUMPY_FILTERS:
         return "one-run"
     if engine == "numba":
         if not fast.available():
@@ -155,8 +159,13 @@ def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> Chu
         return stats
     if engine == "numpy":
         with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported after
+            if scenario.filter.type == "ukf":
+                from beliefsim.engine.batch import _WORKSPACE
+                from beliefsim.engine.ukf_batch import run_chunk_ukf
+
+                return run_chunk_ukf(scenario, seeds, first, keep, _WORKSPACE)
             return run_chunk(scenario, seeds, first, keep)
-    return run_chunk_onerun(scenario, seeds, first, keep)  # UKF, PF: run by run
+    return run_chunk_onerun(scenario, seeds, first, keep)  # the PF: run by run
 
 
 def monte_carlo(
