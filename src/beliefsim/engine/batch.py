@@ -425,22 +425,11 @@ def run_chunk_onerun(
     from beliefsim.record.summary import errors
     from beliefsim.sim.runner import run
 
-    N = len(seeds)
     K = scenario.steps
-    n = len(scenario.state_names)
     heading = "theta" in scenario.state_names
     U = sum(len(schedule(K, s.every)) for s in scenario.sensors)
-    nees = np.full((N, K + 1), math.nan)
-    nis = np.full((N, U), math.nan)
-    sq_pos = np.zeros((N, K + 1))
-    sq_head = np.zeros((N, K + 1))
-    kept: dict[str, Array] = {}
-    if keep:
-        kept = {
-            "mean": np.empty((N, K + 1, n)),
-            "cov": np.empty((N, K + 1, n, n)),
-            "truth": np.empty((N, K + 1, n)),
-        }
+    per = PerRun.empty(len(seeds), K, U, len(scenario.state_names), keep)
+    nees, nis, sq_pos, sq_head, kept = per.nees, per.nis, per.sq_pos, per.sq_head, per.kept
     for r, seed in enumerate(seeds.tolist()):
         rec = run(scenario.with_seed(int(seed)))
         ends = rec.step_end()
@@ -454,10 +443,40 @@ def run_chunk_onerun(
             kept["mean"][r] = rec.mean[ends]
             kept["cov"][r] = rec.cov[ends]
             kept["truth"][r] = rec.truth[ends]
-    if keep:
-        kept["nees"] = nees
-        kept["nis"] = nis
-    return stats_from_runs(seeds, first_run, K, heading, nees, nis, sq_pos, sq_head, kept)
+    return per.stats(seeds, first_run, heading)
+
+
+@dataclass(eq=False)
+class PerRun:
+    """Each run's NEES (N, K+1), NIS (N, U) and squared errors (N, K+1), and with
+    --keep-runs its means, covariances and truth: what stats_from_runs sums."""
+
+    nees: Array
+    nis: Array
+    sq_pos: Array
+    sq_head: Array
+    kept: dict[str, Array]
+
+    @classmethod
+    def empty(cls, N: int, K: int, U: int, n: int, keep: bool) -> PerRun:
+        kept: dict[str, Array] = {}
+        if keep:
+            kept = {
+                "mean": np.empty((N, K + 1, n)),
+                "cov": np.empty((N, K + 1, n, n)),
+                "truth": np.empty((N, K + 1, n)),
+            }
+        nees, nis = np.full((N, K + 1), math.nan), np.full((N, U), math.nan)
+        return cls(nees, nis, np.zeros((N, K + 1)), np.zeros((N, K + 1)), kept)
+
+    def stats(self, seeds: NDArray[np.uint64], first_run: int, heading: bool) -> ChunkStats:
+        if self.kept:
+            self.kept["nees"], self.kept["nis"] = self.nees, self.nis
+        K = self.nees.shape[1] - 1
+        return stats_from_runs(
+            seeds, first_run, K, heading, self.nees, self.nis, self.sq_pos, self.sq_head,
+            self.kept,
+        )  # fmt: skip
 
 
 def stats_from_runs(

@@ -25,10 +25,10 @@ from numpy.typing import NDArray
 from beliefsim.angles import wrap
 from beliefsim.engine.batch import (
     ChunkStats,
+    PerRun,
     Workspace,
     draw_chunk,
     simulate_chunk,
-    stats_from_runs,
 )
 from beliefsim.filters.ukf import sigma_weights
 from beliefsim.gaussian import noise_factor, psd_sqrt
@@ -158,18 +158,8 @@ def run_chunk_ukf(
     for j, ks in enumerate(truth.steps):
         for i, k in enumerate(ks.tolist()):
             due.setdefault(k, []).append((j, i))
-    U = sum(len(ks) for ks in truth.steps)
-    nees = np.full((N, K + 1), math.nan)
-    nis = np.full((N, U), math.nan)
-    sq_pos = np.zeros((N, K + 1))
-    sq_head = np.zeros((N, K + 1))
-    kept: dict[str, Array] = {}
-    if keep:
-        kept = {
-            "mean": np.empty((N, K + 1, n)),
-            "cov": np.empty((N, K + 1, n, n)),
-            "truth": np.empty((N, K + 1, n)),
-        }
+    per = PerRun.empty(N, K, sum(len(ks) for ks in truth.steps), n, keep)
+    nees, nis, sq_pos, sq_head, kept = per.nees, per.nis, per.sq_pos, per.sq_head, per.kept
 
     def step_end(k: int) -> None:
         x = truth.x[k].T  # (N, n)
@@ -191,6 +181,4 @@ def run_chunk_ukf(
                 nis[:, col] = flt.update(truth.z[j][i].T, sensors[j])
                 col += 1
             step_end(k)
-    if keep:
-        kept["nees"], kept["nis"] = nees, nis
-    return stats_from_runs(seeds, first_run, K, heading, nees, nis, sq_pos, sq_head, kept)
+    return per.stats(seeds, first_run, heading)
