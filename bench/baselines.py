@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 
 
 def _best(fn: Any, reps: int = 3) -> tuple[float, np.ndarray]:

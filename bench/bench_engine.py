@@ -35,7 +35,7 @@ import baselines
 from beliefsim.engine.batch import draw_chunk, filter_chunk, simulate_chunk
 from beliefsim.engine.driver import AUTO_COMPILE_RUN_STEPS, monte_carlo
 from beliefsim.scenarios import load
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.truth import schedule
 
 

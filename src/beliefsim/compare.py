@@ -29,7 +29,7 @@ from beliefsim.record.outputs import (
 from beliefsim.record.summary import summarize
 from beliefsim.record.writer import write_run
 from beliefsim.scenarios import load
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.runner import run_filter, smoothed
 from beliefsim.sim.streams import make_streams
 from beliefsim.sim.truth import simulate

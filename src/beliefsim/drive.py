@@ -14,7 +14,7 @@ from pathlib import Path
 
 from beliefsim.errors import BeliefsimError
 from beliefsim.record.model import RunRecord
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.live import LiveSession
 from beliefsim.viz.scene import Scene, ViewState, require_pygame
 from beliefsim.viz.window import KeyScript

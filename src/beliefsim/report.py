@@ -25,7 +25,7 @@ from beliefsim.errors import RecordError
 from beliefsim.metrics import chi2_band
 from beliefsim.record.model import PREDICT, RunRecord
 from beliefsim.record.outputs import MARK_TEXT, check_file, write_into
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 
 Cell = str | float | int | None
 

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from beliefsim.metrics import ellipse_scale
 from beliefsim.record.model import UPDATE, RunRecord
-from beliefsim.scenarios.schema import SensorSpec
+from beliefsim.scenarios.values import SensorSpec
 
 Array = NDArray[np.float64]
 

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from beliefsim.errors import ModelError
 from beliefsim.models.motion import LinearMotion
 from beliefsim.models.sensors import LinearSensor
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 
 Array = NDArray[np.float64]
 

@@ -32,7 +32,7 @@ from beliefsim.errors import ModelError
 from beliefsim.gaussian import noise_factor
 from beliefsim.metrics import PIVOT_RTOL
 from beliefsim.models.base import MeasurementModel
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.truth import schedule
 
 Array = NDArray[np.float64]

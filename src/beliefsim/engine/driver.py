@@ -31,7 +31,7 @@ from beliefsim.engine.batch import (
 from beliefsim.errors import MonteCarloError
 from beliefsim.metrics import chi2_band
 from beliefsim.record.mc import MonteCarloResult
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.truth import schedule
 
 Array = NDArray[np.float64]

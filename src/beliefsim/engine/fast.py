@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from beliefsim.engine.batch import BLOCK, ChunkStats, Draws, Workspace
 from beliefsim.gaussian import noise_factor
 from beliefsim.metrics import PIVOT_RTOL
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.truth import schedule
 
 Array = NDArray[np.float64]

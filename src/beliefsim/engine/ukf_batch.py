@@ -34,7 +34,7 @@ from beliefsim.filters.ukf import sigma_weights
 from beliefsim.gaussian import noise_factor, psd_sqrt
 from beliefsim.metrics import nees as nees_metric
 from beliefsim.models.base import MeasurementModel, MotionModel
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 
 Array = NDArray[np.float64]
 

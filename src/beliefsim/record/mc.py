@@ -26,7 +26,7 @@ from beliefsim.metrics import finite_or_none, fraction_inside
 from beliefsim.record.npz import npz_bytes
 from beliefsim.record.outputs import MONTE_CARLO, write_dir
 from beliefsim.scenarios import dumps
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 
 Array = NDArray[np.float64]
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 
 Array = NDArray[np.float64]
 

@@ -11,7 +11,8 @@ from typing import Any
 
 from beliefsim.errors import ScenarioError
 from beliefsim.scenarios import toml_out
-from beliefsim.scenarios.schema import FilterSpec, MotionSpec, Scenario, SensorSpec, from_dict
+from beliefsim.scenarios.schema import from_dict
+from beliefsim.scenarios.values import FilterSpec, MotionSpec, Scenario, SensorSpec
 
 __all__ = [
     "FilterSpec",

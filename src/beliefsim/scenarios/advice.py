@@ -6,7 +6,7 @@ predicting only; a run that takes minutes deserves a word before it starts.
 
 from __future__ import annotations
 
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 
 #: Filter time per step (s) on the 2-core development machine, from `beliefsim compare`
 #: (README, "Filters side by side"); the PF's per particle. Estimates, for warnings only.

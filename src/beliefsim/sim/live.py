@@ -18,7 +18,7 @@ import numpy as np
 from beliefsim.filters import registry
 from beliefsim.gaussian import noise_factor
 from beliefsim.record.model import RunRecord
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.runner import run_filter
 from beliefsim.sim.streams import make_streams
 from beliefsim.sim.truth import SensorTrack, Simulation

@@ -17,7 +17,7 @@ from beliefsim.filters import registry
 from beliefsim.filters.base import Belief, Filter, UpdateInfo
 from beliefsim.metrics import nees as nees_metric
 from beliefsim.record.model import INIT, PREDICT, UPDATE, RunRecord, Skip
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.finite import require_finite, step_failed
 from beliefsim.sim.streams import make_streams
 from beliefsim.sim.truth import Simulation, simulate

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.gaussian import noise_factor
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.finite import require_finite, step_failed
 from beliefsim.sim.streams import Streams, make_streams
 

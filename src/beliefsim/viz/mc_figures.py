@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from beliefsim.scenarios.schema import Scenario
+from beliefsim.scenarios.values import Scenario
 from beliefsim.viz._mpl import BAND, ESTIMATE, MEASURE, figure_bytes, legend_outside, new_figure
 
 
