@@ -1,71 +1,27 @@
-"""`beliefsim report`: one self-contained HTML file (figures embedded) and Markdown beside it.
+"""The report of run records: scenario, summary, verdicts, figures, every update.
 
-From run records (one, or several over the same truth, side by side) or from a
-Monte Carlo record. Every number comes from the records: summary.json, the
-arrays of steps.csv, or results.npz. Tables carry ids (``summary``,
-``updates-<i>``, ``update-stats-<i>``, ``steady-state``, ``verdict``, ``mc``) and
-each numeric cell its exact value in ``data-value``, so a test can parse them.
+Every number comes from the records (summary.json and the arrays of steps.csv);
+the state verdict of a simulated record comes from a Monte Carlo batch of its
+scenario, named with the command that reproduces it.
 """
 
 from __future__ import annotations
 
-import base64
-import html
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from beliefsim._version import __version__
-from beliefsim.errors import RecordError
 from beliefsim.metrics import chi2_band
 from beliefsim.record.model import PREDICT, RunRecord
-from beliefsim.record.outputs import MARK_TEXT, check_file, write_into
+from beliefsim.report.document import Cell, Section, Table
 from beliefsim.scenarios.values import Scenario
 
-Cell = str | float | int | None
 
-
-@dataclass
-class Table:
-    id: str
-    caption: str
-    header: list[str]
-    rows: list[list[Cell]] = field(default_factory=list)
-
-
-@dataclass
-class Section:
-    title: str
-    text: list[str] = field(default_factory=list)
-    tables: list[Table] = field(default_factory=list)
-    figures: list[tuple[str, bytes]] = field(default_factory=list)  # (file name, png)
-
-
-def _fmt(v: Cell) -> str:
-    if v is None:
-        return "—"
-    if isinstance(v, bool):
-        return str(v)
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            return "—"
-        if v != 0 and (abs(v) < 1e-3 or abs(v) >= 1e5):
-            return f"{v:.4e}"
-        return f"{v:.4g}"
-    return str(v)
-
-
-# --------------------------------------------------------------------------- sections
-
-
-def _scenario_table(scenarios: Sequence[tuple[str, Scenario]]) -> Table:
+def scenario_table(scenarios: Sequence[tuple[str, Scenario]]) -> Table:
     t = Table("scenario", "The scenario", ["parameter"] + [lab for lab, _ in scenarios])
     rows: dict[str, list[Cell]] = {}
 
@@ -378,26 +334,7 @@ def _steady_state_section(rec: RunRecord) -> Section | None:
 # --------------------------------------------------------------------------- builders
 
 
-def _is_mc(path: Path) -> bool:
-    return (path / "results.npz").is_file()
-
-
-def build(paths: Sequence[str | Path], quiet: bool = True) -> tuple[str, list[Section]]:
-    """The title and sections of the report of the records at ``paths``."""
-    ps = [Path(p) for p in paths]
-    if not ps:
-        raise RecordError("report: expected at least one record directory")
-    for p in ps:
-        if not p.is_dir():
-            raise RecordError(f"{p}: expected a run record directory, got no such directory")
-    if any(_is_mc(p) for p in ps):
-        if len(ps) != 1:
-            raise RecordError(f"{ps[0]}: a Monte Carlo record is reported alone")
-        return _build_mc(ps[0])
-    return _build_runs(ps, quiet)
-
-
-def _build_runs(ps: list[Path], quiet: bool = True) -> tuple[str, list[Section]]:
+def build_runs(ps: list[Path], quiet: bool = True) -> tuple[str, list[Section]]:
     from beliefsim.record.reader import load_run
     from beliefsim.viz.plots import labels_for, render_all
 
@@ -411,9 +348,7 @@ def _build_runs(ps: list[Path], quiet: bool = True) -> tuple[str, list[Section]]
     title = f"beliefsim report: {sc.name}, seed {sc.seed}" + (
         f", {len(recs)} records" if len(recs) > 1 else ""
     )
-    intro = Section(
-        "Scenario", tables=[_scenario_table([(lab, r.scenario) for lab, r in labelled])]
-    )
+    intro = Section("Scenario", tables=[scenario_table([(lab, r.scenario) for lab, r in labelled])])
     summary = Section("Summary", tables=[_summary_table(summaries)])
     verdicts = Section("Verdict")
     for i, (lab, r, p) in enumerate(recs):
@@ -441,200 +376,3 @@ def _build_runs(ps: list[Path], quiet: bool = True) -> tuple[str, list[Section]]
             sections.append(_updates_sections(i, lab, r))
             bar.advance()
     return title, sections
-
-
-def _build_mc(p: Path) -> tuple[str, list[Section]]:
-    from beliefsim.record.mc import load_mc
-    from beliefsim.scenarios import load
-    from beliefsim.viz.mc_figures import mc_figures
-
-    summary, arrays = load_mc(p)
-    scenario = load(str(p / "scenario.toml"))
-    v = summary["verdict"]
-    title = (
-        f"beliefsim Monte Carlo report: {summary['scenario']}, {summary['runs']} runs "
-        f"from seed {summary['seed']}"
-    )
-    t = Table("mc", "Monte Carlo summary (from summary.json)", ["quantity", "value"])
-    for name, key in (
-        ("runs", "runs"),
-        ("seed", "seed"),
-        ("filter", "filter"),
-        ("steps", "steps"),
-        ("updates per run", "updates"),
-        ("mean ANEES over steps", "mean_anees"),
-        ("NEES dof n", "nees_dof"),
-        ("mean ANIS over updates", "mean_anis"),
-        ("NIS dof m", "nis_dof"),
-        ("RMSE position (m)", "rmse_position_m"),
-        ("RMSE heading (rad)", "rmse_heading_rad"),
-        ("fraction of steps with ANEES inside its band", "fraction_steps_anees_inside_band"),
-        ("fraction of updates with ANIS inside its band", "fraction_updates_anis_inside_band"),
-        ("skipped updates", "skipped_updates"),
-    ):
-        t.rows.append([name, summary.get(key)])
-    vt = Table(
-        "verdict",
-        "Verdict",
-        ["statistic", "value", "expected", "95% lower", "95% upper", "runs", "verdict"],
-    )
-    if "value" in v:
-        vt.rows.append(
-            [
-                v["statistic"],
-                v["value"],
-                v["expected"],
-                v["ci95"][0],
-                v["ci95"][1],
-                v["runs"],
-                v["verdict"],
-            ]
-        )
-    nis_lo, nis_hi = (
-        chi2_band(int(summary["nis_dof"]), int(arrays["anis_runs"].sum()))
-        if summary.get("nis_dof")
-        else (None, None)
-    )
-    if summary.get("mean_anis") is not None:
-        vt.rows.append(
-            [
-                "NIS over all runs and updates",
-                summary["mean_anis"],
-                summary["nis_dof"],
-                nis_lo,
-                nis_hi,
-                summary["runs"],
-                "—",
-            ]
-        )
-    sections = [
-        Section("Scenario", tables=[_scenario_table([(scenario.filter.type, scenario)])]),
-        Section("Summary", tables=[t]),
-        Section("Verdict", text=[v.get("words", v["verdict"])], tables=[vt]),
-        Section("Figures", figures=list(mc_figures(scenario, arrays, v).items())),
-    ]
-    return title, sections
-
-
-# --------------------------------------------------------------------------- output
-
-
-_CSS = """
-body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;max-width:1100px;
-margin:2em auto;padding:0 1em;color:#222}
-h1{font-size:1.6em}h2{border-bottom:1px solid #ddd;padding-bottom:.2em;margin-top:2em}
-table{border-collapse:collapse;margin:1em 0;font-size:.85em}
-caption{text-align:left;font-weight:600;padding:.3em 0}
-th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right;white-space:nowrap}
-th{background:#f3f3f3;position:sticky;top:0}
-td:first-child,th:first-child{text-align:left}
-.scroll{max-height:75vh;overflow:auto}img{max-width:100%;border:1px solid #eee;margin:.5em 0}
-footer{color:#777;font-size:.8em;margin-top:3em}
-"""
-
-
-def _html_table(t: Table) -> str:
-    out = [
-        f'<div class="scroll"><table id="{html.escape(t.id)}">'
-        f"<caption>{html.escape(t.caption)}</caption>"
-    ]
-    out.append("<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in t.header) + "</tr>")
-    for row in t.rows:
-        cells = []
-        for v in row:
-            if isinstance(v, float) and not isinstance(v, bool):
-                cells.append(f'<td data-value="{v!r}">{html.escape(_fmt(v))}</td>')
-            elif isinstance(v, int) and not isinstance(v, bool):
-                cells.append(f'<td data-value="{v}">{v}</td>')
-            else:
-                cells.append(f"<td>{html.escape(_fmt(v))}</td>")
-        out.append("<tr>" + "".join(cells) + "</tr>")
-    out.append("</table></div>")
-    return "\n".join(out)
-
-
-def to_html(title: str, sections: list[Section]) -> str:
-    parts = [
-        "<!DOCTYPE html>",
-        '<html lang="en"><head><meta charset="utf-8">',
-        f'<meta name="generator" content="{MARK_TEXT}">',
-        f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>",
-        f"<h1>{html.escape(title)}</h1>",
-    ]
-    for sec in sections:
-        parts.append(f"<h2>{html.escape(sec.title)}</h2>")
-        for para in sec.text:
-            esc = html.escape(para)
-            # **bold** and `code` from the Markdown-flavoured text
-            while "**" in esc:
-                esc = esc.replace("**", "<strong>", 1).replace("**", "</strong>", 1)
-            while esc.count("`") >= 2:
-                esc = esc.replace("`", "<code>", 1).replace("`", "</code>", 1)
-            parts.append(f"<p>{esc}</p>")
-        for t in sec.tables:
-            parts.append(_html_table(t))
-        for name, png in sec.figures:
-            data = base64.b64encode(png).decode("ascii")
-            parts.append(
-                f'<figure><img alt="{html.escape(name)}" '
-                f'src="data:image/png;base64,{data}"></figure>'
-            )
-    parts.append(
-        f"<footer>beliefsim {__version__}: every number above comes from the records.</footer>"
-    )
-    parts.append("</body></html>")
-    return "\n".join(parts) + "\n"
-
-
-def to_markdown(title: str, sections: list[Section], figure_dir: str) -> str:
-    lines = [f"# {title}", ""]
-    for sec in sections:
-        lines += [f"## {sec.title}", ""]
-        for para in sec.text:
-            lines += [para, ""]
-        for t in sec.tables:
-            lines += [f"**{t.caption}**", ""]
-            lines.append("| " + " | ".join(t.header) + " |")
-            lines.append("|" + "---|" * len(t.header))
-            for row in t.rows:
-                lines.append("| " + " | ".join(_fmt(v).replace("|", "\\|") for v in row) + " |")
-            lines.append("")
-        for name, _ in sec.figures:
-            lines += [f"![{name}]({figure_dir}/{name})", ""]
-    lines.append(MARK_TEXT)
-    return "\n".join(lines) + "\n"
-
-
-def figure_names(paths: Sequence[str | Path]) -> list[str]:
-    """The files the report of ``paths`` puts in its figure folder (checked before work)."""
-    if len(paths) == 1 and _is_mc(Path(paths[0])):
-        return [f"{n}.png" for n in ("anees", "anis", "rmse")]
-    from beliefsim.viz.plots import FIGURES
-
-    return [f"{n}.png" for n in FIGURES] + [f"updates-{i}.png" for i in range(len(paths))]
-
-
-def write_report(paths: Sequence[str | Path], out: str | Path, quiet: bool = True) -> list[Path]:
-    """Write out (HTML), out with .md beside it, and the Markdown's figures; atomically each.
-
-    Nothing is overwritten that beliefsim did not write (record/outputs.py); every
-    target is checked before the report is built.
-    """
-    out = Path(out)
-    if out.suffix.lower() not in (".html", ".htm"):
-        raise RecordError(f"--out {out}: expected a file name ending in .html, got {out.name!r}")
-    fig_dir = out.parent / f"{out.stem}_figures"
-    for path in (out, out.with_suffix(".md"), *(fig_dir / n for n in figure_names(paths))):
-        check_file(path)
-    title, sections = build(paths, quiet)
-    md = to_markdown(title, sections, fig_dir.name)
-    page = to_html(title, sections)
-    figures = {name: png for sec in sections for name, png in sec.figures}
-    if not set(figures) <= set(figure_names(paths)):  # what was checked is what is written
-        raise ValueError(f"report figures {sorted(figures)} not all in figure_names")
-    written = write_into(figures, fig_dir)
-    written += write_into(
-        {out.name: page.encode("utf-8"), out.with_suffix(".md").name: md.encode("utf-8")},
-        out.parent,
-    )
-    return written
