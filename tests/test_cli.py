@@ -246,7 +246,7 @@ def test_debug_shows_the_traceback(cli) -> None:
 )
 def test_building_only_the_named_commands_parser_parses_the_same(argv: list[str]) -> None:
     # start-up builds only the parser of the command given; it must read argv alike
-    from beliefsim.cli import _build_parser, _command_in
+    from beliefsim.cli.parser import _build_parser, _command_in
 
     assert _command_in(argv) == next(a for a in argv if not a.startswith("-"))
     assert vars(_build_parser(only=_command_in(argv)).parse_args(argv)) == vars(
@@ -374,3 +374,10 @@ def test_validate_warns_about_a_scenario_that_never_updates_or_runs_long(cli) ->
     assert r.code == 0 and "minutes for one run" in r.err, r.err
     r = cli("validate", "q2b")
     assert r.code == 0 and r.err == ""
+
+
+def test_the_parser_knows_every_command_the_cli_runs() -> None:
+    from beliefsim.cli import COMMANDS
+    from beliefsim.cli.parser import COMMAND_NAMES
+
+    assert tuple(COMMANDS) == COMMAND_NAMES

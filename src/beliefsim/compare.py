@@ -151,3 +151,22 @@ def write_comparison(root: Path, table: dict[str, Any], markdown: list[str]) -> 
         "compare.md": "\n".join([*markdown, "", MARK_TEXT]) + "\n",
     }
     return write_dir(root, files, COMPARISON)
+
+
+def mc_table(base: Scenario, runs: int, rows: Sequence[tuple[str, dict[str, Any]]]) -> list[str]:
+    """The Markdown table of `mc --filters`: each filter's verdict, NEES, ANIS and RMSE."""
+    lines = [
+        f"# {base.name}: {runs} runs from seed {base.seed}",
+        "",
+        "| filter | verdict | time-avg NEES (n) | 95% interval | mean ANIS | RMSE position (m) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, s in rows:
+        v = s["verdict"]
+        ci = f"{v['ci95'][0]:.3f} to {v['ci95'][1]:.3f}" if "ci95" in v else "—"
+        val = f"{v.get('value', float('nan')):.3f} ({s['nees_dof']})"
+        anis = "—" if s["mean_anis"] is None else f"{s['mean_anis']:.3f}"
+        lines.append(
+            f"| {name} | {v['verdict']} | {val} | {ci} | {anis} | {s['rmse_position_m']:.4g} |"
+        )
+    return lines

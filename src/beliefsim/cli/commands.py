@@ -1,0 +1,321 @@
+"""What each `beliefsim` command does with its parsed arguments: calls the library,
+prints what it wrote. Library logic lives below (compare, report, engine, ...).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from beliefsim import _log
+from beliefsim.errors import BeliefsimError
+
+if TYPE_CHECKING:
+    from beliefsim.record.mc import MonteCarloResult
+    from beliefsim.scenarios import Scenario
+
+
+def _overrides(args: argparse.Namespace) -> list[str]:
+    """--set entries, then --filter and --smooth where the command has them."""
+    out = list(args.overrides)
+    if getattr(args, "filter", None):
+        out.append(f"filter.type={args.filter}")
+    if getattr(args, "smooth", False):
+        out.append("filter.smooth=true")
+    return out
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from beliefsim.report import write_report
+
+    out = args.out or f"{args.records[0]}/report.html"
+    for path in write_report(args.records, out, quiet=args.quiet):
+        if path.suffix in (".html", ".md"):
+            print(path)
+    return 0
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise BeliefsimError(
+            f"--size: expected WIDTHxHEIGHT such as 1000x760, got {text!r}"
+        ) from None
+    if w < 320 or h < 240:
+        raise BeliefsimError(f"--size: expected at least 320x240, got {text!r}")
+    return w, h
+
+
+def _animate(records: list[tuple[str, object]], args: argparse.Namespace) -> int:
+    import os
+
+    from beliefsim.viz.scene import DEFAULT_SPEED, Scene, ViewState, require_pygame
+
+    size = _parse_size(args.size)
+    speed = DEFAULT_SPEED if args.speed is None else args.speed
+    if not speed > 0:
+        raise BeliefsimError(f"--speed: expected a positive number, got {speed}")
+    require_pygame()
+    scene = Scene(records, exaggerate=args.exaggerate, size=size)  # type: ignore[arg-type]
+    state = ViewState(speed=speed)
+    if args.save:
+        from beliefsim.viz.export import export
+
+        path = export(scene, args.save, fps=args.fps, speed=speed, state=state, quiet=args.quiet)
+        print(path)
+        return 0
+    headless = os.environ.get("SDL_VIDEODRIVER") in ("dummy", "offscreen")
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and not headless:
+        raise BeliefsimError("animate: no display to open a window on; use --save FILE.gif")
+    from beliefsim.viz.window import play
+
+    keys = [k for k in args.keys.split(",") if k]
+    for shot in play(scene, state, keys=keys, screenshots=args.screenshots):
+        print(shot)
+    return 0
+
+
+def _filters_arg(text: str) -> list[str]:
+    from beliefsim.filters import registry
+
+    names = [f.strip() for f in text.split(",") if f.strip()]
+    if not names:
+        raise BeliefsimError(f"--filters: expected comma-separated filter names, got {text!r}")
+    for f in names:
+        if f not in registry.names():
+            raise BeliefsimError(
+                f"--filters: expected names from {', '.join(registry.names())}, got {f!r}"
+            )
+    if len(set(names)) < len(names):
+        raise BeliefsimError(f"--filters: expected each filter once, got {text!r}")
+    return names
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from beliefsim.compare import compare
+
+    names = _filters_arg(args.filters)
+    out = compare(args.scenario, names, args.overrides, args.seed, args.out)
+    print(f"-> {out}")
+    return 0
+
+
+def _cmd_drive(args: argparse.Namespace) -> int:
+    import os
+
+    from beliefsim.drive import drive
+    from beliefsim.record.writer import check_writable, write_run
+    from beliefsim.scenarios import load
+    from beliefsim.viz.scene import require_pygame
+
+    scenario = load(args.scenario, _overrides(args), seed=args.seed)
+    out = args.out or f"out/drive-{scenario.name}"
+    check_writable(out)
+    if not args.speed > 0:
+        raise BeliefsimError(f"--speed: expected a positive number, got {args.speed}")
+    size = _parse_size(args.size)
+    require_pygame()
+    headless = os.environ.get("SDL_VIDEODRIVER") in ("dummy", "offscreen")
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and not headless:
+        raise BeliefsimError("drive: no display to open a window on")
+    keys = [k for k in args.keys.split(",") if k]
+    record = drive(scenario, args.speed, size, keys=keys, max_steps=args.max_steps)
+    path = write_run(record, out)
+    print(f"{scenario.name} driven for {int(record.k[-1])} steps -> {path}")
+    return 0
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    return _animate(_load_records(args.records), args)
+
+
+def _load_records(paths: Sequence[str]) -> list[tuple[str, object]]:
+    from beliefsim.record.reader import load_run
+    from beliefsim.viz.plots import labels_for
+
+    return list(labels_for([(load_run(p), p) for p in paths]))
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from beliefsim.viz._mpl import FORMATS
+    from beliefsim.viz.plots import render_all, write_figures
+
+    if args.format not in FORMATS:
+        raise BeliefsimError(f"--format: expected one of {', '.join(FORMATS)}, got {args.format!r}")
+    if not args.scale > 0:
+        raise BeliefsimError(f"--scale: expected a positive number, got {args.scale}")
+    records = _load_records(args.records)
+    files = render_all(records, args.format, args.scale)  # type: ignore[arg-type]
+    out = args.out or f"{args.records[0]}/figures"
+    for path in write_figures(files, out):
+        print(path)
+    return 0
+
+
+def _cmd_mc(args: argparse.Namespace) -> int:
+    from beliefsim.scenarios import load
+
+    if args.runs <= 0:
+        from beliefsim.errors import MonteCarloError
+
+        raise MonteCarloError(f"--runs: expected a positive integer, got {args.runs}")
+    overrides = list(args.overrides)
+    if args.filters:
+        from beliefsim.compare import check_comparison, mc_table, scenario_for, write_comparison
+        from beliefsim.record.mc import write_mc
+        from beliefsim.record.outputs import MONTE_CARLO
+
+        names = _filters_arg(args.filters)
+        scenarios = [scenario_for(args.scenario, overrides, args.seed, n) for n in names]
+        base = scenarios[0]
+        root = Path(args.out or f"out/mc-{base.name}")
+        check_comparison(root, names, MONTE_CARLO)
+        results = [_mc_batch(sc, args) for sc in scenarios]
+        rows = [(name, r.summary()) for name, r in zip(names, results, strict=True)]
+        lines = mc_table(base, args.runs, rows)
+        table = {"scenario": base.name, "seed": base.seed, "runs": args.runs}
+        write_comparison(root, {**table, "filters": dict(rows)}, lines)
+        for name, result in zip(names, results, strict=True):
+            _mc_said(result, write_mc(result, root / name, _mc_figures(result)))
+        print("\n".join(lines[2:]))
+        return 0
+    from beliefsim.record.mc import write_mc
+    from beliefsim.record.outputs import MONTE_CARLO, check_dir
+
+    scenario = load(args.scenario, _overrides(args), seed=args.seed)
+    out = args.out or f"out/mc-{scenario.name}"
+    check_dir(Path(out), MONTE_CARLO)
+    result = _mc_batch(scenario, args)
+    _mc_said(result, write_mc(result, out, _mc_figures(result)))
+    return 0
+
+
+def _mc_batch(scenario: Scenario, args: argparse.Namespace) -> MonteCarloResult:
+    from beliefsim.engine.driver import DEFAULT_CHUNK, monte_carlo
+    from beliefsim.progress import Progress
+
+    label = f"mc {scenario.name} {scenario.filter.type}"
+    with Progress(args.runs, "runs", label=label, quiet=args.quiet) as bar:
+        result = monte_carlo(
+            scenario,
+            args.runs,
+            scenario.seed,
+            chunk=DEFAULT_CHUNK if args.chunk is None else args.chunk,
+            workers=args.workers,
+            dask=args.dask,
+            keep_runs=args.keep_runs,
+            on_chunk=bar.advance,
+            engine=args.engine,
+        )
+    return result
+
+
+def _mc_figures(result: MonteCarloResult) -> dict[str, bytes]:
+    from beliefsim.viz.mc_figures import mc_figures
+
+    return mc_figures(result.scenario, result.arrays, result.verdict)
+
+
+def _mc_said(result: MonteCarloResult, path: Path) -> None:
+    """What ``mc`` prints for a batch written to ``path``."""
+    scenario, s = result.scenario, result.summary()
+    print(
+        f"{scenario.name} {scenario.filter.type}: {s['runs']} runs from seed {scenario.seed} "
+        f"-> {path}"
+    )
+    print("  " + result.verdict.get("words", result.verdict["verdict"]))
+    if s["mean_anis"] is not None:
+        print(
+            f"  mean ANIS {s['mean_anis']:.3f} (m={s['nis_dof']}); ANEES inside its band at "
+            f"{100 * (s['fraction_steps_anees_inside_band'] or 0):.1f}% of steps"
+        )
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from beliefsim.record.writer import write_run
+    from beliefsim.scenarios import load
+    from beliefsim.sim.runner import run
+
+    scenario = load(args.scenario, _overrides(args), seed=args.seed)
+    out = args.out or f"out/{scenario.name}"
+    _warn_about(scenario)
+    record = run(scenario)
+    path = write_run(record, out)
+    from beliefsim.record.summary import summarize
+
+    s = summarize(record)
+    parts = [f"rmse position {s['rmse_position_m']:.4g} m"]
+    if s["rmse_heading_rad"] is not None:
+        parts.append(f"heading {s['rmse_heading_rad']:.4g} rad")
+    if s["mean_nees"] is not None:
+        parts.append(f"mean NEES {s['mean_nees']:.3f} (n={s['nees_dof']})")
+    if s["mean_nis"] is not None:
+        parts.append(f"mean NIS {s['mean_nis']:.3f}")
+    print(
+        f"{scenario.name} seed {scenario.seed} {scenario.filter.type}: {s['steps']} steps, "
+        f"{s['updates_applied']}/{s['updates']} updates -> {path}"
+    )
+    print("  " + ", ".join(parts))
+    if s["updates_skipped"]:
+        print(f"  {s['updates_skipped']} update(s) skipped: see {path}/summary.json")
+    if s.get("smoother"):
+        sm = s["smoother"]
+        print(f"  smoothed (RTS, smoothed.csv): rmse position {sm['rmse_position_m']:.4g} m")
+    if s.get("filter_notes"):
+        print(f"  {len(s['filter_notes'])} filter note(s): see {path}/summary.json")
+    if args.animate:
+        ns = argparse.Namespace(save=None, fps=15.0, speed=None, exaggerate=1.0, size="1000x760",
+                                keys="", screenshots=".", quiet=False)  # fmt: skip
+        return _animate(_load_records([str(path)]), ns)
+    return 0
+
+
+def _describe(scenario: object) -> str:
+    from beliefsim.scenarios import Scenario
+
+    assert isinstance(scenario, Scenario)
+    sensors = ", ".join(f"{s.type} every {s.every}" for s in scenario.sensors) or "no sensors"
+    return (
+        f"{scenario.motion.type} motion, {sensors}, {scenario.filter.type}, "
+        f"{scenario.steps} steps of {scenario.dt:g} s"
+    )
+
+
+def _warn_about(scenario: Scenario) -> None:
+    """Log what `validate` would warn about (a sensor that never reports, a long run)."""
+    from beliefsim.scenarios.advice import warnings_of
+
+    for line in warnings_of(scenario):
+        _log.get("beliefsim").warning(line)
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from beliefsim.errors import ScenarioErrors
+    from beliefsim.scenarios import load
+    from beliefsim.scenarios.advice import warnings_of
+
+    try:
+        scenario = load(args.scenario, args.overrides)
+    except ScenarioErrors as e:  # every error of the file, one per line
+        for err in e.errors:
+            print(str(err), file=sys.stderr)
+        return 2
+    for line in warnings_of(scenario):
+        print(f"warning: {line}", file=sys.stderr)
+    print(f"ok: {args.scenario}: {scenario.name}: {_describe(scenario)}")
+    return 0
+
+
+def _cmd_presets(args: argparse.Namespace) -> int:
+    from beliefsim.scenarios import load, preset_names
+
+    names = preset_names()
+    width = max(len(n) for n in names)
+    for name in names:
+        sc = load(name)
+        print(f"{name:<{width}}  {sc.description}")
+    return 0

@@ -1,0 +1,305 @@
+"""The `beliefsim` command line: its parser, one subcommand at a time.
+
+Only the named command's parser is built (the others are listed without their
+arguments): a few milliseconds off every start. Usage errors are one line,
+exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from typing import Any, NoReturn
+
+from beliefsim._version import __version__
+
+EXAMPLES_RUN = """\
+examples:
+  beliefsim run q1 --seed 7 --out out/q1
+  beliefsim run out/q1/scenario.toml --out out/q1-again      # the same bytes
+  beliefsim run q2b --set filter.process_noise_scale=4 --out out/q2b-mistuned
+  beliefsim run q2a --set sensors[0].every=4 --set steps=2000 --out out/q2a-fast
+  beliefsim run q2b --filter ekf --seed 3
+"""
+
+
+EXAMPLES_MC = """\
+examples:
+  beliefsim mc q2b --runs 1000 --seed 0 --out out/mc-q2b
+  beliefsim mc q2b --runs 1000 --seed 0 --set filter.process_noise_scale=0.1 --out out/mc-over
+  beliefsim mc q1 --runs 100000 --workers 2 --out out/mc-q1
+  beliefsim run q2b --seed <a seed from results.npz>     # replays one run of the batch
+"""
+
+
+EXAMPLES_TOP = """\
+examples:
+  beliefsim presets
+  beliefsim run q1 --seed 7 --out out/q1
+  beliefsim validate my-scenario.toml
+  beliefsim mc q2b --runs 1000 --seed 0 --out out/mc-q2b
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with usage errors on one line and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _set_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a scenario entry, value in TOML syntax (repeatable)",
+    )
+
+
+SCENARIO_HELP = (
+    "a preset (q1, q2a, q2b: see `beliefsim presets`), a .toml file or a record directory "
+    "(its scenario.toml); a preset name wins over a folder of that name: write ./q2b for it"
+)
+
+
+def _scenario_options(p: argparse.ArgumentParser, filter_option: bool = True) -> None:
+    """The scenario argument (and --filter) of run, validate, mc, compare and drive."""
+    p.add_argument("scenario", help=SCENARIO_HELP)
+    if filter_option:
+        from beliefsim.filters.registry import names
+
+        p.add_argument(
+            "--filter", help=f"the filter to run (sets filter.type): {', '.join(names())}"
+        )
+
+
+class _Unused:
+    """Stands in for the parser of a command this invocation does not run: its
+    arguments are never added (building every command's parser costs a few ms of
+    every start; ``beliefsim -h`` and an unknown command still build them all)."""
+
+    def add_argument(self, *args: Any, **kwargs: Any) -> None:
+        return None
+
+
+#: The commands, in the order `beliefsim --help` lists them (cli.COMMANDS runs them).
+COMMAND_NAMES = (
+    "run",
+    "validate",
+    "presets",
+    "mc",
+    "plot",
+    "report",
+    "animate",
+    "drive",
+    "compare",
+)
+
+
+def _command_in(argv: Sequence[str] | None) -> str | None:
+    """The command named on the command line, if it is one of ours."""
+    words = list(sys.argv[1:] if argv is None else argv)
+    for w in words:
+        if not w.startswith("-"):
+            return w if w in COMMAND_NAMES else None
+    return None
+
+
+def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser; with ``only``, the other commands are listed but get no arguments."""
+    p = _Parser(
+        prog="beliefsim",
+        description="Simulate 2D mobile robots and estimate their state with Bayesian filters.",
+        epilog=EXAMPLES_TOP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--version", action="version", version=f"beliefsim {__version__}")
+    p.add_argument("--debug", action="store_true", help="show tracebacks and debug logging")
+    real = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    real.required = True
+
+    class _Sub:
+        def add_parser(self, name: str, **kwargs: Any) -> Any:
+            if only is not None and name != only:
+                real.add_parser(name, help=kwargs.get("help"))
+                return _Unused()
+            return real.add_parser(name, **kwargs)
+
+    sub = _Sub()
+
+    r = sub.add_parser(
+        "run",
+        help="simulate a scenario, run its filter, write a run record",
+        description="Simulate a scenario (a preset name or a .toml file), run its filter and "
+        "write the run record: scenario.toml, steps.csv, summary.json.",
+        epilog=EXAMPLES_RUN,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _scenario_options(r)
+    r.add_argument("--seed", type=int, help="the run's seed (default: the scenario's)")
+    r.add_argument("--out", help="output directory (default: out/<scenario name>)")
+    r.add_argument("--animate", action="store_true", help="then play the record in a window")
+    r.add_argument(
+        "--smooth", action="store_true", help="add the RTS smoother's estimate (smoothed.csv)"
+    )
+    _set_option(r)
+
+    v = sub.add_parser(
+        "validate",
+        help="check a scenario file and print what it describes",
+        description="Validate a scenario (file or preset) without running it: every error "
+        "of the file is listed, one per line (exit 2); warnings say what would surprise.",
+        epilog="examples:\n  beliefsim validate my-scenario.toml\n"
+        "  beliefsim validate q2b --set sensors[0].every=4\n"
+        "  beliefsim validate out/q1            # a record's scenario.toml\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _scenario_options(v, filter_option=False)
+    _set_option(v)
+
+    sub.add_parser(
+        "presets",
+        help="list the shipped scenarios",
+        description="List the presets, one line each.",
+        epilog="examples:\n  beliefsim presets\n  beliefsim run q2b --seed 7 --out out/q2b\n"
+        "  beliefsim run q2b --set steps=200 --out out/q2b-short   # a preset, changed\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+
+    mc = sub.add_parser(
+        "mc",
+        help="Monte Carlo: many seeded runs, NEES/NIS/RMSE statistics and a verdict",
+        description="Run N seeded runs of a scenario with the batched engine and judge whether "
+        "the filter is consistent. Writes scenario.toml, summary.json and results.npz "
+        "(arrays named in the README).",
+        epilog=EXAMPLES_MC,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _scenario_options(mc)
+    mc.add_argument("--runs", type=int, default=1000, help="number of runs (default 1000)")
+    mc.add_argument("--seed", type=int, help="the batch's seed (default: the scenario's)")
+    mc.add_argument("--out", help="output directory (default: out/mc-<scenario name>)")
+    mc.add_argument(
+        "--filters", help="compare filters: comma-separated names, one record each in OUT/<name>"
+    )
+    _set_option(mc)
+    mc.add_argument("--workers", type=int, default=1, help="local processes (default 1)")
+    mc.add_argument("--dask", metavar="ADDRESS", help="a Dask scheduler to send chunks to")
+    mc.add_argument(
+        "--chunk",
+        type=int,
+        default=None,
+        help="runs per unit of work, rounded up to whole blocks of 1024 (default 4096)",
+    )
+    mc.add_argument(
+        "--keep-runs", action="store_true", help="also keep every run's NEES/NIS per step"
+    )
+    mc.add_argument(
+        "--engine",
+        default="auto",
+        help="auto (default: compiled when numba is installed), numba or numpy",
+    )
+    mc.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    pl = sub.add_parser(
+        "plot",
+        help="figures of one or several run records (same truth overlays)",
+        description="Draw the figures of run records: trajectory and measurements, predicted "
+        "trajectory, covariance ellipses, errors with 3-sigma bands, trace(P) and ellipse "
+        "area, NEES and NIS with their chi-square bands.",
+        epilog="examples:\n  beliefsim plot out/q2b --out figs/\n"
+        "  beliefsim plot out/q2b out/q2b-mistuned --out figs/cmp --format svg\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    pl.add_argument("records", nargs="+", help="run record directories (same scenario and seed)")
+    pl.add_argument("--out", help="directory for the figures (default: <first record>/figures)")
+    pl.add_argument("--format", default="png", help="png (default), svg or pdf")
+    pl.add_argument(
+        "--scale", type=float, default=1.0, help="exaggerate the ellipse axes (shown in the title)"
+    )
+
+    rp = sub.add_parser(
+        "report",
+        help="an HTML report (figures embedded) and Markdown beside it",
+        description="Report on run records (one, or several over the same truth, side by side) "
+        "or on a Monte Carlo record: the scenario, the summary numbers, what every update does, "
+        "the steady state (linear scenarios), the figures and the consistency verdict.",
+        epilog="examples:\n  beliefsim report out/q1 --out out/q1/report.html\n"
+        "  beliefsim report out/q2b out/q2b-mistuned --out cmp.html\n"
+        "  beliefsim report out/mc-q2b --out out/mc-q2b/report.html\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    an = sub.add_parser(
+        "animate",
+        help="play run records in a pygame window, or export them to GIF/MP4",
+        description="Animate ground truth against the estimate(s) with covariance ellipses. "
+        "Several records over the same truth play together, one colour each.",
+        epilog="examples:\n  beliefsim animate out/q2b\n"
+        "  beliefsim animate out/q2b --save q2b.gif\n"
+        "  beliefsim animate out/q2b --save q2b.mp4 --fps 30 --speed 4\n"
+        "  beliefsim animate out/q2b out/q2b-mistuned\n\n"
+        "keys: space pause, right/left one event, +/- speed, 1-9 layers (1 truth, 2 estimate,\n"
+        "3 measurements, 4 ellipse, 5 trail, 6 grid, 7 HUD, 8 legend, 9 particles),\n"
+        "r restart, s screenshot, q/Esc quit\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    an.add_argument("records", nargs="+", help="run record directories (same scenario and seed)")
+    _animation_options(an)
+
+    cp = sub.add_parser(
+        "compare",
+        help="run several filters on the same truth and measurements, side by side",
+        description="Run every named filter on one simulated truth (same seed): one run record "
+        "per filter under OUT/<filter>/, a table (compare.json, compare.md) with RMSE, mean "
+        "NEES, mean NIS and time per step, and overlaid figures in OUT/figures/.",
+        epilog="examples:\n  beliefsim compare q2b --filters ekf,ukf,pf --seed 3 --out out/cmp\n"
+        "  beliefsim animate out/cmp/ekf out/cmp/ukf out/cmp/pf\n"
+        "  beliefsim report out/cmp/ekf out/cmp/ukf out/cmp/pf --out out/cmp/report.html\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _scenario_options(cp, filter_option=False)
+    cp.add_argument("--filters", required=True, help="comma-separated filter names")
+    cp.add_argument("--seed", type=int, help="the run's seed (default: the scenario's)")
+    cp.add_argument("--out", help="output directory (default: out/compare-<scenario name>)")
+    _set_option(cp)
+
+    dr = sub.add_parser(
+        "drive",
+        help="drive the robot with the keyboard; truth and filter run live, saved as a record",
+        description="Steer with the arrow keys (up/down: faster/slower, left/right: turn, "
+        "space: the scenario's controls); Esc ends the session and saves it as a run record.",
+        epilog="examples:\n  beliefsim drive q2b\n  beliefsim drive q2a --out out/my-drive\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _scenario_options(dr)
+    dr.add_argument("--seed", type=int, help="the run's seed (default: the scenario's)")
+    dr.add_argument("--out", help="output directory (default: out/drive-<scenario name>)")
+    _set_option(dr)
+    dr.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second")
+    dr.add_argument("--size", default="1000x760", help="window size WxH")
+    dr.add_argument("--keys", default="", help=argparse.SUPPRESS)
+    dr.add_argument("--max-steps", type=int, default=None, help=argparse.SUPPRESS)
+
+    rp.add_argument("records", nargs="+", help="run record or Monte Carlo record directories")
+    rp.add_argument("--out", help="the HTML file (default: <first record>/report.html)")
+    rp.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def _animation_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--save", metavar="FILE", help="export to FILE (.gif, .mp4; .png: last frame)")
+    p.add_argument("--fps", type=float, default=15.0, help="frames per second of an export")
+    p.add_argument(
+        "--speed", type=float, default=None, help="simulated seconds per second (default 5)"
+    )
+    p.add_argument(
+        "--exaggerate", type=float, default=1.0, help="scale the ellipse axes (shown in the legend)"
+    )
+    p.add_argument("--size", default="1000x760", help="window or frame size WxH (default 1000x760)")
+    p.add_argument("--keys", default="", help=argparse.SUPPRESS)  # scripted session (tests, demos)
+    p.add_argument("--screenshots", default=".", help="directory for [s] screenshots")
+    p.add_argument("--quiet", action="store_true", help="no progress bar while encoding")
