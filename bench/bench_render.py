@@ -19,7 +19,8 @@ from beliefsim.record.writer import write_run
 from beliefsim.scenarios import load
 from beliefsim.sim import run
 from beliefsim.viz.export import export
-from beliefsim.viz.scene import Scene, ViewState, require_pygame
+from beliefsim.viz.scene import Scene
+from beliefsim.viz.view import ViewState, require_pygame
 
 
 def main() -> None:

@@ -15,7 +15,8 @@ from PIL import Image
 
 from beliefsim.record.reader import load_run
 from beliefsim.viz.export import gif_durations_ms
-from beliefsim.viz.scene import LAYERS, Scene, ViewState
+from beliefsim.viz.scene import Scene
+from beliefsim.viz.view import LAYERS, ViewState
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,8 @@ import pytest
 
 from beliefsim.analysis.geometry import ellipse_axes, ellipse_points
 from beliefsim.record.reader import load_run
-from beliefsim.viz.scene import LAYERS, SERIES, TRUTH, Scene, View, ViewState
+from beliefsim.viz.scene import Scene
+from beliefsim.viz.view import LAYERS, SERIES, TRUTH, View, ViewState
 
 
 def _rot(deg: float) -> np.ndarray:
@@ -217,7 +218,7 @@ def test_drive_lists_its_own_keys_and_its_status_stays_in_the_hud(q2b: Path) -> 
 
 
 def test_text_is_set_in_dejavu_sans() -> None:
-    from beliefsim.viz.scene import _font_path
+    from beliefsim.viz.view import _font_path
 
     path = _font_path()
     assert path is not None and Path(path).name == "DejaVuSans.ttf" and Path(path).is_file()

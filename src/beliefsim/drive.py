@@ -16,7 +16,8 @@ from beliefsim.errors import BeliefsimError
 from beliefsim.record.model import RunRecord
 from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.live import LiveSession
-from beliefsim.viz.scene import Scene, ViewState, require_pygame
+from beliefsim.viz.scene import Scene
+from beliefsim.viz.view import ViewState, require_pygame
 from beliefsim.viz.window import KeyScript
 
 #: Wheel-rate change per key press (rad/s).

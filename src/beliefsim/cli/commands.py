@@ -53,7 +53,8 @@ def _parse_size(text: str) -> tuple[int, int]:
 def _animate(records: list[tuple[str, object]], args: argparse.Namespace) -> int:
     import os
 
-    from beliefsim.viz.scene import DEFAULT_SPEED, Scene, ViewState, require_pygame
+    from beliefsim.viz.scene import Scene
+    from beliefsim.viz.view import DEFAULT_SPEED, ViewState, require_pygame
 
     size = _parse_size(args.size)
     speed = DEFAULT_SPEED if args.speed is None else args.speed
@@ -110,7 +111,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     from beliefsim.drive import drive
     from beliefsim.record.writer import check_writable, write_run
     from beliefsim.scenarios import load
-    from beliefsim.viz.scene import require_pygame
+    from beliefsim.viz.view import require_pygame
 
     scenario = load(args.scenario, _overrides(args), seed=args.seed)
     out = args.out or f"out/drive-{scenario.name}"

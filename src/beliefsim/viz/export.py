@@ -24,7 +24,8 @@ if TYPE_CHECKING:
 from beliefsim.errors import BeliefsimError
 from beliefsim.progress import Progress
 from beliefsim.record.outputs import MARK_TEXT, check_file
-from beliefsim.viz.scene import Scene, ViewState, require_pygame
+from beliefsim.viz.scene import Scene
+from beliefsim.viz.view import ViewState, require_pygame
 
 FORMATS = (".gif", ".mp4", ".png")
 

@@ -15,7 +15,8 @@ from typing import Any
 
 from beliefsim.errors import BeliefsimError
 from beliefsim.record.outputs import fresh_path
-from beliefsim.viz.scene import LAYERS, Scene, ViewState, require_pygame
+from beliefsim.viz.scene import Scene
+from beliefsim.viz.view import LAYERS, ViewState, require_pygame
 
 
 def _screenshot(pygame: object, surf: object, scene: Scene, e: int, out_dir: Path) -> Path:

@@ -1,0 +1,238 @@
+"""The panels around the world: the HUD and the legend, and the layout that keeps
+them off it (Scene inherits these; they read the scene's records and view)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from beliefsim.gaussian import ellipse_area
+from beliefsim.record.model import EVENTS, RunRecord
+from beliefsim.viz.view import (
+    CUE_SECONDS,
+    GRID,
+    GRID_TEXT,
+    LANDMARK,
+    LAYERS,
+    MEASURE,
+    PAD,
+    PANEL,
+    PRIOR,
+    RGB,
+    SERIES,
+    TEXT_SIZE,
+    TRUTH,
+    Layout,
+    View,
+    ViewState,
+    require_pygame,
+)
+
+if TYPE_CHECKING:
+    import pygame
+
+
+class Panels:
+    """HUD, legend and layout of a Scene (a mixin: the attributes are the scene's)."""
+
+    records: list[tuple[str, RunRecord]]
+    base: RunRecord
+    view: View
+    layout: Layout
+    keys_help: str
+    status_line: bool
+    confidence: float
+    exaggerate: float
+    c: float
+    landmarks: Sequence[Any]
+    t_disp: Any
+
+    def font(self, size: int) -> Any:
+        raise NotImplementedError
+
+    def last_update(self, e: int) -> int | None:
+        raise NotImplementedError
+
+    def _star(self, surf: pygame.Surface, c: tuple[int, int], r: int) -> None:
+        raise NotImplementedError
+
+    def hud_lines_max(self) -> int:
+        """The most lines the HUD shows: title, keys, [status], three per record at an update."""
+        return 2 + int(self.status_line) + 3 * len(self.records)
+
+    def _hud_width(self, f: Any) -> int:
+        """The widest HUD line the records can produce (a template at the widest numbers)."""
+        label = max((lab for lab, _ in self.records), key=len) if len(self.records) > 1 else ""
+        sc = self.base.scenario
+        widest = [
+            f"{sc.name}  seed {sc.seed}   t = {sc.steps * sc.dt:7.3f} s   step {sc.steps}/"
+            f"{sc.steps}   event: predict   speed 500x   PAUSED",
+            self.keys_help,
+            f"{label + ': ' if label else ''}measurement at k={sc.steps}: trace(P) 0.0000 -> "
+            "0.0000 (-00.0%)",
+            "95% area 0.0000 -> 0.0000 m^2 (-00.0%)",
+            "innovation range +0.000, bearing +0.000   NIS 00.000",
+        ]
+        return int(max(f.size(t)[0] for t in widest)) + 2 * PAD
+
+    def fit(self, size: tuple[int, int]) -> Layout:
+        """Lay out a ``size`` frame so that no panel covers the world.
+
+        Two candidates: the HUD and legend in a band across the top (side by side
+        when both fit, else one above the other), or in a column on the right (the
+        HUD above the legend); the one that leaves the world the larger scale wins.
+        Panels are sized for the most the HUD can show, so the world does not move
+        while playing; every record count and window size gets the same rule.
+        """
+        W, H = size
+        f = self.font(TEXT_SIZE)
+        lh = f.get_linesize()
+        hud_w, hud_h = self._hud_width(f), lh * self.hud_lines_max() + 2 * PAD
+        items = self._legend_items()
+        leg_w = 34 + max(f.size(t)[0] for _, t, _ in items) + PAD
+        leg_h = lh * (len(items) + 1) + 2 * PAD
+        candidates = []
+        if hud_w + leg_w + 3 * PAD <= W:  # top band, side by side
+            band = max(hud_h, leg_h) + 2 * PAD
+            hud = (PAD, PAD, W - leg_w - 3 * PAD, hud_h)
+            candidates.append(
+                Layout((0, band, W, H - band), hud, (W - leg_w - PAD, PAD, leg_w, leg_h))
+            )
+        band = hud_h + leg_h + 3 * PAD  # top band, stacked
+        hud = (PAD, PAD, W - 2 * PAD, hud_h)
+        legend = (PAD, hud_h + 2 * PAD, min(leg_w, W - 2 * PAD), leg_h)
+        candidates.append(Layout((0, band, W, H - band), hud, legend))
+        if leg_w + 2 * PAD < W:  # HUD across the top, the legend in a column below it
+            band, x = hud_h + 2 * PAD, W - leg_w - PAD
+            hud = (PAD, PAD, W - 2 * PAD, hud_h)
+            world = (0, band, W - leg_w - 2 * PAD, H - band)
+            candidates.append(Layout(world, hud, (x, band, leg_w, leg_h)))
+        col = max(hud_w, leg_w) + 2 * PAD  # right column
+        if col < W:
+            x = W - col + PAD
+            hud, legend = (x, PAD, col - 2 * PAD, hud_h), (x, hud_h + 2 * PAD, col - 2 * PAD, leg_h)
+            candidates.append(Layout((0, 0, W - col, H), hud, legend))
+        best, best_scale = candidates[0], -1.0
+        for c in candidates:
+            x, y, w, h = c.world
+            c = Layout((x, y, max(w, 1), max(h, 1)), c.hud, c.legend)
+            self.view.fit(size, c.world)
+            if self.view.scale > best_scale:
+                best, best_scale = c, self.view.scale
+        self.view.fit(size, best.world)
+        self.layout = best
+        return best
+
+    def update_text(self, u: int, rec: RunRecord) -> list[str]:
+        """The HUD lines of update row u: trace and area before -> after, nu, NIS."""
+        Pb, Pa = rec.cov[u - 1], rec.cov[u]
+        tb, ta = float(np.trace(Pb)), float(np.trace(Pa))
+        ab, aa = ellipse_area(Pb[:2, :2], self.c), ellipse_area(Pa[:2, :2], self.c)
+        sc = rec.scenario
+        j = int(rec.sensor[u])
+        offs = np.cumsum([0] + [len(s.measurement_names) for s in sc.sensors])
+        names = sc.sensors[j].measurement_names
+        nu = rec.nu[u, offs[j] : offs[j + 1]]
+        if not np.isfinite(rec.nis[u]):
+            return [f"update at k={int(rec.k[u])} skipped (see summary.json)"]
+        nu_s = ", ".join(f"{n} {v:+.3f}" for n, v in zip(names, nu.tolist(), strict=True))
+        return [
+            f"measurement at k={int(rec.k[u])}: trace(P) {tb:.4g} -> {ta:.4g} "
+            f"({100 * (ta - tb) / tb:+.1f}%)",
+            f"95% area {ab:.4g} -> {aa:.4g} m^2 ({100 * (aa - ab) / ab:+.1f}%)"
+            if ab > 0
+            else f"95% area {ab:.4g} -> {aa:.4g} m^2",
+            f"innovation {nu_s}   NIS {float(rec.nis[u]):.3f}",
+        ]
+
+    def _hud(self, surf: pygame.Surface, e: int, state: ViewState) -> None:
+        base = self.base
+        sc = base.scenario
+        f = self.font(TEXT_SIZE)
+        lh = f.get_linesize()
+        k = int(base.k[e])
+        lines = [
+            f"{sc.name}  seed {sc.seed}   t = {k * sc.dt:7.3f} s   step {k}/{sc.steps}   "
+            f"event: {EVENTS[int(base.event[e])]}   speed {state.speed:g}x"
+            f"{'   PAUSED' if state.paused else ''}",
+            self.keys_help,
+        ]
+        u = self.last_update(e)
+        cue: list[str] = []
+        if u is not None:
+            for label, rec in self.records:
+                t = self.update_text(u, rec)
+                if len(self.records) > 1:
+                    t = [f"{label}: {t[0]}", *t[1:]]
+                cue += t
+        pygame = require_pygame()
+        box = pygame.Rect(self.layout.hud)
+        pygame.draw.rect(surf, PANEL, box)
+        surf.set_clip(box)
+        x, y = box.x + PAD, box.y + PAD
+        for ln in lines:
+            surf.blit(f.render(ln, True, TRUTH), (x, y))
+            y += lh
+        if self.status_line:
+            surf.blit(f.render(state.status, True, MEASURE), (x, y))
+            y += lh
+        if cue:
+            fresh = u == e or (state.play_time - float(self.t_disp[u])) < CUE_SECONDS * 3
+            col = MEASURE if fresh else GRID_TEXT
+            for ln in cue:
+                surf.blit(f.render(ln, True, col), (x, y))
+                y += lh
+        surf.set_clip(None)
+
+    def _legend_items(self) -> list[tuple[RGB, str, str]]:
+        """(colour, text, symbol) of each legend row."""
+        items: list[tuple[RGB, str, str]] = [(TRUTH, "ground truth", "fill")]
+        for i, (label, _) in enumerate(self.records):
+            items.append((SERIES[i % len(SERIES)], f"estimate: {label}", "ring"))
+        pct = f"{100 * self.confidence:g}%"
+        ell = f"{pct} ellipse" + (f" (axes x{self.exaggerate:g})" if self.exaggerate != 1.0 else "")
+        items += [
+            (SERIES[0], ell + ", update trail", "line"),
+            (PRIOR, "ellipse at each predict", "line"),
+            (
+                MEASURE,
+                "measured landmark, ray from estimate"
+                if self.landmarks
+                else "measurement: implied position",
+                "cross",
+            ),
+        ]
+        if self.landmarks:
+            items.append((LANDMARK, "landmark", "star"))
+        return items
+
+    def _legend(self, surf: pygame.Surface, state: ViewState) -> None:
+        pygame = require_pygame()
+        f = self.font(TEXT_SIZE)
+        lh = f.get_linesize()
+        items = self._legend_items()
+        box = pygame.Rect(self.layout.legend)
+        pygame.draw.rect(surf, PANEL, box)
+        pygame.draw.rect(surf, GRID, box, 1)
+        surf.set_clip(box)
+        x0, y = box.x + PAD, box.y + PAD
+        for col, text, kind in items:
+            cx, cy = x0 + 10, y + lh // 2
+            if kind == "fill":
+                pygame.draw.circle(surf, col, (cx, cy), 6)
+            elif kind == "ring":
+                pygame.draw.circle(surf, col, (cx, cy), 6, 2)
+            elif kind == "line":
+                pygame.draw.line(surf, col, (cx - 8, cy), (cx + 8, cy), 2)
+            elif kind == "cross":
+                pygame.draw.line(surf, col, (cx - 5, cy - 5), (cx + 5, cy + 5), 2)
+                pygame.draw.line(surf, col, (cx - 5, cy + 5), (cx + 5, cy - 5), 2)
+            else:
+                self._star(surf, (cx, cy), 7)
+            surf.blit(f.render(text, True, TRUTH), (x0 + 24, y))
+            y += lh
+        on = " ".join(str(i + 1) if state.layers[n] else "-" for i, n in enumerate(LAYERS))
+        surf.blit(f.render(f"layers {on}", True, GRID_TEXT), (x0 + 4, y))
+        surf.set_clip(None)
