@@ -32,7 +32,8 @@ from typing import Any
 import numpy as np
 
 import baselines
-from beliefsim.engine.batch import draw_chunk, filter_chunk, simulate_chunk
+from beliefsim.engine.batch import filter_chunk, simulate_chunk
+from beliefsim.engine.draws import draw_chunk
 from beliefsim.engine.driver import AUTO_COMPILE_RUN_STEPS, monte_carlo
 from beliefsim.scenarios import load
 from beliefsim.scenarios.values import Scenario

@@ -151,7 +151,7 @@ def test_compiled_normals_are_numpys_to_the_bit() -> None:
 @pytest.mark.parametrize("name", ["q1", "q2a", "q2b"])
 def test_compiled_draws_equal_the_engines_draws(name: str) -> None:
     pytest.importorskip("numba")
-    from beliefsim.engine.batch import draw_chunk
+    from beliefsim.engine.draws import draw_chunk
     from beliefsim.engine.fast import draw_chunk_fast
 
     sc = load(name, ["steps=120"])
@@ -186,7 +186,7 @@ def test_kernels_drawing_their_own_noise_equal_reading_it(name: str) -> None:
     import dataclasses
 
     from beliefsim.engine import fast
-    from beliefsim.engine.batch import draw_chunk
+    from beliefsim.engine.draws import draw_chunk
 
     sc = load(name, ["steps=200"])
     assert fast.fuses(sc)

@@ -329,7 +329,7 @@ def test_auto_compiles_only_for_a_batch_that_repays_it() -> None:
 def test_the_batched_ukf_equals_the_one_run_ukf(name: str, overrides: list[str]) -> None:
     """Sigma points of every run stacked (engine/ukf_batch.py) against `beliefsim run`
     run by run: every mean, covariance, NEES and NIS to 1e-10, skips in the same places."""
-    from beliefsim.engine.batch import run_chunk_onerun
+    from beliefsim.engine.chunks import run_chunk_onerun
     from beliefsim.engine.ukf_batch import run_chunk_ukf
 
     sc = load(name, ["filter.type=ukf", "steps=160", *overrides])

@@ -1,6 +1,9 @@
-"""The batched engine: many runs of one scenario advanced together (issue 5).
+"""The batched engine: many runs of one scenario advanced together.
 
-``entries`` is its algebra (one array per matrix entry); ``batch`` advances
-truth, sensors and filter of a chunk of runs; ``montecarlo`` drives chunks,
-workers and the statistics.
+``draws`` gives each run's noise from its own streams; ``batch`` advances the
+truth, the sensors and the KF/EKF of a chunk (one array per matrix entry,
+``beliefsim.entries``), ``ukf_batch`` the UKF (stacked sigma points); ``fast`` and
+``_kernel`` are the compiled path; ``chunks`` the statistics every path forms the
+same way; ``driver`` runs the chunks on one or several processes or a Dask
+cluster and builds the Monte Carlo result.
 """

@@ -21,13 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.analysis.montecarlo import chi2_bands, verdict_of
-from beliefsim.engine.batch import (
-    BATCH_FILTERS,
-    BLOCK,
-    ChunkStats,
-    run_chunk,
-    run_chunk_onerun,
-)
+from beliefsim.engine.batch import BATCH_FILTERS, run_chunk
+from beliefsim.engine.chunks import BLOCK, ChunkStats, run_chunk_onerun
 from beliefsim.errors import MonteCarloError
 from beliefsim.metrics import chi2_band
 from beliefsim.record.mc import MonteCarloResult
@@ -134,7 +129,7 @@ def _worker_init(threads: int) -> None:
 def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> ChunkStats:
     scenario, seeds, first, keep, engine = args
     if engine == "numba":
-        from beliefsim.engine.batch import _WORKSPACE, draw_chunk
+        from beliefsim.engine.draws import _WORKSPACE, draw_chunk
         from beliefsim.engine.fast import (
             compiled_draws_ok,
             draw_chunk_fast,
@@ -160,7 +155,7 @@ def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> Chu
     if engine == "numpy":
         with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported after
             if scenario.filter.type == "ukf":
-                from beliefsim.engine.batch import _WORKSPACE
+                from beliefsim.engine.draws import _WORKSPACE
                 from beliefsim.engine.ukf_batch import run_chunk_ukf
 
                 return run_chunk_ukf(scenario, seeds, first, keep, _WORKSPACE)

@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from beliefsim.engine.batch import BLOCK, ChunkStats, Draws, Workspace
+from beliefsim.engine.chunks import BLOCK, ChunkStats
+from beliefsim.engine.draws import Draws, Workspace
 from beliefsim.gaussian import noise_factor
 from beliefsim.metrics import PIVOT_RTOL
 from beliefsim.scenarios.values import Scenario

@@ -23,13 +23,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.angles import wrap
-from beliefsim.engine.batch import (
-    ChunkStats,
-    PerRun,
-    Workspace,
-    draw_chunk,
-    simulate_chunk,
-)
+from beliefsim.engine.batch import simulate_chunk
+from beliefsim.engine.chunks import ChunkStats, PerRun
+from beliefsim.engine.draws import Workspace, draw_chunk
 from beliefsim.filters.ukf import sigma_weights
 from beliefsim.gaussian import noise_factor, psd_sqrt
 from beliefsim.metrics import nees as nees_metric

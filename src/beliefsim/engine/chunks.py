@@ -1,0 +1,176 @@
+"""The statistics of a chunk of Monte Carlo runs, formed the same way by every path.
+
+Per-step sums over fixed blocks of BLOCK consecutive runs (added in block order,
+so any chunking that cuts at block boundaries gives the same bytes) and per-run
+statistics (mean NEES, mean NIS, RMSE, skipped updates). ``stats_from_runs``
+turns per-run arrays into them (the one-run path, the batched UKF);
+``run_chunk_onerun`` runs a chunk through ``beliefsim run``, run by run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beliefsim.scenarios.values import Scenario
+from beliefsim.sim.truth import schedule
+
+Array = NDArray[np.float64]
+
+#: Runs per statistics block: per-step sums are formed over these fixed blocks
+#: of consecutive runs and added in block order, so any chunking that cuts at
+#: block boundaries gives the same bytes.
+BLOCK = 1024
+
+
+@dataclass
+class ChunkStats:
+    """What one chunk contributes. Per-step arrays are (blocks, K + 1), per-update (blocks, U)."""
+
+    first_run: int
+    seeds: NDArray[np.uint64]
+    nees_sum: Array
+    nees_count: NDArray[np.int64]
+    sq_pos_sum: Array
+    sq_head_sum: Array
+    nis_sum: Array
+    nis_count: NDArray[np.int64]
+    inside_nis: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    # per run (N,)
+    run_mean_nees: Array = field(default_factory=lambda: np.zeros(0))
+    run_mean_nis: Array = field(default_factory=lambda: np.zeros(0))
+    run_rmse_position: Array = field(default_factory=lambda: np.zeros(0))
+    run_rmse_heading: Array = field(default_factory=lambda: np.zeros(0))
+    run_skipped: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    # --keep-runs / tests: per run and step end (N, K + 1[, ...]), per update (N, U)
+    kept: dict[str, Array] = field(default_factory=dict)
+
+
+def block_sums(x: Array, n_blocks: int) -> Array:
+    """Sums of x (N,) over consecutive blocks of BLOCK runs (the last may be short)."""
+    starts = np.arange(0, len(x), BLOCK)
+    out: Array = np.add.reduceat(x, starts) if len(x) else np.zeros(0)
+    assert len(out) == n_blocks
+    return out
+
+
+def run_chunk_onerun(
+    scenario: Scenario, seeds: NDArray[np.uint64], first_run: int = 0, keep: bool = False
+) -> ChunkStats:
+    """The statistics of a chunk from the one-run path, run by run.
+
+    For the filters the batched engine does not run (UKF, PF): the same
+    ChunkStats, from ``beliefsim run`` records, so Monte Carlo treats every
+    filter alike (and the engine can be checked against it).
+    """
+    from beliefsim.record.summary import errors
+    from beliefsim.sim.runner import run
+
+    K = scenario.steps
+    heading = "theta" in scenario.state_names
+    U = sum(len(schedule(K, s.every)) for s in scenario.sensors)
+    per = PerRun.empty(len(seeds), K, U, len(scenario.state_names), keep)
+    nees, nis, sq_pos, sq_head, kept = per.nees, per.nis, per.sq_pos, per.sq_head, per.kept
+    for r, seed in enumerate(seeds.tolist()):
+        rec = run(scenario.with_seed(int(seed)))
+        ends = rec.step_end()
+        err = errors(rec)[ends]
+        nees[r] = rec.nees[ends]
+        nis[r] = rec.nis[rec.updates()]
+        sq_pos[r] = err[:, 0] ** 2 + err[:, 1] ** 2
+        if heading:
+            sq_head[r] = err[:, 2] ** 2
+        if keep:
+            kept["mean"][r] = rec.mean[ends]
+            kept["cov"][r] = rec.cov[ends]
+            kept["truth"][r] = rec.truth[ends]
+    return per.stats(seeds, first_run, heading)
+
+
+@dataclass(eq=False)
+class PerRun:
+    """Each run's NEES (N, K+1), NIS (N, U) and squared errors (N, K+1), and with
+    --keep-runs its means, covariances and truth: what stats_from_runs sums."""
+
+    nees: Array
+    nis: Array
+    sq_pos: Array
+    sq_head: Array
+    kept: dict[str, Array]
+
+    @classmethod
+    def empty(cls, N: int, K: int, U: int, n: int, keep: bool) -> PerRun:
+        kept: dict[str, Array] = {}
+        if keep:
+            kept = {
+                "mean": np.empty((N, K + 1, n)),
+                "cov": np.empty((N, K + 1, n, n)),
+                "truth": np.empty((N, K + 1, n)),
+            }
+        nees, nis = np.full((N, K + 1), math.nan), np.full((N, U), math.nan)
+        return cls(nees, nis, np.zeros((N, K + 1)), np.zeros((N, K + 1)), kept)
+
+    def stats(self, seeds: NDArray[np.uint64], first_run: int, heading: bool) -> ChunkStats:
+        if self.kept:
+            self.kept["nees"], self.kept["nis"] = self.nees, self.nis
+        K = self.nees.shape[1] - 1
+        return stats_from_runs(
+            seeds, first_run, K, heading, self.nees, self.nis, self.sq_pos, self.sq_head,
+            self.kept,
+        )  # fmt: skip
+
+
+def stats_from_runs(
+    seeds: NDArray[np.uint64],
+    first_run: int,
+    K: int,
+    heading: bool,
+    nees: Array,
+    nis: Array,
+    sq_pos: Array,
+    sq_head: Array,
+    kept: dict[str, Array] | None = None,
+) -> ChunkStats:
+    """ChunkStats from per-run arrays: NEES (N, K+1), NIS (N, U), squared errors (N, K+1).
+
+    Block sums over runs with np.add.reduceat (deterministic for a given block).
+    """
+    N = len(seeds)
+    good = ~np.isnan(nees)
+    nees_z = np.where(good, nees, 0.0)
+    gnis = ~np.isnan(nis)
+    nis_z = np.where(gnis, nis, 0.0)
+    starts = np.arange(0, N, BLOCK)
+
+    def blocks(a: Array) -> Array:
+        out: Array = np.add.reduceat(a, starts, axis=0)
+        return out
+
+    def iblocks(a: NDArray[np.bool_]) -> NDArray[np.int64]:
+        out: NDArray[np.int64] = np.add.reduceat(a.astype(np.int64), starts, axis=0)
+        return out
+
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cnt = good[:, 1:].sum(axis=1)
+        ncnt = gnis.sum(axis=1)
+        return ChunkStats(
+            first_run=first_run,
+            seeds=seeds,
+            nees_sum=blocks(nees_z),
+            nees_count=iblocks(good),
+            sq_pos_sum=blocks(sq_pos),
+            sq_head_sum=blocks(sq_head),
+            nis_sum=blocks(nis_z),
+            nis_count=iblocks(gnis),
+            run_mean_nees=np.where(cnt > 0, nees_z[:, 1:].sum(axis=1) / cnt, math.nan),
+            run_mean_nis=np.where(ncnt > 0, nis_z.sum(axis=1) / ncnt, math.nan),
+            run_rmse_position=np.sqrt(sq_pos[:, 1:].sum(axis=1) / K),
+            run_rmse_heading=np.sqrt(sq_head[:, 1:].sum(axis=1) / K)
+            if heading
+            else np.full(N, math.nan),
+            run_skipped=(~gnis).sum(axis=1),
+            kept=kept or {},
+        )
