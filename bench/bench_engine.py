@@ -156,7 +156,7 @@ def reference_compiled_seconds(name: str, runs: int) -> float | None:
     words = np.ascontiguousarray(generate_state_u64(pool(np.arange(sample, dtype=np.uint64), 0), 4))
     buf = np.empty(per_run)
 
-    from beliefsim.engine._kernel import sincos
+    from beliefsim.engine._vmath import sincos
 
     @numba.njit(cache=False, error_model="numpy")
     def trig(a):  # type: ignore[no-untyped-def]

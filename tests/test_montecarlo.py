@@ -227,7 +227,7 @@ def test_auto_falls_back_to_numpy_without_numba(monkeypatch) -> None:
 def test_the_kernels_sincos_and_wrap_match_libm() -> None:
     numba = pytest.importorskip("numba")
     from beliefsim.angles import wrap
-    from beliefsim.engine._kernel import sincos, wrap_near, wrap_v
+    from beliefsim.engine._vmath import sincos, wrap_near, wrap_v
 
     @numba.njit
     def apply(x, s, c, w, wv):  # type: ignore[no-untyped-def]
@@ -264,7 +264,7 @@ def test_the_kernels_sincos_and_wrap_match_libm() -> None:
 
 def test_the_kernels_atan2_matches_libm() -> None:
     numba = pytest.importorskip("numba")
-    from beliefsim.engine._kernel import atan2v
+    from beliefsim.engine._vmath import atan2v
 
     @numba.njit(error_model="numpy")
     def apply(y, x, out):  # type: ignore[no-untyped-def]

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.analysis.geometry import measurement_points
-from beliefsim.gaussian import ellipse_area
+from beliefsim.gaussian import ellipse_area, kalman_gain
 from beliefsim.metrics import ellipse_scale
 from beliefsim.record.model import RunRecord
 
@@ -72,7 +72,7 @@ def update_effects(record: RunRecord, confidence: float = 0.95) -> list[UpdateEf
         Pp = record.cov[e]
         H = sensors[j].H(prior_mean)
         S = H @ Pm @ H.T + sensors[j].noise_cov
-        K = np.linalg.solve(S, H @ Pm).T
+        K, _ = kalman_gain(Pm, H, S)  # the filters' own gain (a Cholesky solve)
         moved = float(np.hypot(*(record.mean[e, :2] - prior_mean[:2])))
         target = implied[e] - prior_mean[:2]
         dist = float(np.hypot(*target))

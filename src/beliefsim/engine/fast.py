@@ -158,7 +158,7 @@ def fuses(scenario: Scenario) -> bool:
 
 def _source(draws: Draws | None, seeds: NDArray[np.uint64]) -> tuple[Any, ...]:
     """The lane kernels' noise source: draws already made (mode 0), or each run's
-    stream words for the kernel to draw from (mode 1); see engine._kernel."""
+    stream words for the kernel to draw from (mode 1); see engine._noise."""
     d2, d3 = np.zeros((1, 1)), np.zeros((1, 1, 1))
     if draws is not None:
         nw = np.zeros((1, 4), dtype=np.uint64)
@@ -216,7 +216,7 @@ def filter_chunk_lti(
     work: Workspace | None = None,
 ) -> ChunkStats:
     """ChunkStats of an LTI chunk: only the means move per run; the rest computed once."""
-    from beliefsim.engine._kernel import kernel_lti, kernel_lti2_lanes, kernel_lti_lanes
+    from beliefsim.engine._kernel_lti import kernel_lti, kernel_lti2_lanes, kernel_lti_lanes
 
     sc = scenario
     K = sc.steps
@@ -309,9 +309,9 @@ def filter_chunk_fast(
         return np.array(a, dtype=np.float64, order="C")
 
     if motion_kind == 1 and m == 2 and (draws is None or draws.w.shape[0] == K):  # lanes
-        from beliefsim.engine import _kernel
+        from beliefsim.engine import _kernel_dd
 
-        dd_lanes: Any = _kernel.kernel_dd_lanes
+        dd_lanes: Any = _kernel_dd.kernel_dd_lanes
         dd_lanes(
             N, sensor_kind, K, spec.every, float(sc.dt), f64(wheel),
             f64(noise_factor(tm.noise_cov)), f64(fm.noise_cov), f64(C), f64(landmark),

@@ -1,0 +1,260 @@
+"""The compiled kernel of the differential drive with a range/bearing or linear sensor
+(q2a, q2b): the whole EKF step, update included, as straight-line lane arithmetic.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from beliefsim.engine._noise import noise_start, noise_step, noise_update
+from beliefsim.engine._vmath import atan2v, ldl3, sincos, sum8, wrap_near, wrap_v
+from beliefsim.models.sensors import LANDMARK_EPSILON
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _update_lane(  # type: ignore[no-untyped-def]
+    M, P, Q, G, RUN, b, ok, nu0, nu1, h00, h01, h02, h10, h11, h12, r00, r01, r10, r11
+):  # fmt: skip
+    """The EKF update of lane b (n = 3, m = 2) in straight-line arithmetic: Cholesky of
+    S, gain, NIS, Joseph form; a lane with ok false (or S not positive) keeps its prior."""
+    m0 = M[0, b]
+    m1 = M[1, b]
+    m2 = M[2, b]
+    p00 = P[0, b]
+    p01 = P[1, b]
+    p02 = P[2, b]
+    p11 = P[3, b]
+    p12 = P[4, b]
+    p22 = P[5, b]
+    hp00 = h00 * p00 + h01 * p01 + h02 * p02  # H P
+    hp01 = h00 * p01 + h01 * p11 + h02 * p12
+    hp02 = h00 * p02 + h01 * p12 + h02 * p22
+    hp10 = h10 * p00 + h11 * p01 + h12 * p02
+    hp11 = h10 * p01 + h11 * p11 + h12 * p12
+    hp12 = h10 * p02 + h11 * p12 + h12 * p22
+    s00 = hp00 * h00 + hp01 * h01 + hp02 * h02 + r00
+    s01 = hp00 * h10 + hp01 * h11 + hp02 * h12 + r01
+    s11 = hp10 * h10 + hp11 * h11 + hp12 * h12 + r11
+    ok = ok & (s00 > 0.0)
+    l00 = math.sqrt(s00 if ok else 1.0)
+    l10 = s01 / l00
+    dd = s11 - l10 * l10
+    ok = ok & (dd > 0.0)
+    l11 = math.sqrt(dd if ok else 1.0)
+    y0 = hp00 / l00  # the gain, column by column: K^T = S^-1 H P
+    k01 = ((hp10 - l10 * y0) / l11) / l11
+    k00 = (y0 - l10 * k01) / l00
+    y0 = hp01 / l00
+    k11 = ((hp11 - l10 * y0) / l11) / l11
+    k10 = (y0 - l10 * k11) / l00
+    y0 = hp02 / l00
+    k21 = ((hp12 - l10 * y0) / l11) / l11
+    k20 = (y0 - l10 * k21) / l00
+    y0 = nu0 / l00
+    y1 = (nu1 - l10 * y0) / l11
+    nis = y0 * y0 + y1 * y1
+    # Joseph: (I - K H) P (I - K H)^T + K R K^T, the upper triangle
+    i00 = 1.0 - (k00 * h00 + k01 * h10)
+    i01 = -(k00 * h01 + k01 * h11)
+    i02 = -(k00 * h02 + k01 * h12)
+    i10 = -(k10 * h00 + k11 * h10)
+    i11 = 1.0 - (k10 * h01 + k11 * h11)
+    i12 = -(k10 * h02 + k11 * h12)
+    i20 = -(k20 * h00 + k21 * h10)
+    i21 = -(k20 * h01 + k21 * h11)
+    i22 = 1.0 - (k20 * h02 + k21 * h12)
+    t00 = i00 * p00 + i01 * p01 + i02 * p02  # T = (I - K H) P
+    t01 = i00 * p01 + i01 * p11 + i02 * p12
+    t02 = i00 * p02 + i01 * p12 + i02 * p22
+    t10 = i10 * p00 + i11 * p01 + i12 * p02
+    t11 = i10 * p01 + i11 * p11 + i12 * p12
+    t12 = i10 * p02 + i11 * p12 + i12 * p22
+    t20 = i20 * p00 + i21 * p01 + i22 * p02
+    t21 = i20 * p01 + i21 * p11 + i22 * p12
+    t22 = i20 * p02 + i21 * p12 + i22 * p22
+    kr00 = k00 * r00 + k01 * r10  # K R
+    kr01 = k00 * r01 + k01 * r11
+    kr10 = k10 * r00 + k11 * r10
+    kr11 = k10 * r01 + k11 * r11
+    kr20 = k20 * r00 + k21 * r10
+    kr21 = k20 * r01 + k21 * r11
+    q00 = (t00 * i00 + t01 * i01 + t02 * i02) + (kr00 * k00 + kr01 * k01)
+    q01 = (t00 * i10 + t01 * i11 + t02 * i12) + (kr00 * k10 + kr01 * k11)
+    q02 = (t00 * i20 + t01 * i21 + t02 * i22) + (kr00 * k20 + kr01 * k21)
+    q11 = (t10 * i10 + t11 * i11 + t12 * i12) + (kr10 * k10 + kr11 * k11)
+    q12 = (t10 * i20 + t11 * i21 + t12 * i22) + (kr10 * k20 + kr11 * k21)
+    q22 = (t20 * i20 + t21 * i21 + t22 * i22) + (kr20 * k20 + kr21 * k21)
+    nm0 = m0 + (k00 * nu0 + k01 * nu1)
+    nm1 = m1 + (k10 * nu0 + k11 * nu1)
+    nm2 = wrap_v(m2 + (k20 * nu0 + k21 * nu1))
+    M[0, b] = nm0 if ok else m0
+    M[1, b] = nm1 if ok else m1
+    M[2, b] = nm2 if ok else m2
+    P[0, b] = q00 if ok else p00
+    P[1, b] = q01 if ok else p01
+    P[2, b] = q02 if ok else p02
+    P[3, b] = q11 if ok else p11
+    P[4, b] = q12 if ok else p12
+    P[5, b] = q22 if ok else p22
+    g = 1.0 if ok else 0.0
+    Q[b] = nis if ok else 0.0
+    G[b] = g
+    RUN[2, b] += nis if ok else 0.0
+    RUN[3, b] += g
+
+
+@nb.njit(cache=True, parallel=True, error_model="numpy")
+def kernel_dd_lanes(  # type: ignore[no-untyped-def]
+    N, sensor_kind, K, every, dt, wheel, Lw, Sw, C, landmark, Lz, R, x0, L0, P0, src,
+    bsum, bcnt, bnis, bnis_cnt, runs, block, rtol,
+):  # fmt: skip
+    """Differential drive + one 2-component sensor, the runs of a block as lanes
+    (time-major draws): truth, predict, update (a lane whose update is skipped, at
+    the landmark or with S not positive, keeps its prior by selects) and NEES are
+    loops the compiler vectorises; the per-step block sums by sum8."""
+    v = wheel[0]
+    om = wheel[1]
+    T2 = dt * dt
+    sv = Sw[0, 0]
+    svw = Sw[0, 1]
+    sw = Sw[1, 1]
+    lx = landmark[0]
+    ly = landmark[1]
+    r00, r01, r10, r11 = R[0, 0], R[0, 1], R[1, 0], R[1, 1]
+    z00, z01, z10, z11 = Lz[0, 0], Lz[0, 1], Lz[1, 0], Lz[1, 1]
+    c00, c01, c02 = C[0, 0], C[0, 1], C[0, 2]
+    c10, c11, c12 = C[1, 0], C[1, 1], C[1, 2]
+    for blk in nb.prange((N + block - 1) // block):
+        r0 = blk * block
+        B = min(N, r0 + block) - r0
+        X = np.empty((3, B))
+        M = np.empty((3, B))
+        P = np.empty((6, B))  # p00 p01 p02 p11 p12 p22
+        CS = np.empty((4, B))  # cos, sin of the truth's and the filter's heading
+        Q = np.empty(B)
+        G = np.empty(B)  # 1.0 where this step's NEES / NIS is defined
+        SP = np.empty(B)
+        SH = np.empty(B)
+        RUN = np.zeros((6, B))  # this block's per-run sums, in the layout of runs
+        E0, W, Z, STW, STZ = noise_start(src, r0, B, 3, 2, 2)
+        for b in range(B):
+            for i in range(3):
+                acc = x0[i]
+                for j in range(3):
+                    acc += L0[i, j] * E0[j, b]
+                X[i, b] = acc
+                M[i, b] = x0[i]
+            P[0, b] = P0[0, 0]
+            P[1, b] = P0[0, 1]
+            P[2, b] = P0[0, 2]
+            P[3, b] = P0[1, 1]
+            P[4, b] = P0[1, 2]
+            P[5, b] = P0[2, 2]
+        u_idx = 0
+        for k in range(K + 1):
+            if k > 0:
+                Wa, tw, cw = noise_step(src, k, r0, B, W, STW)
+                for b in range(B):  # sin/cos of both headings, vectorised
+                    s1, c1 = sincos(X[2, b])
+                    s2, c2 = sincos(M[2, b])
+                    CS[0, b] = c1
+                    CS[1, b] = s1
+                    CS[2, b] = c2
+                    CS[3, b] = s2
+                for b in range(B):  # vector: truth and predict arithmetic
+                    e_0 = Wa[tw, 0, cw + b]
+                    e_1 = Wa[tw, 1, cw + b]
+                    wv = Lw[0, 0] * e_0 + Lw[0, 1] * e_1
+                    wo = Lw[1, 0] * e_0 + Lw[1, 1] * e_1
+                    vs = v + wv
+                    X[0, b] = X[0, b] + dt * vs * CS[0, b]
+                    X[1, b] = X[1, b] + dt * vs * CS[1, b]
+                    X[2, b] = wrap_near(X[2, b] + dt * (om + wo))
+                    c = CS[2, b]
+                    s = CS[3, b]
+                    a = -dt * v * s
+                    bb = dt * v * c
+                    p00 = P[0, b]
+                    p01 = P[1, b]
+                    p02 = P[2, b]
+                    p11 = P[3, b]
+                    p12 = P[4, b]
+                    p22 = P[5, b]
+                    P[2, b] = p02 + a * p22 + T2 * c * svw
+                    P[4, b] = p12 + bb * p22 + T2 * s * svw
+                    P[5, b] = p22 + T2 * sw
+                    P[0, b] = p00 + 2.0 * a * p02 + a * a * p22 + T2 * c * c * sv
+                    P[1, b] = p01 + a * p12 + bb * (p02 + a * p22) + T2 * c * s * sv
+                    P[3, b] = p11 + 2.0 * bb * p12 + bb * bb * p22 + T2 * s * s * sv
+                    M[0, b] = M[0, b] + dt * v * c
+                    M[1, b] = M[1, b] + dt * v * s
+                    M[2, b] = wrap_near(M[2, b] + dt * om)
+                if k % every == 0:
+                    Za, tz, cz = noise_update(src, u_idx, r0, B, Z, STZ)
+                    if sensor_kind == 1:
+                        for b in range(B):  # vector: the update of every lane
+                            n0 = Za[tz, 0, cz + b]
+                            n1 = Za[tz, 1, cz + b]
+                            ddx = lx - X[0, b]
+                            ddy = ly - X[1, b]
+                            z0 = math.sqrt(ddx * ddx + ddy * ddy)
+                            z1 = wrap_v(atan2v(ddy, ddx) - X[2, b])
+                            z0 += z00 * n0 + z01 * n1
+                            z1 = wrap_v(z1 + (z10 * n0 + z11 * n1))
+                            ddx = lx - M[0, b]
+                            ddy = ly - M[1, b]
+                            qq = ddx * ddx + ddy * ddy
+                            rho = math.sqrt(qq)
+                            ok = rho >= LANDMARK_EPSILON
+                            qs = qq if ok else 1.0
+                            rs = rho if ok else 1.0
+                            nu0 = z0 - rho
+                            nu1 = wrap_v(z1 - wrap_v(atan2v(ddy, ddx) - M[2, b]))
+                            _update_lane(M, P, Q, G, RUN, b, ok, nu0, nu1, -ddx / rs,
+                                         -ddy / rs, 0.0, ddy / qs, -ddx / qs, -1.0,
+                                         r00, r01, r10, r11)  # fmt: skip
+                    else:
+                        for b in range(B):
+                            n0 = Za[tz, 0, cz + b]
+                            n1 = Za[tz, 1, cz + b]
+                            x_0 = X[0, b]
+                            x_1 = X[1, b]
+                            x_2 = X[2, b]
+                            m0 = M[0, b]
+                            m1 = M[1, b]
+                            m2 = M[2, b]
+                            z0 = c00 * x_0 + c01 * x_1 + c02 * x_2 + (z00 * n0 + z01 * n1)
+                            z1 = c10 * x_0 + c11 * x_1 + c12 * x_2 + (z10 * n0 + z11 * n1)
+                            nu0 = z0 - (c00 * m0 + c01 * m1 + c02 * m2)
+                            nu1 = z1 - (c10 * m0 + c11 * m1 + c12 * m2)
+                            _update_lane(M, P, Q, G, RUN, b, True, nu0, nu1, c00, c01, c02,
+                                         c10, c11, c12, r00, r01, r10, r11)  # fmt: skip
+                    bnis[blk, u_idx] += sum8(Q, B)
+                    bnis_cnt[blk, u_idx] += int(sum8(G, B))
+                    u_idx += 1
+            for b in range(B):  # NEES and squared errors
+                e_0 = X[0, b] - M[0, b]
+                e_1 = X[1, b] - M[1, b]
+                e_2 = wrap_near(X[2, b] - M[2, b])
+                qv, ok = ldl3(P[0, b], P[1, b], P[2, b], P[3, b], P[4, b], P[5, b],
+                               e_0, e_1, e_2, rtol)  # fmt: skip
+                Q[b] = qv if ok else 0.0
+                G[b] = 1.0 if ok else 0.0
+                SP[b] = e_0 * e_0 + e_1 * e_1
+                SH[b] = e_2 * e_2
+            bsum[blk, 1, k] += sum8(SP, B)
+            bsum[blk, 2, k] += sum8(SH, B)
+            bsum[blk, 0, k] += sum8(Q, B)
+            bcnt[blk, k] += int(sum8(G, B))
+            if k > 0:
+                for b in range(B):
+                    RUN[0, b] += Q[b]
+                    RUN[1, b] += G[b]
+                    RUN[4, b] += SP[b]
+                    RUN[5, b] += SH[b]
+        for i in range(6):
+            for b in range(B):
+                runs[i, r0 + b] += RUN[i, b]
