@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -139,3 +140,28 @@ def test_predict_moments_equal_the_generic_formula(
         np.testing.assert_allclose(cov, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
         np.testing.assert_array_equal(cov, cov.T)  # exactly symmetric
         assert mean.flags.writeable and cov.flags.writeable
+
+
+def test_the_compiled_prior_is_the_models_own_formula() -> None:
+    """One formula (models/motion.diff_drive_prior) for the one-run path, the numpy batch
+    and the compiled lanes: the numba-wrapped copy gives the same bits."""
+    numba = pytest.importorskip("numba")
+    from beliefsim.engine._vmath import dd_prior
+    from beliefsim.models.motion import diff_drive_prior
+
+    @numba.njit(error_model="numpy")
+    def lanes(a):  # type: ignore[no-untyped-def]
+        out = np.empty((a.shape[0], 9))
+        for i in range(a.shape[0]):
+            r = dd_prior(a[i, 0], a[i, 1], a[i, 2], a[i, 3], a[i, 4], a[i, 5], a[i, 6],
+                         a[i, 7], a[i, 8], a[i, 9], a[i, 10], a[i, 11], a[i, 12], a[i, 13],
+                         a[i, 14], a[i, 15], a[i, 16])  # fmt: skip
+            for j in range(9):
+                out[i, j] = r[j]
+        return out
+
+    args = np.random.default_rng(3).uniform(-2.0, 2.0, (5000, 17))
+    want = np.array([diff_drive_prior(*row) for row in args.tolist()])
+    np.testing.assert_array_equal(lanes(args), want)  # bit for bit
+    batch = np.array(diff_drive_prior(*args.T))  # the numpy batch: arrays in, arrays out
+    np.testing.assert_array_equal(batch.T, want)

@@ -9,7 +9,7 @@ import math
 import numba as nb
 import numpy as np
 
-from beliefsim.engine._vmath import wrap
+from beliefsim.engine._vmath import dd_prior, wrap
 from beliefsim.models.sensors import LANDMARK_EPSILON
 
 
@@ -75,25 +75,17 @@ def run_one(  # type: ignore[no-untyped-def]
             # ---- predict
             if motion_kind == 1:
                 th = mu[2]
-                c = math.cos(th)
-                s = math.sin(th)
-                a = -dt * v * s
-                b = dt * v * c
-                p00, p01, p02 = P[0, 0], P[0, 1], P[0, 2]
-                p11, p12, p22 = P[1, 1], P[1, 2], P[2, 2]
-                T2 = dt * dt
-                n02 = p02 + a * p22 + T2 * c * Sw[0, 1]
-                n12 = p12 + b * p22 + T2 * s * Sw[0, 1]
-                n22 = p22 + T2 * Sw[1, 1]
-                n00 = p00 + 2.0 * a * p02 + a * a * p22 + T2 * c * c * Sw[0, 0]
-                n01 = p01 + a * p12 + b * (p02 + a * p22) + T2 * c * s * Sw[0, 0]
-                n11 = p11 + 2.0 * b * p12 + b * b * p22 + T2 * s * s * Sw[0, 0]
+                m0, m1, m2, n00, n01, n02, n11, n12, n22 = dd_prior(
+                    mu[0], mu[1], th, math.cos(th), math.sin(th),
+                    P[0, 0], P[0, 1], P[0, 2], P[1, 1], P[1, 2], P[2, 2],
+                    dt, v, om, Sw[0, 0], Sw[0, 1], Sw[1, 1],
+                )  # fmt: skip
                 P[0, 0], P[0, 1], P[0, 2] = n00, n01, n02
                 P[1, 0], P[1, 1], P[1, 2] = n01, n11, n12
                 P[2, 0], P[2, 1], P[2, 2] = n02, n12, n22
-                mu[0] = mu[0] + dt * v * c
-                mu[1] = mu[1] + dt * v * s
-                mu[2] = wrap(th + dt * om)
+                mu[0] = m0
+                mu[1] = m1
+                mu[2] = wrap(m2)
             else:
                 for i in range(n):
                     T1[0, i] = mu[i]

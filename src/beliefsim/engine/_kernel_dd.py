@@ -10,7 +10,7 @@ import numba as nb
 import numpy as np
 
 from beliefsim.engine._noise import noise_start, noise_step, noise_update
-from beliefsim.engine._vmath import atan2v, ldl3, sincos, sum8, wrap_near, wrap_v
+from beliefsim.engine._vmath import atan2v, dd_prior, ldl3, sincos, sum8, wrap_near, wrap_v
 from beliefsim.models.sensors import LANDMARK_EPSILON
 
 
@@ -117,7 +117,6 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
     loops the compiler vectorises; the per-step block sums by sum8."""
     v = wheel[0]
     om = wheel[1]
-    T2 = dt * dt
     sv = Sw[0, 0]
     svw = Sw[0, 1]
     sw = Sw[1, 1]
@@ -173,25 +172,20 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                     X[0, b] = X[0, b] + dt * vs * CS[0, b]
                     X[1, b] = X[1, b] + dt * vs * CS[1, b]
                     X[2, b] = wrap_near(X[2, b] + dt * (om + wo))
-                    c = CS[2, b]
-                    s = CS[3, b]
-                    a = -dt * v * s
-                    bb = dt * v * c
-                    p00 = P[0, b]
-                    p01 = P[1, b]
-                    p02 = P[2, b]
-                    p11 = P[3, b]
-                    p12 = P[4, b]
-                    p22 = P[5, b]
-                    P[2, b] = p02 + a * p22 + T2 * c * svw
-                    P[4, b] = p12 + bb * p22 + T2 * s * svw
-                    P[5, b] = p22 + T2 * sw
-                    P[0, b] = p00 + 2.0 * a * p02 + a * a * p22 + T2 * c * c * sv
-                    P[1, b] = p01 + a * p12 + bb * (p02 + a * p22) + T2 * c * s * sv
-                    P[3, b] = p11 + 2.0 * bb * p12 + bb * bb * p22 + T2 * s * s * sv
-                    M[0, b] = M[0, b] + dt * v * c
-                    M[1, b] = M[1, b] + dt * v * s
-                    M[2, b] = wrap_near(M[2, b] + dt * om)
+                    m0, m1, m2, n00, n01, n02, n11, n12, n22 = dd_prior(
+                        M[0, b], M[1, b], M[2, b], CS[2, b], CS[3, b],
+                        P[0, b], P[1, b], P[2, b], P[3, b], P[4, b], P[5, b],
+                        dt, v, om, sv, svw, sw,
+                    )  # fmt: skip
+                    P[0, b] = n00
+                    P[1, b] = n01
+                    P[2, b] = n02
+                    P[3, b] = n11
+                    P[4, b] = n12
+                    P[5, b] = n22
+                    M[0, b] = m0
+                    M[1, b] = m1
+                    M[2, b] = wrap_near(m2)
                 if k % every == 0:
                     Za, tz, cz = noise_update(src, u_idx, r0, B, Z, STZ)
                     if sensor_kind == 1:

@@ -11,6 +11,8 @@ import llvmlite.binding as _llvm
 import numba as nb
 import numpy as np
 
+from beliefsim.models.motion import diff_drive_prior
+
 # LLVM's loop vectoriser gives up on a loop that needs more than 128 run-time alias
 # checks, and each row of a 2-D array counts as a pointer of its own: the update loop
 # of kernel_dd_lanes (a dozen rows of five arrays) would stay scalar. The limit is a
@@ -248,3 +250,9 @@ def sum8(a, B):  # type: ignore[no-untyped-def]
     for b in range(B8, B):
         s0 += a[b]
     return ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7))
+
+
+#: The differential drive's EKF prior, the models' own formula (models/motion.py)
+#: compiled to inline into a kernel's loop: the one-run path, the numpy batch and the
+#: compiled lanes run the same arithmetic.
+dd_prior = nb.njit(cache=True, inline="always", error_model="numpy")(diff_drive_prior)

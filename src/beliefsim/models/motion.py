@@ -138,6 +138,38 @@ class LinearMotion:
         return mu, P
 
 
+def diff_drive_prior(
+    x: Any, y: Any, th: Any, c: Any, s: Any,
+    p00: Any, p01: Any, p02: Any, p11: Any, p12: Any, p22: Any,
+    T: float, vs: Any, om: Any, sv: float, svw: float, sw: float,
+) -> tuple[Any, ...]:  # fmt: skip
+    """The differential drive's EKF prior, straight-line: floats (one run), arrays (a
+    batch) or a compiled lane (engine/_vmath.py wraps it for numba): the one formula.
+
+    x, y, th the mean, c, s = cos, sin of th; p.. the upper triangle of P; T the step,
+    vs, om the forward speed and turn rate; sv, svw, sw the entries of Sigma_w. With
+    F = I + [a, b, 0]^T e_3^T (a = -T vs sin th, b = T vs cos th), F P F^T has the
+    closed form below, and Q = W Sigma_w W^T = T^2 [c, s, 0; 0, 0, 1] Sigma_w [...]^T.
+    Returns the mean (heading not wrapped: the caller wraps with its own) and the
+    prior's upper triangle (n00, n01, n02, n11, n12, n22).
+    """
+    a = (-T * vs) * s
+    b = (T * vs) * c
+    T2 = T * T
+    k_v = T2 * sv
+    k_vw = T2 * svw
+    # F P: rows 0, 1 gain a, b times row 2
+    f02 = p02 + a * p22
+    f12 = p12 + b * p22
+    n02 = f02 + k_vw * c
+    n12 = f12 + k_vw * s
+    n22 = p22 + T2 * sw
+    n00 = p00 + a * (p02 + f02) + k_v * (c * c)
+    n01 = p01 + b * p02 + a * f12 + k_v * (c * s)
+    n11 = p11 + b * (p12 + f12) + k_v * (s * s)
+    return x + (T * vs) * c, y + (T * vs) * s, th + T * om, n00, n01, n02, n11, n12, n22
+
+
 @dataclass(frozen=True, eq=False)
 class DiffDrive:
     """Differential drive, state [x, y, theta]; wheel_radius r, wheelbase L (m)."""
@@ -270,33 +302,19 @@ class DiffDrive:
         ]
 
     def _moments(self, x: Any, y: Any, th: Any, c: Any, s: Any, P6: Any, u: Any) -> Any:
-        """The closed-form EKF prior, for floats (one run) or arrays (a batch).
-
-        F = I + [a, b, 0]^T e_3^T (a = -T v sin(theta), b = T v cos(theta)), so
-        F P F^T has the closed form below; Q = W Sigma W^T as in Q(). P6 is the
-        upper triangle (p00, p01, p02, p11, p12, p22); c, s = cos, sin of theta.
+        """The closed-form EKF prior (diff_drive_prior), for floats (one run) or arrays (a
+        batch). P6 is the upper triangle (p00, p01, p02, p11, p12, p22); c, s = cos, sin
+        of theta.
         """
         u_r, u_l = float(u[0]), float(u[1])
-        T = self.dt
         vs = self.wheel_radius * 0.5 * (u_r + u_l)
         om = (self.wheel_radius / self.wheelbase) * (u_r - u_l)
-        a = (-T * vs) * s
-        b = (T * vs) * c
-        p00, p01, p02, p11, p12, p22 = P6
         (sv, svw), (_, sw) = self.noise_cov.tolist()
-        T2 = T * T
-        k_v, k_vw = T2 * sv, T2 * svw  # Q = T^2 [c, s, 0; 0, 0, 1] Sigma [...]^T
-        # F P with F = I + [a, b, 0]^T e_3^T: rows 0, 1 gain a, b times row 2
-        f02 = p02 + a * p22
-        f12 = p12 + b * p22
-        n02 = f02 + k_vw * c
-        n12 = f12 + k_vw * s
-        n22 = p22 + T2 * sw
-        n00 = p00 + a * (p02 + f02) + k_v * (c * c)
-        n01 = p01 + b * p02 + a * f12 + k_v * (c * s)
-        n11 = p11 + b * (p12 + f12) + k_v * (s * s)
-        mu = (x + (T * vs) * c, y + (T * vs) * s, wrap(th + T * om))
-        return mu, ((n00, n01, n02), (n01, n11, n12), (n02, n12, n22))
+        p00, p01, p02, p11, p12, p22 = P6
+        x1, y1, th1, n00, n01, n02, n11, n12, n22 = diff_drive_prior(
+            x, y, th, c, s, p00, p01, p02, p11, p12, p22, self.dt, vs, om, sv, svw, sw
+        )
+        return (x1, y1, wrap(th1)), ((n00, n01, n02), (n01, n11, n12), (n02, n12, n22))
 
     def moments_entries(
         self, mean: en.Vec, P: en.Mat, u: tuple[float, float]
