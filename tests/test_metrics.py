@@ -52,3 +52,35 @@ def test_ellipse_scale_is_the_chi2_quantile() -> None:
     assert ellipse_scale(0.95) == pytest.approx(5.991464547107979, rel=1e-12)
     with pytest.raises(ValueError, match="positive dof"):
         chi2_band(0, 10)
+
+
+def test_the_compiled_nees_is_the_batchs_own_formula() -> None:
+    """entries.ldl3_form written once: the numpy batch's form (np.where) and the lanes'
+    (engine/_vmath.ldl3, scalar selects) give the same bits and the same verdicts,
+    singular covariances included."""
+    numba = pytest.importorskip("numba")
+    from beliefsim import entries as en
+    from beliefsim.engine._vmath import ldl3
+    from beliefsim.metrics import PIVOT_RTOL
+
+    @numba.njit(error_model="numpy")
+    def lanes(P, e, rtol):  # type: ignore[no-untyped-def]
+        q = np.empty(P.shape[0])
+        ok = np.empty(P.shape[0], dtype=np.bool_)
+        for i in range(P.shape[0]):
+            q[i], ok[i] = ldl3(P[i, 0, 0], P[i, 0, 1], P[i, 0, 2], P[i, 1, 1], P[i, 1, 2],
+                               P[i, 2, 2], e[i, 0], e[i, 1], e[i, 2], rtol)  # fmt: skip
+        return q, ok
+
+    g = np.random.default_rng(5)
+    A = g.standard_normal((4000, 3, 3))
+    P = A @ A.transpose(0, 2, 1)
+    P[:500] = 0.0  # P = 0: every pivot fails
+    P[500:1000, 2, :] = P[500:1000, :, 2] = 0.0  # rank 2
+    e = g.standard_normal((4000, 3))
+    q_l, ok_l = lanes(P, e, PIVOT_RTOL)
+    P_e = [[P[:, i, j].copy() for j in range(3)] for i in range(3)]
+    q_a, ok_a = en.ldl_quadratic(P_e, [e[:, i].copy() for i in range(3)], PIVOT_RTOL)
+    np.testing.assert_array_equal(ok_l, ok_a)
+    assert not ok_a[:1000].any() and ok_a[1000:].all()
+    np.testing.assert_array_equal(q_l[ok_l], np.asarray(q_a)[ok_a])  # bit for bit

@@ -11,6 +11,7 @@ import llvmlite.binding as _llvm
 import numba as nb
 import numpy as np
 
+from beliefsim.entries import ldl3_form
 from beliefsim.models.motion import diff_drive_prior
 
 # LLVM's loop vectoriser gives up on a loop that needs more than 128 run-time alias
@@ -130,33 +131,18 @@ def wrap_near(x):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
-def ldl3(p00, p01, p02, p11, p12, p22, e0, e1, e2, rtol):  # type: ignore[no-untyped-def]
-    """(e^T P^-1 e, ok) by P = L D L^T in the order of entries.ldl_quadratic (n = 3)."""
-    scale = p00
-    if p11 > scale:
-        scale = p11
-    if p22 > scale:
-        scale = p22
-    floor = max(scale, 2.2250738585072014e-308) * rtol
-    d0 = p00
-    ok = d0 > floor
-    if not ok:
-        d0 = 1.0
-    l10 = p01 / d0
-    l20 = p02 / d0
-    d1 = p11 - (l10 * l10) * d0
-    if not d1 > floor:
-        ok = False
-        d1 = 1.0
-    l21 = (p12 - (l20 * l10) * d0) / d1
-    d2 = p22 - (l20 * l20) * d0 - (l21 * l21) * d1
-    if not d2 > floor:
-        ok = False
-        d2 = 1.0
-    y0 = e0
-    y1 = e1 - l10 * y0
-    y2 = e2 - (l20 * y0 + l21 * y1)
-    return (y0 * y0) / d0 + (y1 * y1) / d1 + (y2 * y2) / d2, ok
+def _pick(c, a, b):  # type: ignore[no-untyped-def]
+    return a if c else b
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _biggest(a, b):  # type: ignore[no-untyped-def]
+    return a if a > b else b
+
+
+#: (e^T P^-1 e, ok) by P = L D L^T for n = 3: the numpy batch's own formula
+#: (entries.ldl3_form) with scalar selects, inlined into a lane's loop.
+ldl3 = nb.njit(cache=True, inline="always", error_model="numpy")(ldl3_form(_pick, _biggest))
 
 
 # atan on [0, 1] (Cephes atan's reduction and rational approximation: 1 ulp) and an
