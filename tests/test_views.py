@@ -245,3 +245,30 @@ def test_figure_legends_sit_beside_the_data_and_estimates_avoid_layer_colours(q2
             box = leg.get_window_extent()
             for ax in fig.get_axes():
                 assert not box.overlaps(ax.get_window_extent()), (name, ax.get_title())
+
+
+def test_monte_carlo_figure_legends_sit_beside_the_data_inside_the_figure() -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from beliefsim.engine.driver import monte_carlo
+    from beliefsim.scenarios import load
+    from beliefsim.viz import mc_figures as mf
+
+    r = monte_carlo(load("q2b", ["steps=80"]), 64, 0)
+    made: list = []
+    real = mf.figure_bytes
+    try:  # keep each figure as it is drawn
+        mf.figure_bytes = lambda fig, fmt="png": (made.append(fig), real(fig, fmt))[1]
+        mf.mc_figures(r.scenario, r.arrays, r.verdict)
+    finally:
+        mf.figure_bytes = real
+    assert len(made) == 3
+    for fig in made:
+        FigureCanvasAgg(fig)
+        fig.draw_without_rendering()
+        whole = fig.bbox
+        for leg in [ax.get_legend() for ax in fig.get_axes() if ax.get_legend()] + fig.legends:
+            box = leg.get_window_extent()
+            assert box.x0 >= whole.x0 - 1 and box.x1 <= whole.x1 + 1  # not cut off
+            for ax in fig.get_axes():
+                assert not box.overlaps(ax.get_window_extent())

@@ -54,10 +54,21 @@ def legend_outside(ax: Axes, where: str = "right", ncol: int = 1, *more: Axes) -
 
 
 def new_figure(width: float = 8.0, height: float = 5.0, **kw: Any) -> Figure:
-    """A Figure not attached to pyplot (no global state, no window)."""
+    """A Figure not attached to pyplot (no global state, no window), constrained layout."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(width, height), dpi=100, layout="constrained", **kw)
+    return fig
+
+
+def fixed_figure(width: float, height: float, right: float = 0.7) -> Figure:
+    """A one-axes Figure with fixed margins and room on the right for an outside legend:
+    what a constrained layout would find for these figures, without its cost (a third
+    of the drawing time of a Monte Carlo record's figures)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=100)
+    fig.subplots_adjust(left=0.08, right=right, bottom=0.12, top=0.9)
     return fig
 
 

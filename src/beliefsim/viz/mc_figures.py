@@ -7,7 +7,15 @@ from typing import Any
 import numpy as np
 
 from beliefsim.scenarios.values import Scenario
-from beliefsim.viz._mpl import BAND, ESTIMATE, MEASURE, figure_bytes, legend_outside, new_figure
+from beliefsim.viz._mpl import (
+    BAND,
+    ESTIMATE,
+    MEASURE,
+    figure_bytes,
+    fixed_figure,
+    legend_outside,
+    new_figure,
+)
 
 
 def mc_figures(
@@ -18,7 +26,7 @@ def mc_figures(
     runs = len(a["seeds"])
     out: dict[str, bytes] = {}
 
-    fig = new_figure(9, 4.5)
+    fig = fixed_figure(9, 4.5)
     ax = fig.add_subplot()
     t = a["t"]
     ok = np.isfinite(a["anees"])
@@ -44,7 +52,7 @@ def mc_figures(
     out[f"anees.{fmt}"] = figure_bytes(fig, fmt)
 
     if len(a["anis"]):
-        fig = new_figure(9, 4.5)
+        fig = fixed_figure(9, 4.5)
         ax = fig.add_subplot()
         tk = a["update_k"] * scenario.dt
         okn = np.isfinite(a["anis"])
