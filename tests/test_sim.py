@@ -107,3 +107,24 @@ def test_measurement_streams_are_independent_of_the_process_stream(name: str) ->
     sim_a = simulate(sc, s)
     sim_b = simulate(sc)
     np.testing.assert_array_equal(sim_a.sensors[0].noise, sim_b.sensors[0].noise)
+
+
+def test_a_live_session_runs_the_filter_once_per_step_however_often_it_is_recorded() -> None:
+    """drive records the session every frame: the filter must not re-run the steps before
+    (it did: 17 ms a frame at k = 1000), and the record still equals `beliefsim run`."""
+    from beliefsim.sim.live import LiveSession
+    from beliefsim.sim.runner import run
+
+    sc = load("q2b", ["steps=40"], seed=5)
+    session = LiveSession(sc)
+    calls = []
+    real = session.filter.filt.predict
+    session.filter.filt.predict = lambda *a: (calls.append(1), real(*a))[1]  # type: ignore[method-assign]
+    for _ in range(40):
+        session.step(*sc.control)
+        session.record()
+    assert len(calls) == 40
+    rec, ref = session.record(), run(sc)
+    np.testing.assert_array_equal(rec.mean, ref.mean)
+    np.testing.assert_array_equal(rec.cov, ref.cov)
+    np.testing.assert_array_equal(rec.nis, ref.nis)

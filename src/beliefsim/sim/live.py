@@ -4,9 +4,10 @@ chosen as it goes (``beliefsim drive``).
 The random draws come from the run's streams exactly as in ``beliefsim run``: a
 block of K draws equals K single draws from the same generator, so a session
 whose controls never change reproduces ``beliefsim run`` with the same seed and
-number of steps, bit for bit. The record is rebuilt by the runner from the
-session's truth and measurements, so a driven session is an ordinary run record
-(its steps.csv holds the controls actually applied).
+number of steps, bit for bit. The filter advances with the truth, one step at a
+time (the runner's FilterRun: it never runs twice over a step), and the record is
+laid out by the runner, so a driven session is an ordinary run record (its
+steps.csv holds the controls actually applied).
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ from beliefsim.filters import registry
 from beliefsim.gaussian import noise_factor
 from beliefsim.record.model import RunRecord
 from beliefsim.scenarios.values import Scenario
-from beliefsim.sim.runner import run_filter
+from beliefsim.sim.finite import step_failed
+from beliefsim.sim.runner import FilterRun
 from beliefsim.sim.streams import make_streams
 from beliefsim.sim.truth import SensorTrack, Simulation
 
@@ -44,6 +46,8 @@ class LiveSession:
         self.z: list[list[np.ndarray]] = [[] for _ in self.sensors]
         self.z_noise: list[list[np.ndarray]] = [[] for _ in self.sensors]
         self.z_steps: list[list[int]] = [[] for _ in self.sensors]
+        filt = registry.make(scenario.filter.type, self.streams.filter, scenario.filter_params)
+        self.filter = FilterRun(scenario, filt)
 
     @property
     def k(self) -> int:
@@ -58,15 +62,25 @@ class LiveSession:
         self.noise.append(w[0])
         self.states.append(x)
         k = self.k
-        for j, (spec, model) in enumerate(zip(self.scenario.sensors, self.sensors, strict=True)):
-            if k % spec.every == 0:
-                noise = self.streams.sensors[j].standard_normal((1, model.m)) @ self._Lz[j].T
-                self.z[j].append(model.measure(x[None, :], noise)[0])
-                self.z_noise[j].append(noise[0])
-                self.z_steps[j].append(k)
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported by record
+            try:
+                self.filter.predict(k, u)
+                for j, (spec, model) in enumerate(
+                    zip(self.scenario.sensors, self.sensors, strict=True)
+                ):
+                    if k % spec.every == 0:
+                        noise = self.streams.sensors[j].standard_normal((1, model.m))
+                        noise = noise @ self._Lz[j].T
+                        z = model.measure(x[None, :], noise)[0]
+                        self.z[j].append(z)
+                        self.z_noise[j].append(noise[0])
+                        self.z_steps[j].append(k)
+                        self.filter.update(k, j, z)
+            except (ArithmeticError, ValueError) as err:
+                raise step_failed(k, f"the {self.scenario.filter.type} filter", err) from None
 
     def record(self) -> RunRecord:
-        """The run record of the session so far (the filter run over it by the runner)."""
+        """The run record of the session so far (laid out by the runner; nothing re-run)."""
         K = self.k
         sc = replace(self.scenario, steps=max(K, 1))
         if K == 0:
@@ -86,7 +100,4 @@ class LiveSession:
             process_noise=np.array(self.noise),
             sensors=tracks,
         )
-        filt = registry.make(
-            sc.filter.type, make_streams(sc.seed, len(sc.sensors)).filter, sc.filter_params
-        )
-        return run_filter(sc, sim, filt)
+        return self.filter.record(sc, sim)

@@ -76,13 +76,8 @@ def event_table(
 
 def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
     """Run ``filt`` over the events of ``sim`` and record every belief."""
-    motion = scenario.filter_motion()
-    sensors = scenario.filter_sensors()
-    K = scenario.steps
-    mnames = scenario.measurement_names
-    M = len(mnames)
-    offsets = np.cumsum([0] + [s.m for s in sensors])
-    k_rows, ev_rows, sensor_rows, i_rows = event_table(K, tuple(t.steps for t in sim.sensors))
+    steps = tuple(t.steps for t in sim.sensors)
+    k_rows, ev_rows, sensor_rows, i_rows = event_table(scenario.steps, steps)
     # per step: the (sensor, measurement) pairs due after its predict
     due: dict[int, list[tuple[int, int]]] = {}
     upd = np.flatnonzero(ev_rows == UPDATE)
@@ -90,104 +85,139 @@ def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
         k_rows[upd].tolist(), sensor_rows[upd].tolist(), i_rows[upd].tolist(), strict=True
     ):
         due.setdefault(k, []).append((j, i))
-
-    # The loop keeps only what the filter produces; everything the schedule fixes
-    # (k, event, controls, truth) is laid out around it afterwards.
-    belief = Belief.of(
-        np.array(scenario.initial_state), np.array(scenario.initial_cov), motion.angular
-    )
-    initialize = getattr(filt, "initialize", None)
-    if initialize is not None:  # a sampling filter draws its prior (a PF's particles) here
-        belief = initialize(belief)
-    mean_l: list[np.ndarray] = [belief.mean]
-    cov_l: list[np.ndarray] = [belief.cov]
-    infos: list[UpdateInfo] = []
-    skipped: list[Skip] = []
-    notes: list[Skip] = []
-    keep = int(scenario.filter_params.get("cloud", 0))
-    clouds: list[np.ndarray] = [] if belief.particles is None else [_cloud(belief.particles, keep)]
-    predict = filt.predict
-    pairs = [f"P_{a}_{b}" for a in scenario.state_names for b in scenario.state_names]
+    run = FilterRun(scenario, filt)
+    predict, update = run.predict, run.update
     k = 0
     with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported, below
         try:
             for k, uk in enumerate(list(sim.controls), start=1):
-                belief, _ = predict(belief, uk, motion)
-                mean_l.append(belief.mean)
-                cov_l.append(belief.cov)
-                if belief.particles is not None:
-                    clouds.append(_cloud(belief.particles, keep))
+                predict(k, uk)
                 if k in due:
                     for j, i in due[k]:
-                        belief, info = filt.update(belief, sim.sensors[j].z[i], sensors[j])
-                        infos.append(info)
-                        if info.skipped is not None:
-                            if not np.isfinite(belief.cov).all():  # overflow, not a skip
-                                rows = k_rows[: len(cov_l)]  # stop now, at its first step
-                                require_finite(np.array(cov_l), rows, "the estimate's covariance",
-                                               pairs)  # fmt: skip
-                            _log.get(__name__).warning(
-                                "k=%d sensor %d: update skipped: %s", k, j, info.skipped
-                            )
-                            skipped.append(Skip(k=k, sensor=j, reason=info.skipped))
-                        if info.note is not None:
-                            _log.get(__name__).warning("k=%d sensor %d: %s", k, j, info.note)
-                            notes.append(Skip(k=k, sensor=j, reason=info.note))
-                        mean_l.append(belief.mean)
-                        cov_l.append(belief.cov)
-                        if belief.particles is not None:
-                            clouds.append(_cloud(belief.particles, keep))
+                        update(k, j, sim.sensors[j].z[i])
         except (ArithmeticError, ValueError) as err:
             raise step_failed(k, f"the {scenario.filter.type} filter", err) from None
+    return run.record(scenario, sim)
 
-    E = len(k_rows)
-    mean = np.array(mean_l)
-    cov = np.array(cov_l)
-    truth = sim.states[k_rows]
-    u = np.full((E, 2), math.nan)
-    pred = ev_rows == PREDICT
-    u[pred] = sim.controls[k_rows[pred] - 1]
-    z = np.full((E, M), math.nan)
-    nu = np.full((E, M), math.nan)
-    nis = np.full(E, math.nan)
-    upd_sensor = sensor_rows[upd]
-    for j, track in enumerate(sim.sensors):
-        cols = slice(offsets[j], offsets[j + 1])
-        mine = upd_sensor == j
-        rows = upd[mine]  # sensor j's update rows, in time order: one per measurement
-        z[rows, cols] = track.z
-        done = [
-            (e, info)
-            for e, info, me in zip(upd.tolist(), infos, mine.tolist(), strict=True)
-            if me and info.innovation is not None
-        ]
-        if done:
-            nu[[e for e, _ in done], cols] = np.array([info.innovation for _, info in done])
-            nis[[e for e, _ in done]] = [info.nis for _, info in done]
-    with np.errstate(over="ignore", invalid="ignore"):
-        nees = nees_metric(motion.residual(truth, mean), cov)
-    require_finite(mean, k_rows, "the estimate's", scenario.state_names)
-    require_finite(cov, k_rows, "the estimate's covariance", pairs)
-    require_finite(nu, k_rows, "the innovation", mnames, allow_nan=True)
-    require_finite(nis[:, None], k_rows, "the", ["NIS"], allow_nan=True)
-    require_finite(nees[:, None], k_rows, "the", ["NEES"], allow_nan=True)
-    return RunRecord(
-        scenario=scenario,
-        k=k_rows,
-        event=ev_rows,
-        sensor=sensor_rows,
-        u=u,
-        truth=truth,
-        mean=mean,
-        cov=cov,
-        z=z,
-        nu=nu,
-        nis=nis,
-        nees=nees,
-        skipped=tuple(skipped),
-        notes=tuple(notes),
-        particles=np.array(clouds, dtype=np.float32) if clouds else None,
-    )
+
+class FilterRun:
+    """The filter's side of the one loop over time: its belief, and what each event left
+    (means, covariances, update infos, skips, particle clouds), as the events arrive.
+
+    ``run_filter`` feeds it a whole simulation; a live session (``beliefsim drive``) one
+    step at a time, so the filter never runs twice over the same steps. ``record`` lays
+    out everything the schedule fixes (k, event, controls, truth) around it.
+    """
+
+    def __init__(self, scenario: Scenario, filt: Filter) -> None:
+        self.filt = filt
+        self.motion = scenario.filter_motion()
+        self.sensors = scenario.filter_sensors()
+        belief = Belief.of(
+            np.array(scenario.initial_state), np.array(scenario.initial_cov), self.motion.angular
+        )
+        initialize = getattr(filt, "initialize", None)
+        if initialize is not None:  # a sampling filter draws its prior (a PF's particles) here
+            belief = initialize(belief)
+        self.belief = belief
+        self.mean_l: list[np.ndarray] = [belief.mean]
+        self.cov_l: list[np.ndarray] = [belief.cov]
+        self.row_k: list[int] = [0]
+        self.infos: list[UpdateInfo] = []
+        self.skipped: list[Skip] = []
+        self.notes: list[Skip] = []
+        self.keep = int(scenario.filter_params.get("cloud", 0))
+        self.clouds: list[np.ndarray] = (
+            [] if belief.particles is None else [_cloud(belief.particles, self.keep)]
+        )
+        self.pairs = [f"P_{a}_{b}" for a in scenario.state_names for b in scenario.state_names]
+
+    def _keep(self, k: int) -> None:
+        belief = self.belief
+        self.mean_l.append(belief.mean)
+        self.cov_l.append(belief.cov)
+        self.row_k.append(k)
+        if belief.particles is not None:
+            self.clouds.append(_cloud(belief.particles, self.keep))
+
+    def predict(self, k: int, u: np.ndarray) -> None:
+        """The predict row of step k, with the input u of that step."""
+        self.belief, _ = self.filt.predict(self.belief, u, self.motion)
+        self._keep(k)
+
+    def update(self, k: int, j: int, z: np.ndarray) -> None:
+        """An update row of step k: sensor j's measurement z."""
+        self.belief, info = self.filt.update(self.belief, z, self.sensors[j])
+        self.infos.append(info)
+        if info.skipped is not None:
+            if not np.isfinite(self.belief.cov).all():  # overflow, not a skip: stop now
+                require_finite(np.array(self.cov_l), np.array(self.row_k),
+                               "the estimate's covariance", self.pairs)  # fmt: skip
+            _log.get(__name__).warning("k=%d sensor %d: update skipped: %s", k, j, info.skipped)
+            self.skipped.append(Skip(k=k, sensor=j, reason=info.skipped))
+        if info.note is not None:
+            _log.get(__name__).warning("k=%d sensor %d: %s", k, j, info.note)
+            self.notes.append(Skip(k=k, sensor=j, reason=info.note))
+        self._keep(k)
+
+    def record(self, scenario: Scenario, sim: Simulation) -> RunRecord:
+        """The run record of ``scenario`` (its steps: those of ``sim``) so far."""
+        motion = self.motion
+        mnames = scenario.measurement_names
+        M = len(mnames)
+        offsets = np.cumsum([0] + [s.m for s in self.sensors])
+        k_rows, ev_rows, sensor_rows, _ = event_table(
+            len(sim.controls), tuple(t.steps for t in sim.sensors)
+        )
+        upd = np.flatnonzero(ev_rows == UPDATE)
+        E = len(k_rows)
+        mean = np.array(self.mean_l)
+        cov = np.array(self.cov_l)
+        truth = sim.states[k_rows]
+        u = np.full((E, 2), math.nan)
+        pred = ev_rows == PREDICT
+        u[pred] = sim.controls[k_rows[pred] - 1]
+        z = np.full((E, M), math.nan)
+        nu = np.full((E, M), math.nan)
+        nis = np.full(E, math.nan)
+        upd_sensor = sensor_rows[upd]
+        for j, track in enumerate(sim.sensors):
+            cols = slice(offsets[j], offsets[j + 1])
+            mine = upd_sensor == j
+            rows = upd[mine]  # sensor j's update rows, in time order: one per measurement
+            z[rows, cols] = track.z
+            done = [
+                (e, info)
+                for e, info, me in zip(upd.tolist(), self.infos, mine.tolist(), strict=True)
+                if me and info.innovation is not None
+            ]
+            if done:
+                nu[[e for e, _ in done], cols] = np.array([info.innovation for _, info in done])
+                nis[[e for e, _ in done]] = [info.nis for _, info in done]
+        with np.errstate(over="ignore", invalid="ignore"):
+            nees = nees_metric(motion.residual(truth, mean), cov)
+        require_finite(mean, k_rows, "the estimate's", scenario.state_names)
+        require_finite(cov, k_rows, "the estimate's covariance", self.pairs)
+        require_finite(nu, k_rows, "the innovation", mnames, allow_nan=True)
+        require_finite(nis[:, None], k_rows, "the", ["NIS"], allow_nan=True)
+        require_finite(nees[:, None], k_rows, "the", ["NEES"], allow_nan=True)
+        return RunRecord(
+            scenario=scenario,
+            k=k_rows,
+            event=ev_rows,
+            sensor=sensor_rows,
+            u=u,
+            truth=truth,
+            mean=mean,
+            cov=cov,
+            z=z,
+            nu=nu,
+            nis=nis,
+            nees=nees,
+            skipped=tuple(self.skipped),
+            notes=tuple(self.notes),
+            particles=np.array(self.clouds, dtype=np.float32) if self.clouds else None,
+        )
 
 
 def _cloud(X: np.ndarray, keep: int) -> np.ndarray:
