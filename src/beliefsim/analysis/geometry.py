@@ -67,21 +67,28 @@ def measurement_points(record: RunRecord) -> list[MeasurementPoint]:
     (z_x, z_y / 2)).
     """
     sc = record.scenario
-    offsets = np.cumsum([0] + [len(s.measurement_names) for s in sc.sensors])
     out: list[MeasurementPoint] = []
     for e in np.flatnonzero(record.event == UPDATE).tolist():
         j = int(record.sensor[e])
         spec: SensorSpec = sc.sensors[j]
-        z = record.z[e, offsets[j] : offsets[j + 1]]
+        z = record.z_of(e)
         prior = record.mean[e - 1]
         if spec.type == "linear":
             C = np.array(spec.C)
             pos = np.linalg.lstsq(C, z, rcond=None)[0][:2]
             out.append(MeasurementPoint(e, j, pos, None, pos))
-        else:
+            continue
+        M = np.array(spec.landmarks[int(record.landmark[e])])
+        th = float(prior[2])
+        to_m = M - prior[:2]
+        seen = float(np.hypot(*to_m))
+        if spec.type == "range_bearing":
             rho, beta = float(z[0]), float(z[1])
-            th = float(prior[2])
-            d = rho * np.array([math.cos(th + beta), math.sin(th + beta)])
-            robot = np.array(spec.landmark) - d
-            out.append(MeasurementPoint(e, j, prior[:2] + d, prior[:2].copy(), robot))
+        elif spec.type == "range":  # along the line from the estimate to M
+            rho = float(z[0])
+            beta = math.atan2(to_m[1], to_m[0]) - th
+        else:  # bearing only: at the range the estimate has to M
+            rho, beta = seen, float(z[0])
+        d = rho * np.array([math.cos(th + beta), math.sin(th + beta)])
+        out.append(MeasurementPoint(e, j, prior[:2] + d, prior[:2].copy(), M - d))
     return out

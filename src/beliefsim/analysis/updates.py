@@ -35,6 +35,7 @@ class UpdateEffect:
     k: int
     t: float
     sensor: int
+    landmark: int  # -1 for a linear sensor
     z: tuple[float, ...]
     innovation: tuple[float, ...]
     nis: float
@@ -58,8 +59,7 @@ class UpdateEffect:
 def update_effects(record: RunRecord, confidence: float = 0.95) -> list[UpdateEffect]:
     """One UpdateEffect per applied update of ``record``, in time order."""
     sc = record.scenario
-    sensors = sc.filter_sensors()
-    offsets = np.cumsum([0] + [len(s.measurement_names) for s in sc.sensors])
+    models = sc.filter_models()
     c = ellipse_scale(confidence, 2)
     implied = {m.row: m.robot for m in measurement_points(record)}
     out = []
@@ -67,11 +67,12 @@ def update_effects(record: RunRecord, confidence: float = 0.95) -> list[UpdateEf
         if not math.isfinite(record.nis[e]):
             continue  # skipped: listed in summary.json
         j = int(record.sensor[e])
-        cols = slice(offsets[j], offsets[j + 1])
+        lm = int(record.landmark[e])
+        model = models[j][max(lm, 0)]
         prior_mean, Pm = record.mean[e - 1], record.cov[e - 1]
         Pp = record.cov[e]
-        H = sensors[j].H(prior_mean)
-        S = H @ Pm @ H.T + sensors[j].noise_cov
+        H = model.H(prior_mean)
+        S = H @ Pm @ H.T + model.noise_cov
         K, _ = kalman_gain(Pm, H, S)  # the filters' own gain (a Cholesky solve)
         moved = float(np.hypot(*(record.mean[e, :2] - prior_mean[:2])))
         target = implied[e] - prior_mean[:2]
@@ -87,8 +88,9 @@ def update_effects(record: RunRecord, confidence: float = 0.95) -> list[UpdateEf
                 k=int(record.k[e]),
                 t=float(record.t[e]),
                 sensor=j,
-                z=tuple(record.z[e, cols].tolist()),
-                innovation=tuple(record.nu[e, cols].tolist()),
+                landmark=lm,
+                z=tuple(record.z_of(e).tolist()),
+                innovation=tuple(record.nu_of(e).tolist()),
                 nis=float(record.nis[e]),
                 gain=tuple(tuple(row) for row in K.tolist()),
                 trace_before=float(np.trace(Pm)),

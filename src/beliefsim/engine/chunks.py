@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.scenarios.values import Scenario
-from beliefsim.sim.truth import schedule
+from beliefsim.sim.truth import update_slots
 
 Array = NDArray[np.float64]
 
@@ -71,15 +71,19 @@ def run_chunk_onerun(
 
     K = scenario.steps
     heading = "theta" in scenario.state_names
-    U = sum(len(schedule(K, s.every)) for s in scenario.sensors)
-    per = PerRun.empty(len(seeds), K, U, len(scenario.state_names), keep)
+    slot_k, slot_j, slot_l = update_slots(scenario)
+    width = 1 + max([len(s.landmarks) for s in scenario.sensors] + [1])
+    key = (slot_k * len(scenario.sensors) + slot_j) * width + slot_l + 1  # ascending
+    per = PerRun.empty(len(seeds), K, len(slot_k), len(scenario.state_names), keep)
     nees, nis, sq_pos, sq_head, kept = per.nees, per.nis, per.sq_pos, per.sq_head, per.kept
     for r, seed in enumerate(seeds.tolist()):
         rec = run(scenario.with_seed(int(seed)))
         ends = rec.step_end()
         err = errors(rec)[ends]
         nees[r] = rec.nees[ends]
-        nis[r] = rec.nis[rec.updates()]
+        up = rec.updates()  # each in its slot (a landmark out of view leaves one empty)
+        at = (rec.k[up] * len(scenario.sensors) + rec.sensor[up]) * width + rec.landmark[up] + 1
+        nis[r, np.searchsorted(key, at)] = rec.nis[up]
         sq_pos[r] = err[:, 0] ** 2 + err[:, 1] ** 2
         if heading:
             sq_head[r] = err[:, 2] ** 2

@@ -27,7 +27,7 @@ from beliefsim.errors import MonteCarloError
 from beliefsim.metrics import chi2_band
 from beliefsim.record.mc import MonteCarloResult
 from beliefsim.scenarios.values import Scenario
-from beliefsim.sim.truth import schedule
+from beliefsim.sim.truth import update_slots
 
 Array = NDArray[np.float64]
 
@@ -93,7 +93,7 @@ def resolve_engine(
     engine: str, scenario: Scenario, keep_runs: bool = False, runs: int | None = None
 ) -> str:
     """Which path runs: "numba" (compiled), "numpy" (batched: KF, EKF, UKF) or "one-run"
-    (the PF, run by run).
+    (the PF, and layouts the batches do not cover: landmark maps, schedules; run by run).
 
     ``auto``: the compiled path when numba is installed, it covers the scenario and
     the batch is big enough to repay a compile (AUTO_COMPILE_RUN_STEPS; ``runs`` None:
@@ -103,7 +103,12 @@ def resolve_engine(
 
     if engine not in ENGINES:
         raise MonteCarloError(f"--engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
-    if scenario.filter.type not in NUMPY_FILTERS:
+    if scenario.filter.type not in NUMPY_FILTERS or not scenario.simple():
+        if engine == "numba":
+            raise MonteCarloError(
+                "--engine numba: runs KF/EKF with one linear or range/bearing sensor of one "
+                "landmark and held inputs; use --engine auto"
+            )
         return "one-run"
     if engine == "numba":
         if not fast.available():
@@ -187,9 +192,8 @@ def monte_carlo(
     path = resolve_engine(engine, scenario, keep_runs, runs)
     seeds = run_seeds(seed, runs)
     K = scenario.steps
-    steps_of = [schedule(K, s.every) for s in scenario.sensors]
-    U = sum(len(ks) for ks in steps_of)
-    totals = _Totals(K, U)
+    slots = update_slots(scenario)
+    totals = _Totals(K, len(slots[0]))
     per_run: dict[str, list[Array]] = {
         "run_mean_nees": [],
         "run_mean_nis": [],
@@ -239,7 +243,7 @@ def monte_carlo(
         for j in jobs:
             take(_chunk_job(j))
 
-    arrays = _arrays(scenario, seeds, totals, steps_of, per_run, kept)
+    arrays = _arrays(scenario, seeds, totals, slots, per_run, kept)
     _require_finite_runs(scenario, arrays)
     verdict = verdict_of(arrays["run_mean_nees"], len(scenario.state_names))
     return MonteCarloResult(
@@ -293,7 +297,7 @@ def _arrays(
     scenario: Scenario,
     seeds: NDArray[np.uint64],
     t: _Totals,
-    steps_of: list[NDArray[np.int64]],
+    slots: tuple[NDArray[np.int64], ...],
     per_run: dict[str, list[Array]],
     kept: dict[str, list[Array]],
 ) -> dict[str, Array]:
@@ -303,14 +307,14 @@ def _arrays(
     with np.errstate(invalid="ignore", divide="ignore"):
         anees = np.where(t.nees_count > 0, t.nees_sum / t.nees_count, np.nan)
         anis = np.where(t.nis_count > 0, t.nis_sum / t.nis_count, np.nan)
-    # update order: by step, then sensor (the engine's order)
-    order = sorted((int(k), j) for j, ks in enumerate(steps_of) for k in ks.tolist())
-    update_k = np.array([k for k, _ in order], dtype=np.int64)
-    update_sensor = np.array([j for _, j in order], dtype=np.int64)
-    dofs = np.array([len(scenario.sensors[j].measurement_names) for _, j in order], np.int64)
+    # update order: by step, then sensor, then landmark (the engine's order)
+    update_k, update_sensor, _ = slots
+    dofs = np.array(
+        [len(scenario.sensors[j].measurement_names) for j in update_sensor.tolist()], np.int64
+    )
     anees_lo, anees_hi = chi2_bands(n, t.nees_count)
-    anis_lo = np.full(len(order), np.nan)
-    anis_hi = np.full(len(order), np.nan)
+    anis_lo = np.full(len(update_k), np.nan)
+    anis_hi = np.full(len(update_k), np.nan)
     for u, (cnt, m) in enumerate(zip(t.nis_count.tolist(), dofs.tolist(), strict=True)):
         if cnt > 0:
             anis_lo[u], anis_hi[u] = chi2_band(m, cnt)

@@ -7,13 +7,15 @@ leading axes, so the same model serves the one-run path and a batch.
 
 from beliefsim.models.base import MeasurementModel, MotionModel
 from beliefsim.models.motion import DiffDrive, LinearMotion
-from beliefsim.models.sensors import LinearSensor, RangeBearing
+from beliefsim.models.sensors import BearingOnly, LinearSensor, RangeBearing, RangeOnly
 
 __all__ = [
+    "BearingOnly",
     "DiffDrive",
     "LinearMotion",
     "LinearSensor",
     "MeasurementModel",
     "MotionModel",
     "RangeBearing",
+    "RangeOnly",
 ]

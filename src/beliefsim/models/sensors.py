@@ -183,3 +183,109 @@ class RangeBearing:
         """Where the estimate is within LANDMARK_EPSILON of the landmark."""
         mx, my = self.landmark.tolist()
         return np.asarray(np.hypot(mx - x[0], my - x[1]) < LANDMARK_EPSILON)
+
+
+def _offset(landmark: Array, x: Array) -> tuple[Array, Array]:
+    """d = M - p for a state (n,) or a stack (..., n) whose first two components are p."""
+    return landmark[0] - x[..., 0], landmark[1] - x[..., 1]
+
+
+def _near(landmark: Array, x: Array, what: str) -> str | None:
+    rho = float(np.hypot(*_offset(landmark, x)))
+    if rho < LANDMARK_EPSILON:
+        return f"estimate within {LANDMARK_EPSILON:g} m of the landmark (range {rho:.3g} m): {what}"
+    return None
+
+
+def _one_component(obj: object, landmark: Array, noise_cov: Array) -> None:
+    """Validate and freeze a one-component landmark sensor's map point and R (1, 1)."""
+    name = type(obj).__name__
+    M = _frozen(landmark)
+    if M.shape != (2,):
+        raise ModelError(f"{name}.landmark: expected 2 numbers, got shape {M.shape}")
+    R = _frozen(noise_cov)
+    if R.shape != (1, 1):
+        raise ModelError(f"{name}.noise_cov: expected shape (1, 1), got {R.shape}")
+    object.__setattr__(obj, "landmark", M)
+    object.__setattr__(obj, "noise_cov", R)
+
+
+@dataclass(frozen=True, eq=False)
+class RangeOnly:
+    """Range (m) to a landmark M: z = sqrt(dx^2 + dy^2) + bias + n, H = [-dx/r, -dy/r, 0...].
+
+    ``bias`` is a known offset of every reading (a radio's range that reads long); the
+    state may have any number of components after x, y.
+    """
+
+    landmark: Array
+    noise_cov: Array
+    bias: float = 0.0
+    names: tuple[str, ...] = ("range",)
+    angular: tuple[bool, ...] = (False,)
+    m: int = 1
+
+    def __post_init__(self) -> None:
+        _one_component(self, self.landmark, self.noise_cov)
+
+    def h(self, x: Array) -> Array:
+        dx, dy = _offset(self.landmark, x)
+        out: Array = np.asarray(np.hypot(dx, dy) + self.bias)[..., None]
+        return out
+
+    def H(self, x: Array) -> Array:
+        dx, dy = _offset(self.landmark, x)
+        r = np.hypot(dx, dy)
+        J = np.zeros((*x.shape[:-1], 1, x.shape[-1]))
+        J[..., 0, 0] = -dx / r
+        J[..., 0, 1] = -dy / r
+        return J
+
+    def measure(self, x: Array, noise: Array) -> Array:
+        return self.h(x) + noise
+
+    def residual(self, z: Array, z_hat: Array) -> Array:
+        return z - z_hat
+
+    def singularity(self, x: Array) -> str | None:
+        return _near(self.landmark, x, "range gradient undefined")
+
+
+@dataclass(frozen=True, eq=False)
+class BearingOnly:
+    """Bearing (rad, relative to the heading x[2]) to a landmark M: z = wrap(atan2(dy, dx)
+    - theta) + n, H = [dy/q, -dx/q, -1, 0...]."""
+
+    landmark: Array
+    noise_cov: Array
+    names: tuple[str, ...] = ("bearing",)
+    angular: tuple[bool, ...] = (True,)
+    m: int = 1
+
+    def __post_init__(self) -> None:
+        _one_component(self, self.landmark, self.noise_cov)
+
+    def h(self, x: Array) -> Array:
+        dx, dy = _offset(self.landmark, x)
+        out: Array = wrap(np.asarray(np.arctan2(dy, dx) - x[..., 2]))[..., None]
+        return out
+
+    def H(self, x: Array) -> Array:
+        dx, dy = _offset(self.landmark, x)
+        q = dx * dx + dy * dy
+        J = np.zeros((*x.shape[:-1], 1, x.shape[-1]))
+        J[..., 0, 0] = dy / q
+        J[..., 0, 1] = -dx / q
+        J[..., 0, 2] = -1.0
+        return J
+
+    def measure(self, x: Array, noise: Array) -> Array:
+        out: Array = wrap(self.h(x) + noise)
+        return out
+
+    def residual(self, z: Array, z_hat: Array) -> Array:
+        out: Array = wrap(z - z_hat)
+        return out
+
+    def singularity(self, x: Array) -> str | None:
+        return _near(self.landmark, x, "bearing undefined")

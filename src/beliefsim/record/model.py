@@ -35,7 +35,8 @@ class RunRecord:
     """One run: the scenario and its event arrays.
 
     k (E,) step; event (E,) code into EVENTS; sensor (E,) the sensor of an update
-    row, -1 elsewhere; u (E, 2); truth, mean (E, n); cov (E, n, n); z, nu (E, M);
+    row, -1 elsewhere; landmark (E,) the index in that sensor's landmarks, -1 elsewhere
+    (and for a linear sensor); u (E, 2); truth, mean (E, n); cov (E, n, n); z, nu (E, M);
     nis, nees (E,).
     """
 
@@ -43,6 +44,7 @@ class RunRecord:
     k: NDArray[np.int64]
     event: NDArray[np.int8]
     sensor: NDArray[np.int64]
+    landmark: NDArray[np.int64]
     u: Array
     truth: Array
     mean: Array
@@ -76,6 +78,14 @@ class RunRecord:
         """Indices of the last event of each step k = 0..K: the belief after step k."""
         last = np.flatnonzero(np.diff(self.k, append=self.k[-1] + 1) != 0)
         return last
+
+    def z_of(self, e: int) -> Array:
+        """Row e's measurement in its sensor's own components (its columns of z)."""
+        return np.asarray(self.z[e, list(self.scenario.measurement_columns(int(self.sensor[e])))])
+
+    def nu_of(self, e: int) -> Array:
+        """Row e's innovation in its sensor's own components."""
+        return np.asarray(self.nu[e, list(self.scenario.measurement_columns(int(self.sensor[e])))])
 
     def updates(self) -> NDArray[np.intp]:
         """Indices of the update rows."""

@@ -71,7 +71,9 @@ def load_run(path: Path | str) -> RunRecord:
     csv_path = root / "steps.csv"
     text = csv_path.read_text("utf-8")
     rows = list(csv.reader(io.StringIO(text)))
-    want = columns(scenario.state_names, scenario.measurement_names)
+    labelled = scenario.labelled
+    want = columns(scenario.state_names, scenario.measurement_names, labelled, scenario.input_names)
+    head = 5 if labelled else 3  # k, t, event[, sensor, landmark]
     if not rows:
         raise RecordError(f"{csv_path}: empty file, expected the header {','.join(want[:3])},...")
     header = rows[0]
@@ -88,15 +90,20 @@ def load_run(path: Path | str) -> RunRecord:
     E = len(body)
     n = len(scenario.state_names)
     M = len(scenario.measurement_names)
-    expected_events = 1 + scenario.steps + sum(scenario.steps // s.every for s in scenario.sensors)
-    if expected_events != E:
+    expected_events = (
+        1
+        + scenario.steps
+        + sum((scenario.steps // s.every) * max(1, len(s.landmarks)) for s in scenario.sensors)
+    )
+    if expected_events != E and scenario.simple():
         raise RecordError(
             f"{csv_path}: truncated or padded: expected {expected_events} rows, got {E}"
         )
 
     k = np.empty(E, dtype=np.int64)
     event = np.empty(E, dtype=np.int8)
-    data = np.empty((E, len(want) - 3))
+    ids = np.full((E, 2), -1, dtype=np.int64)
+    data = np.empty((E, len(want) - head))
     for r, row in enumerate(body):
         where = f"{csv_path}: line {r + 2}"
         if len(row) != len(want):
@@ -111,7 +118,15 @@ def load_run(path: Path | str) -> RunRecord:
             raise RecordError(
                 f"{where}: event: expected one of {', '.join(EVENTS)}, got {row[2]!r}"
             ) from None
-        data[r] = [_float(c, f"{where}: {want[3 + i]}") for i, c in enumerate(row[3:])]
+        for c in (3, 4) if labelled else ():
+            cell = row[c]
+            if cell != "":
+                if not cell.isdigit():
+                    raise RecordError(
+                        f"{where}: {want[c]}: expected an index or an empty cell, got {cell!r}"
+                    )
+                ids[r, c - 3] = int(cell)
+        data[r] = [_float(c, f"{where}: {want[head + i]}") for i, c in enumerate(row[head:])]
     if event[0] != INIT or np.any(np.diff(k) < 0):
         raise RecordError(f"{csv_path}: expected one init row then events in time order")
 
@@ -134,11 +149,18 @@ def load_run(path: Path | str) -> RunRecord:
     nis = data[:, c].copy()
     nees = data[:, c + 1].copy()
 
-    sensor = np.full(E, -1, dtype=np.int64)
-    offsets = np.cumsum([0] + [len(s.measurement_names) for s in scenario.sensors])
-    for j in range(len(scenario.sensors)):
-        has = np.all(np.isfinite(z[:, offsets[j] : offsets[j + 1]]), axis=1)
-        sensor[has & (event == UPDATE)] = j
+    if labelled:
+        sensor, landmark = ids[:, 0].copy(), ids[:, 1].copy()
+        bad = (event == UPDATE) & ((sensor < 0) | (sensor >= len(scenario.sensors)))
+        if bad.any():
+            raise RecordError(
+                f"{csv_path}: line {int(np.flatnonzero(bad)[0]) + 2}: sensor: expected an "
+                f"index below {len(scenario.sensors)} on an update row"
+            )
+    else:  # one sensor: every update row is sensor 0's (its only landmark)
+        sensor = np.where(event == UPDATE, 0, -1).astype(np.int64)
+        one = bool(scenario.sensors) and scenario.sensors[0].is_landmark
+        landmark = np.where((event == UPDATE) & one, 0, -1).astype(np.int64)
     skipped = tuple(
         Skip(k=int(s["k"]), sensor=int(s["sensor"]), reason=str(s["reason"]))
         for s in summary.get("skipped_updates", [])
@@ -167,6 +189,7 @@ def load_run(path: Path | str) -> RunRecord:
         k=k,
         event=event,
         sensor=sensor,
+        landmark=landmark,
         u=np.ascontiguousarray(u),
         truth=np.ascontiguousarray(truth),
         mean=np.ascontiguousarray(mean),

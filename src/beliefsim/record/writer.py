@@ -32,7 +32,10 @@ def steps_csv(record: RunRecord) -> str:
     """The steps.csv text: floats by ``repr`` (exact doubles), empty cells for NaN."""
     n = len(record.state_names)
     iu = np.array(cov_pairs(n))
-    header = ",".join(columns(record.state_names, record.measurement_names))
+    sc = record.scenario
+    header = ",".join(
+        columns(record.state_names, record.measurement_names, sc.labelled, sc.input_names)
+    )
     # One float block per row: u, truth, mean, P upper triangle, z, nu, nis, nees.
     block = np.concatenate(
         [
@@ -49,11 +52,22 @@ def steps_csv(record: RunRecord) -> str:
     )
     t = record.t
     lines = [header]
-    for k, tk, ev, row in zip(
-        record.k.tolist(), t.tolist(), record.event.tolist(), block.tolist(), strict=True
+    if sc.labelled:  # the sensor and landmark cells, empty where they do not apply
+
+        def cell(i: int) -> str:
+            return "" if i < 0 else str(i)
+
+        labels = [
+            f"{cell(j)},{cell(lm)},"
+            for j, lm in zip(record.sensor.tolist(), record.landmark.tolist(), strict=True)
+        ]
+    else:
+        labels = [""] * len(t)
+    for k, tk, ev, lab, row in zip(
+        record.k.tolist(), t.tolist(), record.event.tolist(), labels, block.tolist(), strict=True
     ):
         # repr of NaN is "nan", which no other float's repr contains: drop it to ""
-        lines.append(f"{k},{tk!r},{EVENTS[ev]}," + ",".join(map(repr, row)).replace("nan", ""))
+        lines.append(f"{k},{tk!r},{EVENTS[ev]},{lab}" + ",".join(map(repr, row)).replace("nan", ""))
     return "\n".join(lines) + "\n"
 
 

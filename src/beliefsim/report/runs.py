@@ -11,7 +11,7 @@ import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from beliefsim.metrics import chi2_band
 from beliefsim.record.model import PREDICT, RunRecord
 from beliefsim.report.document import Cell, Section, Table
 from beliefsim.scenarios.values import Scenario
+
+if TYPE_CHECKING:
+    from beliefsim.analysis.updates import UpdateEffect
 
 
 def scenario_table(scenarios: Sequence[tuple[str, Scenario]]) -> Table:
@@ -41,13 +44,17 @@ def scenario_table(scenarios: Sequence[tuple[str, Scenario]]) -> Table:
         put("truth Σw", [str([list(r) for r in m.noise_cov])])
         f = sc.filter
         put("filter Σw", [f"{f.process_noise_scale:g} × {[list(r) for r in f.process_noise_cov]}"])
-        put("controls (u_r, u_l)", [f"{sc.control[0]:g}, {sc.control[1]:g} rad/s"])
+        ctl = f"{sc.control[0]:g}, {sc.control[1]:g} rad/s"
+        if sc.segments:
+            ctl += f", then {len(sc.segments)} segments from t = {sc.segments[0][0]:g} s"
+        put("controls (u_r, u_l)", [ctl])
         put("initial state, P0", [f"{list(sc.initial_state)}, {[list(r) for r in sc.initial_cov]}"])
         for j, s in enumerate(sc.sensors):
             what = (
                 f"linear C = {[list(r) for r in s.C]}"
                 if s.type == "linear"
-                else f"range/bearing to {list(s.landmark)}"
+                else f"{s.type.replace('_', '/')} to {[list(p) for p in s.landmarks]}"
+                + ("" if s.max_range is None else f" within {s.max_range:g} m")
             )
             put(
                 f"sensor {j}",
@@ -100,10 +107,37 @@ STATE_CHECK_RUNS = {"kf": 1000, "ekf": 1000, "ukf": 1000, "pf": 40}
 def state_check_runs(rec: RunRecord) -> int:
     """How many runs the report's state verdict uses for ``rec`` (0: none can be made)."""
     sc = rec.scenario
-    steered = not np.array_equal(
-        rec.u[rec.event == PREDICT], np.broadcast_to(sc.control, rec.u[rec.event == PREDICT].shape)
-    )
-    return 0 if steered else STATE_CHECK_RUNS.get(sc.filter.type, 100)
+    steered = not np.array_equal(rec.u[rec.event == PREDICT], sc.controls())
+    runs = STATE_CHECK_RUNS.get(sc.filter.type, 100)
+    # a layout the batched engines do not run goes run by run (as the PF does)
+    return 0 if steered else runs if sc.simple() else min(runs, STATE_CHECK_RUNS["pf"])
+
+
+def _per_landmark_table(i: int, effects: list[UpdateEffect]) -> Table:
+    """What a measurement does, per sensor and landmark: how many updates, the mean NIS
+    and the mean reductions of trace(P) and of the position ellipse."""
+    t = Table(
+        f"update-landmarks-{i}",
+        "Per sensor and landmark",
+        ["sensor", "landmark", "updates", "mean NIS", "trace −% (mean)", "area −% (mean)",
+         "moved (m, mean)"],
+    )  # fmt: skip
+    groups: dict[tuple[int, int], list[UpdateEffect]] = {}
+    for u in effects:
+        groups.setdefault((u.sensor, u.landmark), []).append(u)
+    for (j, lm), us in sorted(groups.items()):
+        t.rows.append(
+            [
+                j,
+                None if lm < 0 else lm,
+                len(us),
+                float(np.mean([u.nis for u in us])),
+                float(np.mean([u.trace_reduction_pct for u in us])),
+                float(np.mean([u.area_reduction_pct for u in us])),
+                float(np.mean([u.moved_m for u in us])),
+            ]
+        )
+    return t
 
 
 def _state_verdict(rec: RunRecord, path: Path, runs: int, quiet: bool) -> tuple[Table, str]:
@@ -228,19 +262,24 @@ def _updates_sections(i: int, label: str, rec: RunRecord) -> Section:
             "toward z",
         ]
     )
+    sc = rec.scenario
+    if sc.labelled:
+        header[2:2] = ["sensor", "landmark"]
+        sec.tables.append(_per_landmark_table(i, effects))
     t = Table(f"updates-{i}", "Every update", header)
-    offsets = np.cumsum([0] + [len(s.measurement_names) for s in rec.scenario.sensors])
     for u in effects:
         zs: list[Cell] = [None] * len(mnames)
         nus: list[Cell] = [None] * len(mnames)
-        for c, (zv, nv) in enumerate(zip(u.z, u.innovation, strict=True)):
-            zs[offsets[u.sensor] + c] = zv
-            nus[offsets[u.sensor] + c] = nv
+        for c, zv, nv in zip(sc.measurement_columns(u.sensor), u.z, u.innovation, strict=True):
+            zs[c] = zv
+            nus[c] = nv
         gain = "[" + "; ".join(" ".join(f"{g:.3g}" for g in row) for row in u.gain) + "]"
+        ids: list[Cell] = [u.sensor, None if u.landmark < 0 else u.landmark]
         t.rows.append(
             [
                 u.k,
                 u.t,
+                *(ids if sc.labelled else []),
                 *zs,
                 *nus,
                 u.nis,

@@ -12,6 +12,7 @@ beside this module in ``presets/``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
@@ -35,6 +36,7 @@ from beliefsim.scenarios.checks import (
     vector,
 )
 from beliefsim.scenarios.values import (
+    LANDMARK_PARTS,
     MOTION_TYPES,
     SENSOR_TYPES,
     FilterSpec,
@@ -92,6 +94,7 @@ def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
     assert steps is not None and dt is not None and motion is not None and control is not None
     assert initial is not None and sensors is not None and filt is not None
     initial_state, initial_cov = initial
+    control_u, segments = control
     return Scenario(
         name=name,
         description=description,
@@ -99,7 +102,8 @@ def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
         steps=steps,
         dt=dt,
         motion=motion,
-        control=control,
+        control=control_u,
+        segments=segments,
         initial_state=initial_state,
         initial_cov=initial_cov,
         sensors=sensors,
@@ -125,9 +129,35 @@ def _motion_shape(raw: Any) -> MotionSpec | None:
     return MotionSpec(type="linear", noise_cov=eye, A=eye)
 
 
-def _parse_control(raw: Any) -> tuple[float, float]:
-    ctl = table(raw, "control", ("u_r", "u_l"))
-    return (number(ctl["u_r"], "control.u_r"), number(ctl["u_l"], "control.u_l"))
+INPUTS = ("u_r", "u_l")
+
+
+def _parse_control(raw: Any) -> tuple[Vector, tuple[tuple[float, Vector], ...]]:
+    """``[control]``: the inputs from t = 0, and ``[[control.segments]]``, each a start
+    time t (increasing) and the inputs it changes (the others keep their values)."""
+    ctl = table(raw, "control", INPUTS, ("segments",))
+    u = tuple(number(ctl[k], f"control.{k}") for k in INPUTS)
+    segs_raw = ctl.get("segments", [])
+    if not isinstance(segs_raw, list) or not all(isinstance(g, Mapping) for g in segs_raw):
+        raise fail("control.segments", "an array of tables ([[control.segments]])", segs_raw)
+    segments: list[tuple[float, Vector]] = []
+    last = -math.inf
+    for i, g in enumerate(segs_raw):
+        path = f"control.segments[{i}]"
+        seg = table(g, path, ("t",), INPUTS)
+        t0 = number(seg["t"], f"{path}.t")
+        if t0 < 0 or t0 <= last:
+            expected = "a time >= 0" if i == 0 else f"a time after {last:g} (segments in order)"
+            raise fail(f"{path}.t", expected, seg["t"])
+        if not any(k in seg for k in INPUTS):
+            raise ScenarioError(path, f"expected new values for {' or '.join(INPUTS)}, got none")
+        prev = segments[-1][1] if segments else u
+        segments.append(
+            (t0, tuple(number(seg[k], f"{path}.{k}") if k in seg else prev[c]
+                       for c, k in enumerate(INPUTS)))
+        )  # fmt: skip
+        last = t0
+    return u, tuple(segments)
 
 
 def _parse_initial(raw: Any, n: int) -> tuple[Vector, Matrix]:
@@ -148,21 +178,7 @@ def _parse_sensors(raw: Any, motion: MotionSpec, errs: Errors) -> tuple[SensorSp
     parsed = [errs.part(_parse_sensor, s, f"sensors[{i}]", motion) for i, s in enumerate(raw)]
     if any(s is None for s in parsed):
         return None
-    sensors = tuple(s for s in parsed if s is not None)
-    seen: dict[str, int] = {}
-    for i, s in enumerate(sensors):
-        for mname in s.measurement_names:
-            if mname in seen:
-                errs.errors.append(
-                    ScenarioError(
-                        f"sensors[{i}]",
-                        f"expected measurement names distinct from sensors[{seen[mname]}], "
-                        f"got {mname!r} twice",
-                    )
-                )
-                return None
-            seen[mname] = i
-    return sensors
+    return tuple(s for s in parsed if s is not None)
 
 
 def _raise(err: ScenarioError) -> None:
@@ -208,6 +224,8 @@ def _parse_sensor(raw: Any, path: str, motion: MotionSpec) -> SensorSpec:
         for i, v in enumerate(names):
             if not v.isidentifier():
                 raise fail(f"{path}.names[{i}]", "a name of letters, digits and _", v)
+            if v in names[:i]:
+                raise fail(f"{path}.names[{i}]", "names distinct within the sensor", v)
         return SensorSpec(
             type=kind,
             every=positive_int(t["every"], f"{path}.every"),
@@ -215,17 +233,33 @@ def _parse_sensor(raw: Any, path: str, motion: MotionSpec) -> SensorSpec:
             C=C,
             names=names,
         )
-    t = table(raw, path, ("type", "every", "landmark", "noise_cov"))
+    t = table(raw, path, ("type", "every", "noise_cov"), ("landmark", "landmarks", "max_range"))
     if motion.type != "diff_drive":
         raise ScenarioError(
-            f"{path}.type", "expected a motion model with a heading (diff_drive) for range_bearing"
+            f"{path}.type", f"expected a motion model with a heading (diff_drive) for {kind}"
         )
+    if ("landmark" in t) == ("landmarks" in t):
+        raise ScenarioError(
+            path,
+            "expected one of landmark = [x, y] or landmarks = [[x, y], ...], got "
+            + ("both" if "landmark" in t else "neither"),
+        )
+    if "landmark" in t:
+        landmarks: tuple[Vector, ...] = (vector(t["landmark"], f"{path}.landmark", 2),)
+    else:
+        raw_l = t["landmarks"]
+        if not isinstance(raw_l, list) or not raw_l:
+            raise fail(f"{path}.landmarks", "a non-empty list of [x, y] pairs", raw_l)
+        landmarks = tuple(vector(p, f"{path}.landmarks[{i}]", 2) for i, p in enumerate(raw_l))
+    m = len(LANDMARK_PARTS[kind])
     return SensorSpec(
         type=kind,
         every=positive_int(t["every"], f"{path}.every"),
-        noise_cov=covariance(t["noise_cov"], f"{path}.noise_cov", 2),
-        landmark=vector(t["landmark"], f"{path}.landmark", 2),
-        names=("range", "bearing"),
+        noise_cov=covariance(t["noise_cov"], f"{path}.noise_cov", m),
+        landmarks=landmarks,
+        listed="landmarks" in t,
+        max_range=positive(t["max_range"], f"{path}.max_range") if "max_range" in t else None,
+        names=LANDMARK_PARTS[kind],
     )
 
 

@@ -12,8 +12,6 @@ steps.csv holds the controls actually applied).
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from beliefsim.filters import registry
@@ -23,7 +21,7 @@ from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.finite import step_failed
 from beliefsim.sim.runner import FilterRun
 from beliefsim.sim.streams import make_streams
-from beliefsim.sim.truth import SensorTrack, Simulation
+from beliefsim.sim.truth import SensorTrack, Simulation, sensor_track
 
 
 class LiveSession:
@@ -33,19 +31,17 @@ class LiveSession:
         self.scenario = scenario
         self.streams = make_streams(scenario.seed, len(scenario.sensors))
         self.motion = scenario.truth_motion()
-        self.sensors = scenario.truth_sensors()
+        self.models = scenario.truth_models()
         n = self.motion.n
         x0 = np.array(scenario.initial_state) + noise_factor(np.array(scenario.initial_cov)) @ (
             self.streams.initial.standard_normal(n)
         )
         self._Lw = noise_factor(self.motion.noise_cov)
-        self._Lz = [noise_factor(s.noise_cov) for s in self.sensors]
+        self._Lz = [noise_factor(m[0].noise_cov) for m in self.models]
         self.states: list[np.ndarray] = [x0]
         self.controls: list[np.ndarray] = []
         self.noise: list[np.ndarray] = []
-        self.z: list[list[np.ndarray]] = [[] for _ in self.sensors]
-        self.z_noise: list[list[np.ndarray]] = [[] for _ in self.sensors]
-        self.z_steps: list[list[int]] = [[] for _ in self.sensors]
+        self.tracks: list[list[SensorTrack]] = [[] for _ in self.models]
         filt = registry.make(scenario.filter.type, self.streams.filter, scenario.filter_params)
         self.filter = FilterRun(scenario, filt)
 
@@ -65,34 +61,33 @@ class LiveSession:
         with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported by record
             try:
                 self.filter.predict(k, u)
-                for j, (spec, model) in enumerate(
-                    zip(self.scenario.sensors, self.sensors, strict=True)
+                for j, (spec, models) in enumerate(
+                    zip(self.scenario.sensors, self.models, strict=True)
                 ):
-                    if k % spec.every == 0:
-                        noise = self.streams.sensors[j].standard_normal((1, model.m))
-                        noise = noise @ self._Lz[j].T
-                        z = model.measure(x[None, :], noise)[0]
-                        self.z[j].append(z)
-                        self.z_noise[j].append(noise[0])
-                        self.z_steps[j].append(k)
-                        self.filter.update(k, j, z)
+                    if k % spec.every == 0:  # the draws of simulate(), one report at a time
+                        L, m = len(models), models[0].m
+                        e = self.streams.sensors[j].standard_normal((L, m))
+                        noise = (e @ self._Lz[j].T).reshape(1, L, m)
+                        track = sensor_track(spec, models, np.array([k]), x[None, :], noise)
+                        self.tracks[j].append(track)
+                        for z, lm in zip(track.z, track.landmark.tolist(), strict=True):
+                            self.filter.update(k, j, z, lm)
             except (ArithmeticError, ValueError) as err:
                 raise step_failed(k, f"the {self.scenario.filter.type} filter", err) from None
 
     def record(self) -> RunRecord:
         """The run record of the session so far (laid out by the runner; nothing re-run)."""
-        K = self.k
-        sc = replace(self.scenario, steps=max(K, 1))
-        if K == 0:
+        if self.k == 0:
             self.step(*self.scenario.control)  # a record needs one step
-            K = 1
+        sc = self.scenario.with_controls(np.array(self.controls))
         tracks = tuple(
             SensorTrack(
-                steps=np.array(self.z_steps[j], dtype=np.int64),
-                z=np.array(self.z[j]).reshape(-1, m.m),
-                noise=np.array(self.z_noise[j]).reshape(-1, m.m),
+                steps=np.concatenate([t.steps for t in ts] or [np.zeros(0, np.int64)]),
+                z=np.concatenate([t.z for t in ts] or [np.zeros((0, ms[0].m))]),
+                noise=np.concatenate([t.noise for t in ts] or [np.zeros((0, ms[0].m))]),
+                landmark=np.concatenate([t.landmark for t in ts] or [np.zeros(0, np.int64)]),
             )
-            for j, m in enumerate(self.sensors)
+            for ts, ms in zip(self.tracks, self.models, strict=True)
         )
         sim = Simulation(
             controls=np.array(self.controls),

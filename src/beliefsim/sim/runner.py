@@ -94,7 +94,8 @@ def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
                 predict(k, uk)
                 if k in due:
                     for j, i in due[k]:
-                        update(k, j, sim.sensors[j].z[i])
+                        track = sim.sensors[j]
+                        update(k, j, track.z[i], int(track.landmark[i]))
         except (ArithmeticError, ValueError) as err:
             raise step_failed(k, f"the {scenario.filter.type} filter", err) from None
     return run.record(scenario, sim)
@@ -112,7 +113,7 @@ class FilterRun:
     def __init__(self, scenario: Scenario, filt: Filter) -> None:
         self.filt = filt
         self.motion = scenario.filter_motion()
-        self.sensors = scenario.filter_sensors()
+        self.models = scenario.filter_models()
         belief = Belief.of(
             np.array(scenario.initial_state), np.array(scenario.initial_cov), self.motion.angular
         )
@@ -145,9 +146,9 @@ class FilterRun:
         self.belief, _ = self.filt.predict(self.belief, u, self.motion)
         self._keep(k)
 
-    def update(self, k: int, j: int, z: np.ndarray) -> None:
-        """An update row of step k: sensor j's measurement z."""
-        self.belief, info = self.filt.update(self.belief, z, self.sensors[j])
+    def update(self, k: int, j: int, z: np.ndarray, landmark: int = 0) -> None:
+        """An update row of step k: sensor j's measurement z (of that landmark)."""
+        self.belief, info = self.filt.update(self.belief, z, self.models[j][landmark])
         self.infos.append(info)
         if info.skipped is not None:
             if not np.isfinite(self.belief.cov).all():  # overflow, not a skip: stop now
@@ -165,7 +166,6 @@ class FilterRun:
         motion = self.motion
         mnames = scenario.measurement_names
         M = len(mnames)
-        offsets = np.cumsum([0] + [s.m for s in self.sensors])
         k_rows, ev_rows, sensor_rows, _ = event_table(
             len(sim.controls), tuple(t.steps for t in sim.sensors)
         )
@@ -181,18 +181,23 @@ class FilterRun:
         nu = np.full((E, M), math.nan)
         nis = np.full(E, math.nan)
         upd_sensor = sensor_rows[upd]
+        landmark = np.full(E, -1, dtype=np.int64)
         for j, track in enumerate(sim.sensors):
-            cols = slice(offsets[j], offsets[j + 1])
+            cols = np.array(scenario.measurement_columns(j))
             mine = upd_sensor == j
             rows = upd[mine]  # sensor j's update rows, in time order: one per measurement
-            z[rows, cols] = track.z
+            z[rows[:, None], cols] = track.z
+            if scenario.sensors[j].is_landmark:
+                landmark[rows] = track.landmark
             done = [
                 (e, info)
                 for e, info, me in zip(upd.tolist(), self.infos, mine.tolist(), strict=True)
                 if me and info.innovation is not None
             ]
             if done:
-                nu[[e for e, _ in done], cols] = np.array([info.innovation for _, info in done])
+                nu[np.array([e for e, _ in done])[:, None], cols] = np.array(
+                    [info.innovation for _, info in done]
+                )
                 nis[[e for e, _ in done]] = [info.nis for _, info in done]
         with np.errstate(over="ignore", invalid="ignore"):
             nees = nees_metric(motion.residual(truth, mean), cov)
@@ -206,6 +211,7 @@ class FilterRun:
             k=k_rows,
             event=ev_rows,
             sensor=sensor_rows,
+            landmark=landmark,
             u=u,
             truth=truth,
             mean=mean,

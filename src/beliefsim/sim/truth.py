@@ -2,7 +2,10 @@
 
     k = 0:      x_0 ~ N(initial.state, initial.cov)
     k = 1..K:   x_k = f(x_{k-1}, u_k, w_k),  w_k = L_w e_k, e_k ~ N(0, I) from the process stream
-    sensor j:   at every k with k % every_j == 0, z_k = h_j(x_k) + L_j e from its own stream
+    sensor j:   at every k with k % every_j == 0, for each of its landmarks l (a linear
+                sensor: one), z = h_jl(x_k) + L_j e from its own stream; a landmark
+                beyond max_range of x_k is not seen (its draw is made all the same, so
+                what one landmark reads never depends on whether another is in view)
 
 Normals are drawn in blocks in time order; a block of K draws equals K single
 draws from the same generator, so a live session (``drive``) that draws step by
@@ -17,7 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.gaussian import noise_factor
-from beliefsim.scenarios.values import Scenario
+from beliefsim.models.base import MeasurementModel
+from beliefsim.scenarios.values import Scenario, SensorSpec
 from beliefsim.sim.finite import require_finite, step_failed
 from beliefsim.sim.streams import Streams, make_streams
 
@@ -26,11 +30,13 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True, eq=False)
 class SensorTrack:
-    """The measurements of one sensor: steps (M,), z (M, m), and the noise realised (M, m)."""
+    """The measurements of one sensor, in time then landmark order: steps (M,), landmark
+    (M,) (0 for a linear sensor), z (M, m), and the noise realised (M, m)."""
 
     steps: NDArray[np.int64]
     z: Array
     noise: Array
+    landmark: NDArray[np.int64]
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,6 +54,25 @@ def schedule(steps: int, every: int) -> NDArray[np.int64]:
     return np.arange(every, steps + 1, every, dtype=np.int64)
 
 
+def update_slots(scenario: Scenario) -> tuple[NDArray[np.int64], ...]:
+    """Every update a run of ``scenario`` can have, in event order (by k, then sensor,
+    then landmark): (k, sensor, landmark) arrays, landmark -1 for a linear sensor. A
+    landmark out of view leaves its slot empty (Monte Carlo counts it as no update)."""
+    K = scenario.steps
+    parts = []
+    for j, s in enumerate(scenario.sensors):
+        ks = schedule(K, s.every)
+        L = max(1, len(s.landmarks))
+        lm = np.tile(np.arange(L) if s.is_landmark else np.array([-1]), len(ks))
+        parts.append((np.repeat(ks, L), np.full(len(ks) * L, j), lm))
+    if not parts:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty, empty
+    ks_, js, ls = (np.concatenate([p[c] for p in parts]).astype(np.int64) for c in range(3))
+    order = np.lexsort((ls, js, ks_))
+    return ks_[order], js[order], ls[order]
+
+
 def simulate(scenario: Scenario, streams: Streams | None = None) -> Simulation:
     """Truth and measurements of ``scenario`` from its seed (or the given streams)."""
     if streams is None:
@@ -55,7 +80,7 @@ def simulate(scenario: Scenario, streams: Streams | None = None) -> Simulation:
     motion = scenario.truth_motion()
     K = scenario.steps
     n = motion.n
-    controls = np.tile(np.array(scenario.control, dtype=np.float64), (K, 1))
+    controls = scenario.controls()
 
     x0 = np.array(scenario.initial_state) + noise_factor(np.array(scenario.initial_cov)) @ (
         streams.initial.standard_normal(n)
@@ -75,13 +100,43 @@ def simulate(scenario: Scenario, streams: Streams | None = None) -> Simulation:
     require_finite(states, steps, "the true state", motion.state_names)
 
     tracks: list[SensorTrack] = []
-    for spec, model, rng in zip(
-        scenario.sensors, scenario.truth_sensors(), streams.sensors, strict=True
+    for j, (spec, models, rng) in enumerate(
+        zip(scenario.sensors, scenario.truth_models(), streams.sensors, strict=True)
     ):
         ks = schedule(K, spec.every)
-        noise = rng.standard_normal((len(ks), model.m)) @ noise_factor(model.noise_cov).T
+        L, m = len(models), models[0].m
+        e = rng.standard_normal((len(ks) * L, m))
+        noise = (e @ noise_factor(models[0].noise_cov).T).reshape(len(ks), L, m)
         with np.errstate(over="ignore", invalid="ignore"):
-            z = model.measure(states[ks], noise)
-        require_finite(z, ks, f"sensor {len(tracks)}'s measurement", model.names)
-        tracks.append(SensorTrack(steps=ks, z=z, noise=noise))
+            tracks.append(sensor_track(spec, models, ks, states[ks], noise))
+        require_finite(tracks[-1].z, tracks[-1].steps, f"sensor {j}'s measurement",
+                       models[0].names)  # fmt: skip
     return Simulation(controls=controls, states=states, process_noise=w, sensors=tuple(tracks))
+
+
+def in_view(spec: SensorSpec, x: Array) -> NDArray[np.bool_]:
+    """Which of the sensor's landmarks the states x (R, n) see, (R, L): all, or those
+    within max_range of the true position."""
+    L = max(1, len(spec.landmarks))
+    if spec.max_range is None:
+        return np.ones((len(x), L), dtype=bool)
+    M = np.array(spec.landmarks, dtype=np.float64)
+    d = np.hypot(M[None, :, 0] - x[:, None, 0], M[None, :, 1] - x[:, None, 1])
+    return np.asarray(d <= spec.max_range)
+
+
+def sensor_track(
+    spec: SensorSpec,
+    models: tuple[MeasurementModel, ...],
+    ks: NDArray[np.int64],
+    x: Array,
+    noise: Array,
+) -> SensorTrack:
+    """What a sensor reports at steps ks from the true states x (R, n), given its noise
+    (R, L, m) drawn for every landmark: one measurement per landmark in view."""
+    seen = in_view(spec, x)
+    z = np.empty(noise.shape)
+    for i, model in enumerate(models):
+        z[:, i] = model.measure(x, noise[:, i])
+    r, c = np.nonzero(seen)  # row-major: time order, then landmark order
+    return SensorTrack(steps=ks[r], z=z[r, c], noise=noise[r, c], landmark=c.astype(np.int64))

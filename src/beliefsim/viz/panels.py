@@ -66,11 +66,15 @@ class Panels:
         """The widest HUD line the records can produce (a template at the widest numbers)."""
         label = max((lab for lab, _ in self.records), key=len) if len(self.records) > 1 else ""
         sc = self.base.scenario
+        src = ""
+        if sc.labelled:
+            most = max(len(s.landmarks) for s in sc.sensors)
+            src = f" (sensor {len(sc.sensors) - 1}, landmark {max(most - 1, 0)})"
         widest = [
             f"{sc.name}  seed {sc.seed}   t = {sc.steps * sc.dt:7.3f} s   step {sc.steps}/"
             f"{sc.steps}   event: predict   speed 500x   PAUSED",
             self.keys_help,
-            f"{label + ': ' if label else ''}measurement at k={sc.steps}: trace(P) 0.0000 -> "
+            f"{label + ': ' if label else ''}measurement at k={sc.steps}{src}: trace(P) 0.0000 -> "
             "0.0000 (-00.0%)",
             "95% area 0.0000 -> 0.0000 m^2 (-00.0%)",
             "innovation range +0.000, bearing +0.000   NIS 00.000",
@@ -132,14 +136,16 @@ class Panels:
         ab, aa = ellipse_area(Pb[:2, :2], self.c), ellipse_area(Pa[:2, :2], self.c)
         sc = rec.scenario
         j = int(rec.sensor[u])
-        offs = np.cumsum([0] + [len(s.measurement_names) for s in sc.sensors])
         names = sc.sensors[j].measurement_names
-        nu = rec.nu[u, offs[j] : offs[j + 1]]
+        nu = rec.nu_of(u)
         if not np.isfinite(rec.nis[u]):
             return [f"update at k={int(rec.k[u])} skipped (see summary.json)"]
         nu_s = ", ".join(f"{n} {v:+.3f}" for n, v in zip(names, nu.tolist(), strict=True))
+        lm = int(rec.landmark[u])
+        src = f" (sensor {j}, landmark {lm})" if sc.labelled and lm >= 0 else ""
+        src = f" (sensor {j})" if sc.labelled and lm < 0 else src
         return [
-            f"measurement at k={int(rec.k[u])}: trace(P) {tb:.4g} -> {ta:.4g} "
+            f"measurement at k={int(rec.k[u])}{src}: trace(P) {tb:.4g} -> {ta:.4g} "
             f"({100 * (ta - tb) / tb:+.1f}%)",
             f"95% area {ab:.4g} -> {aa:.4g} m^2 ({100 * (aa - ab) / ab:+.1f}%)"
             if ab > 0

@@ -37,6 +37,8 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from beliefsim.scenarios.values import Scenario
+
 Labelled = Sequence[tuple[str, RunRecord]]
 
 UNITS = {"x": "m", "y": "m", "theta": "rad"}
@@ -76,18 +78,19 @@ def _world_axes(fig: Figure, records: Labelled) -> Axes:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set(xlabel="x (m)", ylabel="y (m)")
     ax.grid(alpha=0.3)
-    for spec in records[0][1].scenario.sensors:
-        if spec.type == "range_bearing":
-            ax.plot(
-                *spec.landmark,
-                marker="*",
-                ms=16,
-                color="gold",
-                mec="k",
-                ls="",
-                label="landmark M",
-                zorder=5,
-            )
+    sc = records[0][1].scenario
+    M = [p for spec in sc.sensors for p in spec.landmarks]
+    if M:
+        P = np.array(M, dtype=np.float64)
+        ax.plot(
+            P[:, 0], P[:, 1], marker="*", ms=16 if len(M) < 20 else 10, color="gold",
+            mec="k", ls="", label="landmark M" if len(M) == 1 else "landmarks", zorder=5,
+        )  # fmt: skip
+        if len(M) > 1:
+            for i, p in enumerate(M):
+                ax.annotate(
+                    str(i), (p[0], p[1]), xytext=(6, 6), textcoords="offset points", fontsize=8
+                )
     return ax
 
 
@@ -95,6 +98,13 @@ def _truth(ax: Axes, rec: RunRecord) -> None:
     ends = rec.step_end()
     ax.plot(rec.truth[ends, 0], rec.truth[ends, 1], color=TRUTH, lw=1.6, label="ground truth")
     ax.plot(*rec.truth[0, :2], "o", color=TRUTH, ms=5, label="start")
+
+
+def _landmark_label(sc: Scenario) -> str:
+    kinds = {s.type for s in sc.sensors if s.is_landmark}
+    if kinds == {"range_bearing"}:
+        return "range/bearing: the landmark as measured from the estimate"
+    return "landmark measurement: where it puts the landmark, seen from the estimate"
 
 
 def trajectory_figure(records: Labelled) -> Figure:
@@ -125,7 +135,7 @@ def trajectory_figure(records: Labelled) -> Figure:
             color=MEASURE,
             ms=5,
             mew=1.2,
-            label="range/bearing: the landmark as measured from the estimate",
+            label=_landmark_label(rec0.scenario),
         )
         for m in rb:
             assert m.origin is not None

@@ -90,7 +90,12 @@ class Scene(Panels):
         self.ends = base.step_end()
         self.meas = {m.row: (m.point, m.origin) for m in measurement_points(base)}
         self.updates = np.flatnonzero(base.event == UPDATE)
-        self.landmarks = [s.landmark for s in sc.sensors if s.type == "range_bearing"]
+        self.landmarks = [p for s in sc.sensors for p in s.landmarks]
+        # each update row's landmark as an index into self.landmarks (-1: none)
+        first = np.cumsum([0] + [len(s.landmarks) for s in sc.sensors])
+        self.used = np.where(
+            base.landmark >= 0, first[np.maximum(base.sensor, 0)] + base.landmark, -1
+        )
         pts = [base.truth[:, :2]] + [r.mean[:, :2] for _, r in records]
         if self.meas:
             pts.append(np.array([p for p, _ in self.meas.values()]))
@@ -149,8 +154,11 @@ class Scene(Panels):
         base = self.base
         k = int(base.k[e])
         step_rows = self.ends[: k + 1]
+        r_star = 11 if len(self.landmarks) < 20 else 7
         for M in self.landmarks:
-            self._star(surf, self.view.px(float(M[0]), float(M[1])), 11)
+            self._star(surf, self.view.px(float(M[0]), float(M[1])), r_star)
+        if L["measurements"]:
+            self._used_landmarks(surf, e, r_star)
         if L["measurements"]:
             self._measurements(surf, e)
         for i, (_, rec) in enumerate(self.records):
@@ -231,6 +239,19 @@ class Scene(Panels):
             th = float(x[2])
             tip = (int(c[0] + 1.9 * r * math.cos(th)), int(c[1] - 1.9 * r * math.sin(th)))
             pygame.draw.line(surf, col if hollow else TRUTH, c, tip, 3)
+
+    def _used_landmarks(self, surf: pygame.Surface, e: int, r: int) -> None:
+        """A ring around each landmark the latest step's updates (up to row e) used."""
+        pygame = require_pygame()
+        shown = self.updates[self.updates <= e]
+        if not len(shown) or not self.landmarks:
+            return
+        k = int(self.base.k[shown[-1]])
+        for u in shown[self.base.k[shown] == k].tolist():
+            i = int(self.used[u])
+            if i >= 0:
+                M = self.landmarks[i]
+                pygame.draw.circle(surf, MEASURE, self.view.px(float(M[0]), float(M[1])), r + 5, 2)
 
     def _measurements(self, surf: pygame.Surface, e: int) -> None:
         pygame = require_pygame()

@@ -1,0 +1,297 @@
+"""Your own world (SPEC): landmark maps, control schedules, a driven session replayed.
+
+Each behaviour is checked against something independent of the code under test: an
+EKF written here from the SPEC's formulas, the geometry of the truth, the bytes of a
+second run.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from beliefsim.engine.driver import monte_carlo
+from beliefsim.errors import ScenarioError
+from beliefsim.models import BearingOnly, RangeBearing, RangeOnly
+from beliefsim.record.reader import load_run
+from beliefsim.record.writer import steps_csv, write_run
+from beliefsim.scenarios import dumps, from_dict, load, read_preset
+from beliefsim.sim.live import LiveSession
+from beliefsim.sim.runner import run
+
+#: r = 0.1, L = 0.3: v = 0.5 m/s; u_r - u_l = 0.6 gives a turn rate of 0.2 rad/s
+#: (a circle of radius 2.5 m in 10 pi s), left then right: a figure eight.
+LAP = 10 * math.pi
+MAP = [[3.0, 3.0], [-3.0, 3.0], [3.0, -3.0], [-3.0, -3.0], [0.0, 6.5], [0.0, -6.5]]
+
+
+def figure_eight(**sensor: object) -> dict[str, object]:
+    raw = read_preset("q2b")
+    raw["steps"] = 700
+    raw["dt"] = 0.1
+    raw["initial"] = {"state": [0.0, 0.0, 0.0], "cov": [[0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.01]]}
+    raw["control"] = {
+        "u_r": 5.3,
+        "u_l": 4.7,
+        "segments": [{"t": LAP, "u_r": 4.7, "u_l": 5.3}, {"t": 2 * LAP, "u_r": 5.3, "u_l": 4.7}],
+    }
+    raw["sensors"] = [
+        {
+            "type": "range_bearing",
+            "every": 5,
+            "landmarks": MAP,
+            "max_range": 4.0,
+            "noise_cov": [[0.05, 0.0], [0.0, 0.004]],
+        }
+        | sensor
+    ]
+    return raw
+
+
+def wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def ekf_by_hand(rec, Sw, R, r=0.1, L=0.3):  # type: ignore[no-untyped-def]
+    """The SPEC's EKF, written out here: Euler prior, sequential range/bearing updates."""
+    sc = rec.scenario
+    T = sc.dt
+    x = np.array(sc.initial_state, dtype=float)
+    P = np.array(sc.initial_cov, dtype=float)
+    means, covs = [x.copy()], [P.copy()]
+    cols = [sc.measurement_names.index(m) for m in ("range", "bearing")]
+    for e in range(1, len(rec.k)):
+        if rec.event[e] == 1:
+            ur, ul = rec.u[e]
+            v, om = r * (ur + ul) / 2, r / L * (ur - ul)
+            th = x[2]
+            F = np.array([[1, 0, -T * v * math.sin(th)], [0, 1, T * v * math.cos(th)], [0, 0, 1]])
+            W = np.array([[T * math.cos(th), 0], [T * math.sin(th), 0], [0, T]])
+            x = np.array(
+                [x[0] + T * v * math.cos(th), x[1] + T * v * math.sin(th), wrap(th + T * om)]
+            )
+            P = F @ P @ F.T + W @ Sw @ W.T
+        else:
+            M = np.array(sc.sensors[rec.sensor[e]].landmarks[rec.landmark[e]])
+            d = M - x[:2]
+            q = d @ d
+            zh = np.array([math.sqrt(q), wrap(math.atan2(d[1], d[0]) - x[2])])
+            H = np.array(
+                [[-d[0] / math.sqrt(q), -d[1] / math.sqrt(q), 0], [d[1] / q, -d[0] / q, -1]]
+            )
+            nu = rec.z[e, cols] - zh
+            nu[1] = wrap(nu[1])
+            S = H @ P @ H.T + R
+            K = P @ H.T @ np.linalg.inv(S)
+            x = x + K @ nu
+            x[2] = wrap(x[2])
+            IKH = np.eye(3) - K @ H
+            P = IKH @ P @ IKH.T + K @ R @ K.T
+        means.append(x.copy())
+        covs.append(P.copy())
+    return np.array(means), np.array(covs)
+
+
+def test_figure_eight_among_a_map_matches_an_ekf_written_here() -> None:
+    sc = from_dict(figure_eight())
+    rec = run(sc)
+    Sw = np.array(sc.filter.process_noise_cov)
+    R = np.array(sc.filter.measurement_noise_cov[0])
+    means, covs = ekf_by_hand(rec, Sw, R)
+    np.testing.assert_allclose(rec.mean, means, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rec.cov, covs, rtol=0, atol=1e-9)
+    assert len(set(rec.landmark[rec.updates()].tolist())) == len(MAP)  # the whole map is seen
+
+
+def test_exactly_the_landmarks_in_range_are_used_in_order() -> None:
+    sc = from_dict(figure_eight())
+    rec = run(sc)
+    M = np.array(MAP)
+    ends = rec.step_end()
+    report_steps = range(5, sc.steps + 1, 5)
+    up = rec.updates()
+    for k in report_steps:
+        x = rec.truth[ends[k]]
+        want = [i for i in range(len(M)) if math.hypot(*(M[i] - x[:2])) <= 4.0]
+        got = rec.landmark[up[rec.k[up] == k]].tolist()
+        assert got == want, k
+    # no step had all of them in view, and some had none
+    counts = [np.sum(rec.k[up] == k) for k in report_steps]
+    assert max(counts) < len(M) and min(counts) == 0
+
+
+def test_one_landmark_in_a_list_is_q2b() -> None:
+    raw = read_preset("q2b")
+    sensor = raw["sensors"][0]
+    sensor["landmarks"] = [sensor.pop("landmark")]
+    listed = run(from_dict(raw))
+    seed = run(load("q2b"))
+    for name in ("k", "event", "u", "truth", "mean", "cov", "z", "nu", "nis", "nees"):
+        np.testing.assert_array_equal(getattr(listed, name), getattr(seed, name), err_msg=name)
+    header = steps_csv(listed).splitlines()[0].split(",")
+    assert header[:7] == ["k", "t", "event", "sensor", "landmark", "u_r", "u_l"]
+    assert steps_csv(seed).splitlines()[0].split(",")[:5] == ["k", "t", "event", "u_r", "u_l"]
+
+
+def test_two_landmark_sensors_share_columns_and_the_record_reads_back(tmp_path: Path) -> None:
+    raw = figure_eight()
+    second = dict(raw["sensors"][0])  # type: ignore[index]
+    second |= {"type": "range", "every": 7, "landmarks": [[0.0, 0.0]], "noise_cov": [[0.02]]}
+    second.pop("max_range")
+    raw["sensors"] = [raw["sensors"][0], second]  # type: ignore[index]
+    sc = from_dict(raw)
+    assert sc.measurement_names == ("range", "bearing")
+    rec = run(sc)
+    write_run(rec, tmp_path / "r")
+    back = load_run(tmp_path / "r")
+    for name in ("k", "sensor", "landmark", "z", "nu", "mean", "cov"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(rec, name), err_msg=name)
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "r" / "steps.csv").read_text())))
+    s1 = [r for r in rows if r["sensor"] == "1"]
+    assert s1 and all(r["z_bearing"] == "" and r["z_range"] != "" for r in s1)
+    assert all(r["sensor"] == r["landmark"] == "" for r in rows if r["event"] != "update")
+
+
+@pytest.mark.parametrize(
+    "model",
+    [
+        RangeBearing(np.array([3.0, -1.0]), np.eye(2)),
+        RangeOnly(np.array([3.0, -1.0]), np.eye(1), bias=0.7),
+        BearingOnly(np.array([3.0, -1.0]), np.eye(1)),
+    ],
+    ids=["range_bearing", "range", "bearing"],
+)
+def test_landmark_jacobians_match_finite_differences(model) -> None:  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        x = rng.uniform(-5, 5, 3)
+        H = model.H(x)
+        num = np.empty_like(H)
+        for c in range(3):
+            dx = np.zeros(3)
+            dx[c] = 1e-6
+            num[:, c] = model.residual(model.h(x + dx), model.h(x - dx)) / 2e-6
+        np.testing.assert_allclose(H, num, rtol=1e-6, atol=1e-7)
+        np.testing.assert_allclose(model.H(x[None])[0], H)  # a stack gives the same rows
+
+
+@pytest.mark.parametrize(("kind", "cov"), [("range", [[0.05]]), ("bearing", [[0.004]])])
+def test_range_only_and_bearing_only_maps_filter(kind: str, cov: list[list[float]]) -> None:
+    raw = figure_eight(type=kind, noise_cov=cov)
+    raw["sensors"][0].pop("max_range")  # type: ignore[index]
+    for filt in ("ekf", "ukf"):
+        raw["filter"] = {"type": filt}
+        rec = run(from_dict(raw))
+        assert rec.scenario.measurement_names == (kind,)
+        ends = rec.step_end()
+        err = np.hypot(*(rec.mean[ends, :2] - rec.truth[ends, :2]).T)
+        assert np.sqrt(np.mean(err**2)) < 0.5, filt  # every landmark always seen: it holds
+        assert np.isfinite(rec.nis[rec.updates()]).all()
+
+
+def test_segments_change_the_inputs_at_the_right_step() -> None:
+    sc = from_dict(figure_eight())
+    rec = run(sc)
+    u = rec.u[rec.event == 1]  # the input of step k = 1..K
+    t_prev = np.arange(sc.steps) * sc.dt
+    first = t_prev < LAP
+    second = (t_prev >= LAP) & (t_prev < 2 * LAP)
+    assert (u[first] == [5.3, 4.7]).all() and (u[second] == [4.7, 5.3]).all()
+    assert (u[~first & ~second] == [5.3, 4.7]).all()
+    assert int(np.argmax(~first)) == math.ceil(LAP / sc.dt)  # step 316 is the first changed
+    # a segment may change one input: the other keeps its value
+    raw = figure_eight()
+    raw["control"]["segments"] = [{"t": 1.0, "u_l": 5.0}]  # type: ignore[index]
+    u2 = run(from_dict(raw)).u
+    assert (u2[~np.isnan(u2[:, 0])][-1] == [5.3, 5.0]).all()
+
+
+def test_a_driven_session_replays_byte_for_byte(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    session = LiveSession(load("q2b", seed=5))
+    for k in range(240):
+        turn = 0.3 if (k // 60) % 2 else -0.2
+        session.step(5.0 + turn, 5.0 - turn + (0.25 if k > 200 else 0.0))
+    rec = session.record()
+    write_run(rec, tmp_path / "drive")
+    scenario_toml = (tmp_path / "drive" / "scenario.toml").read_text()
+    assert "[[control.segments]]" in scenario_toml
+    assert (
+        cli("run", str(tmp_path / "drive" / "scenario.toml"), "--out", str(tmp_path / "r")).code
+        == 0
+    )
+    for name in ("steps.csv", "summary.json", "scenario.toml"):
+        assert (tmp_path / "r" / name).read_bytes() == (tmp_path / "drive" / name).read_bytes()
+
+
+def test_a_schedule_and_a_map_round_trip_through_the_resolved_toml() -> None:
+    sc = from_dict(figure_eight())
+    import tomllib
+
+    again = from_dict(tomllib.loads(dumps(sc)))
+    assert again == sc
+
+
+def test_monte_carlo_over_a_map_runs_run_by_run_and_counts_unseen_slots_as_none() -> None:
+    sc = from_dict(figure_eight())
+    res = monte_carlo(sc, runs=4, seed=1)
+    assert res.engine == "one-run"
+    a = res.arrays
+    rec = run(sc.with_seed(int(a["seeds"][0])))
+    # every slot is a (k, landmark) pair; a landmark out of view in every run has none
+    assert len(a["update_k"]) == (sc.steps // 5) * len(MAP)
+    assert (a["anis_runs"] <= 4).all() and (a["anis_runs"] == 0).any()
+    assert np.isfinite(a["run_mean_nees"]).all()
+    assert a["run_mean_nis"][0] == pytest.approx(np.nanmean(rec.nis[rec.updates()]), rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("change", "field", "expected"),
+    [
+        ({"landmarks": []}, "sensors[0].landmarks", "a non-empty list of [x, y] pairs"),
+        ({"landmarks": [[1.0, 2.0], [3.0]]}, "sensors[0].landmarks[1]", "2"),
+        ({"landmarks": [1.0, 2.0]}, "sensors[0].landmarks[0]", ""),
+        ({"max_range": 0.0}, "sensors[0].max_range", "positive"),
+        ({"max_range": -3}, "sensors[0].max_range", "positive"),
+        ({"landmark": [1.0, 1.0]}, "sensors[0]", "both"),
+    ],
+)
+def test_bad_maps_are_refused_by_field(
+    change: dict[str, object], field: str, expected: str
+) -> None:
+    with pytest.raises(ScenarioError) as info:
+        from_dict(figure_eight(**change))
+    assert field in str(info.value) and expected in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("segments", "field"),
+    [
+        ([{"t": 5.0, "u_r": 1.0}, {"t": 4.0, "u_r": 2.0}], "control.segments[1].t"),
+        ([{"t": -1.0, "u_r": 1.0}], "control.segments[0].t"),
+        ([{"t": 1.0}], "control.segments[0]"),
+        ([{"t": 1.0, "u_x": 1.0}], "control.segments[0].u_x"),
+    ],
+)
+def test_bad_segments_are_refused_by_field(segments: list[object], field: str) -> None:
+    raw = figure_eight()
+    raw["control"]["segments"] = segments  # type: ignore[index]
+    with pytest.raises(ScenarioError) as info:
+        from_dict(raw)
+    assert field in str(info.value)
+
+
+def test_bad_map_from_the_command_line_is_one_line_exit_2(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    raw = figure_eight(max_range=-1.0)
+    from beliefsim.scenarios import toml_out
+
+    path = tmp_path / "bad.toml"
+    path.write_text(toml_out.dumps(raw))
+    r = cli("run", str(path), "--out", str(tmp_path / "out"))
+    assert r.code == 2
+    assert len(r.err.strip().splitlines()) == 1 and "max_range" in r.err
+    assert not (tmp_path / "out").exists()
