@@ -214,13 +214,15 @@ def _one_component(obj: object, landmark: Array, noise_cov: Array) -> None:
 class RangeOnly:
     """Range (m) to a landmark M: z = sqrt(dx^2 + dy^2) + bias + n, H = [-dx/r, -dy/r, 0...].
 
-    ``bias`` is a known offset of every reading (a radio's range that reads long); the
+    ``bias`` is a known offset of every reading (a radio's range that reads long);
+    ``bias_state`` the index of a state component estimated online that adds to it. The
     state may have any number of components after x, y.
     """
 
     landmark: Array
     noise_cov: Array
     bias: float = 0.0
+    bias_state: int | None = None
     names: tuple[str, ...] = ("range",)
     angular: tuple[bool, ...] = (False,)
     m: int = 1
@@ -230,7 +232,8 @@ class RangeOnly:
 
     def h(self, x: Array) -> Array:
         dx, dy = _offset(self.landmark, x)
-        out: Array = np.asarray(np.hypot(dx, dy) + self.bias)[..., None]
+        b = self.bias if self.bias_state is None else self.bias + x[..., self.bias_state]
+        out: Array = np.asarray(np.hypot(dx, dy) + b)[..., None]
         return out
 
     def H(self, x: Array) -> Array:
@@ -239,6 +242,8 @@ class RangeOnly:
         J = np.zeros((*x.shape[:-1], 1, x.shape[-1]))
         J[..., 0, 0] = -dx / r
         J[..., 0, 1] = -dy / r
+        if self.bias_state is not None:
+            J[..., 0, self.bias_state] = 1.0
         return J
 
     def measure(self, x: Array, noise: Array) -> Array:
@@ -249,6 +254,16 @@ class RangeOnly:
 
     def singularity(self, x: Array) -> str | None:
         return _near(self.landmark, x, "range gradient undefined")
+
+    # the batched engines run linear and range/bearing sensors only (Scenario.simple)
+    def h_entries(self, x: en.Vec) -> en.Vec:
+        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
+
+    def H_entries(self, x: en.Vec) -> en.Mat:
+        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
+
+    def singular_entries(self, x: en.Vec) -> en.Mask:
+        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
 
 
 @dataclass(frozen=True, eq=False)
@@ -289,3 +304,13 @@ class BearingOnly:
 
     def singularity(self, x: Array) -> str | None:
         return _near(self.landmark, x, "bearing undefined")
+
+    # the batched engines run linear and range/bearing sensors only (Scenario.simple)
+    def h_entries(self, x: en.Vec) -> en.Vec:
+        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
+
+    def H_entries(self, x: en.Vec) -> en.Mat:
+        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
+
+    def singular_entries(self, x: en.Vec) -> en.Mask:
+        raise ModelError(f"{type(self).__name__}: not run by the batched engines")

@@ -17,8 +17,8 @@ from beliefsim.scenarios.values import Scenario
 Array = NDArray[np.float64]
 
 #: Event codes in ``RunRecord.event``, and their names in steps.csv.
-EVENTS = ("init", "predict", "update")
-INIT, PREDICT, UPDATE = 0, 1, 2
+EVENTS = ("init", "predict", "update", "rejected")
+INIT, PREDICT, UPDATE, REJECTED = 0, 1, 2, 3
 
 
 @dataclass(frozen=True)
@@ -60,10 +60,14 @@ class RunRecord:
     particles: NDArray[np.float32] | None = None
     #: the RTS smoother's mean (K + 1, n) and covariance (K + 1, n, n) per step, or None
     smoothed: tuple[Array, Array] | None = None
+    #: a data run's time of each event (s); None: a simulated run's k dt
+    times: Array | None = None
 
     @property
     def t(self) -> Array:
-        """Time of each event (s): k dt."""
+        """Time of each event (s): k dt, or a data run's own times."""
+        if self.times is not None:
+            return self.times
         return np.asarray(self.k * self.scenario.dt, dtype=np.float64)
 
     @property

@@ -134,6 +134,7 @@ def load(spec: str, overrides: list[str] | None = None, seed: int | None = None)
     Errors name the source: ``my.toml: sensors[0].every: expected a positive integer, got 0``.
     """
     path = Path(spec)
+    root: Path | None = None  # where [data] file names start: the scenario file's folder
     if not (spec in preset_names() and not looks_like_path(spec)) and (
         looks_like_path(spec) or path.exists()
     ):
@@ -151,6 +152,7 @@ def load(spec: str, overrides: list[str] | None = None, seed: int | None = None)
             raw = _read_file(path)
         except ScenarioError as e:
             raise e.with_source(source) from None
+        root = path.parent
     else:
         source = f"preset {spec}" if spec in preset_names() else spec
         try:
@@ -163,7 +165,7 @@ def load(spec: str, overrides: list[str] | None = None, seed: int | None = None)
             raw["seed"] = seed
     except ScenarioError as e:
         raise e.with_source(source) from None
-    return from_dict(raw, source)
+    return from_dict(raw, source, root)
 
 
 def dumps(scenario: Scenario) -> str:

@@ -14,7 +14,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any, TypeVar
+
+import numpy as np
 
 from beliefsim.errors import ScenarioError
 from beliefsim.filters import registry
@@ -49,23 +52,33 @@ T = TypeVar("T")
 
 TOP_REQUIRED = ("name", "steps", "dt", "motion", "control", "initial", "sensors", "filter")
 TOP_OPTIONAL = ("description", "seed")
+#: a data run: the controls file gives the steps and their times (dt optional)
+DATA_REQUIRED = ("name", "data", "motion", "initial", "sensors", "filter")
+DATA_OPTIONAL = ("description", "seed", "dt", "control")
 
 
-def from_dict(raw: Mapping[str, Any], source: str = "") -> Scenario:
-    """Validate a parsed TOML document into a Scenario (ScenarioError names the field)."""
+def from_dict(raw: Mapping[str, Any], source: str = "", root: Path | None = None) -> Scenario:
+    """Validate a parsed TOML document into a Scenario (ScenarioError names the field).
+
+    ``root``: the folder ``[data]`` file names are relative to (the scenario file's).
+    """
     try:
-        return _from_dict(raw, source)
+        return _from_dict(raw, source, root)
     except ScenarioError as e:
         raise e.with_source(source) from None
 
 
-def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
+def _from_dict(raw: Mapping[str, Any], source: str, root: Path | None = None) -> Scenario:
     """Each independent part is checked even when another fails, so that ``validate``
     can list every error of a file; parts that build on a failed one are skipped."""
     errs = Errors()
     if not isinstance(raw, Mapping):
         raise fail("", "a table", raw)
-    errs.part(table, raw, "", TOP_REQUIRED, TOP_OPTIONAL)
+    is_data = isinstance(raw, Mapping) and "data" in raw
+    if is_data:
+        errs.part(table, raw, "", DATA_REQUIRED, DATA_OPTIONAL)
+    else:
+        errs.part(table, raw, "", TOP_REQUIRED, TOP_OPTIONAL)
     top: Mapping[str, Any] = raw
 
     def get(key: str, fn: Callable[[Any, str], T], default: Any = None) -> T | None:
@@ -76,17 +89,22 @@ def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
     name = get("name", string)
     description = get("description", string, "")
     seed = get("seed", seed_value, 0)
-    steps = get("steps", positive_int)
-    dt = get("dt", positive)
+    steps = get("steps", positive_int) if not is_data else 0
+    dt = get("dt", positive) if "dt" in top or not is_data else 0.0
     motion = errs.part(_parse_motion, top["motion"]) if "motion" in top else None
-    control = errs.part(_parse_control, top["control"]) if "control" in top else None
+    inputs = motion.inputs if motion is not None else INPUTS
+    control: Any = None
+    if "control" in top:
+        control = errs.part(_parse_control, top["control"], inputs)
+    elif is_data:
+        control = (tuple(0.0 for _ in inputs), ())
     initial = sensors = filt = None
     shape = motion or _motion_shape(top.get("motion"))  # enough to check what builds on it
     if shape is not None:
         if "initial" in top:
             initial = errs.part(_parse_initial, top["initial"], shape.n)
         if "sensors" in top:
-            sensors = _parse_sensors(top["sensors"], shape, errs)
+            sensors = _parse_sensors(top["sensors"], shape, errs, is_data)
     if motion is not None and sensors is not None and "filter" in top:
         filt = errs.part(_parse_filter, top["filter"], motion, sensors)
     errs.raise_any()
@@ -95,6 +113,9 @@ def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
     assert initial is not None and sensors is not None and filt is not None
     initial_state, initial_cov = initial
     control_u, segments = control
+    data = None
+    if is_data:
+        data, steps, dt = _parse_data(top["data"], root, motion, sensors, dt, filt)
     return Scenario(
         name=name,
         description=description,
@@ -104,6 +125,7 @@ def _from_dict(raw: Mapping[str, Any], source: str) -> Scenario:
         motion=motion,
         control=control_u,
         segments=segments,
+        data=data,
         initial_state=initial_state,
         initial_cov=initial_cov,
         sensors=sensors,
@@ -119,8 +141,8 @@ def _motion_shape(raw: Any) -> MotionSpec | None:
     if not isinstance(raw, Mapping) or raw.get("type") not in MOTION_TYPES:
         return None
     zero2 = ((0.0, 0.0), (0.0, 0.0))
-    if raw["type"] == "diff_drive":
-        return MotionSpec(type="diff_drive", noise_cov=zero2, wheel_radius=1.0, wheelbase=1.0)
+    if raw["type"] in ("diff_drive", "odometry"):
+        return MotionSpec(type=raw["type"], noise_cov=zero2, wheel_radius=1.0, wheelbase=1.0)
     A = raw.get("A")
     if not isinstance(A, list) or not A or not all(isinstance(r, list) for r in A):
         return None
@@ -132,11 +154,45 @@ def _motion_shape(raw: Any) -> MotionSpec | None:
 INPUTS = ("u_r", "u_l")
 
 
-def _parse_control(raw: Any) -> tuple[Vector, tuple[tuple[float, Vector], ...]]:
+def _parse_data(
+    raw: Any, root: Path | None, motion: MotionSpec, sensors: tuple[SensorSpec, ...],
+    dt: float, filt: FilterSpec,
+) -> tuple[Any, int, float]:  # fmt: skip
+    """Read the data files; the steps are the controls rows, dt (when not given) their
+    median interval. A linear model needs its rows dt apart."""
+    from beliefsim.scenarios.data import load_data
+
+    names: list[str] = []
+    for sp in sensors:
+        names += [m for m in sp.measurement_names if m not in names]
+    per_sensor = [(sp.measurement_names, len(sp.landmarks)) for sp in sensors]
+    data = load_data(
+        raw, root or Path("."), motion.inputs, per_sensor, tuple(names), motion.state_names, 0.0
+    )
+    steps_t = np.diff(np.concatenate([[data.t0], data.controls_t]))
+    if motion.type == "linear":
+        if not dt:
+            raise ScenarioError("dt", "missing required key (a linear model's fixed step)")
+        off = np.abs(steps_t - dt) > 1e-9 * dt
+        if off.any():
+            i = int(np.flatnonzero(off)[0])
+            raise ScenarioError(
+                "data.controls",
+                f"expected rows {dt!r} s apart (a linear model's fixed step), got "
+                f"{float(steps_t[i])!r} s before line {i + 2}",
+            )
+    if filt.smooth:
+        raise ScenarioError("filter.smooth", "expected false for a data run (not smoothed yet)")
+    return data, data.steps, dt or float(np.median(steps_t))
+
+
+def _parse_control(
+    raw: Any, inputs: tuple[str, ...] = INPUTS
+) -> tuple[Vector, tuple[tuple[float, Vector], ...]]:
     """``[control]``: the inputs from t = 0, and ``[[control.segments]]``, each a start
     time t (increasing) and the inputs it changes (the others keep their values)."""
-    ctl = table(raw, "control", INPUTS, ("segments",))
-    u = tuple(number(ctl[k], f"control.{k}") for k in INPUTS)
+    ctl = table(raw, "control", inputs, ("segments",))
+    u = tuple(number(ctl[k], f"control.{k}") for k in inputs)
     segs_raw = ctl.get("segments", [])
     if not isinstance(segs_raw, list) or not all(isinstance(g, Mapping) for g in segs_raw):
         raise fail("control.segments", "an array of tables ([[control.segments]])", segs_raw)
@@ -144,17 +200,17 @@ def _parse_control(raw: Any) -> tuple[Vector, tuple[tuple[float, Vector], ...]]:
     last = -math.inf
     for i, g in enumerate(segs_raw):
         path = f"control.segments[{i}]"
-        seg = table(g, path, ("t",), INPUTS)
+        seg = table(g, path, ("t",), inputs)
         t0 = number(seg["t"], f"{path}.t")
         if t0 < 0 or t0 <= last:
             expected = "a time >= 0" if i == 0 else f"a time after {last:g} (segments in order)"
             raise fail(f"{path}.t", expected, seg["t"])
-        if not any(k in seg for k in INPUTS):
-            raise ScenarioError(path, f"expected new values for {' or '.join(INPUTS)}, got none")
+        if not any(k in seg for k in inputs):
+            raise ScenarioError(path, f"expected new values for {' or '.join(inputs)}, got none")
         prev = segments[-1][1] if segments else u
         segments.append(
             (t0, tuple(number(seg[k], f"{path}.{k}") if k in seg else prev[c]
-                       for c, k in enumerate(INPUTS)))
+                       for c, k in enumerate(inputs)))
         )  # fmt: skip
         last = t0
     return u, tuple(segments)
@@ -170,15 +226,33 @@ def _parse_initial(raw: Any, n: int) -> tuple[Vector, Matrix]:
     return state, cov
 
 
-def _parse_sensors(raw: Any, motion: MotionSpec, errs: Errors) -> tuple[SensorSpec, ...] | None:
+def _parse_sensors(
+    raw: Any, motion: MotionSpec, errs: Errors, is_data: bool = False
+) -> tuple[SensorSpec, ...] | None:
     """Every sensor checked on its own; None when any failed."""
     if not isinstance(raw, list):
         errs.part(_raise, fail("sensors", "an array of tables ([[sensors]])", raw))
         return None
-    parsed = [errs.part(_parse_sensor, s, f"sensors[{i}]", motion) for i, s in enumerate(raw)]
+
+    def one(i: int, s: Any) -> SensorSpec | None:
+        path = f"sensors[{i}]"
+        if is_data and isinstance(s, Mapping):  # the measurements file says when
+            if "every" in s:
+                errs.part(_no_every, path)
+                return None
+            s = {**s, "every": 1}
+        return errs.part(_parse_sensor, s, path, motion)
+
+    parsed = [one(i, s) for i, s in enumerate(raw)]
     if any(s is None for s in parsed):
         return None
     return tuple(s for s in parsed if s is not None)
+
+
+def _no_every(path: str) -> None:
+    raise ScenarioError(
+        f"{path}.every", "unknown key in a data run (the measurements file says when it reports)"
+    )
 
 
 def _raise(err: ScenarioError) -> None:
@@ -189,6 +263,28 @@ def _parse_motion(raw: Any) -> MotionSpec:
     if not isinstance(raw, Mapping):
         raise fail("motion", "a table", raw)
     kind = choice(raw.get("type"), "motion.type", MOTION_TYPES)
+    if kind == "odometry":
+        t = table(
+            raw, "motion", ("type",),
+            ("noise_cov", "distance_noise", "turn_noise", "turn_per_metre", "floor"),
+        )  # fmt: skip
+        eye = ((1.0, 0.0), (0.0, 1.0))
+        vals = {}
+        for key in ("distance_noise", "turn_noise", "turn_per_metre"):
+            vals[key] = number(t.get(key, 0.0), f"motion.{key}")
+            if vals[key] < 0:
+                raise fail(f"motion.{key}", "a standard deviation >= 0", t[key])
+        floor = vector(t.get("floor", [0.0, 0.0]), "motion.floor", 2)
+        if min(floor) < 0:
+            raise fail("motion.floor", "two standard deviations >= 0 (m, rad)", t["floor"])
+        return MotionSpec(
+            type=kind,
+            noise_cov=covariance(t.get("noise_cov", eye), "motion.noise_cov", 2),
+            floor=floor,
+            distance_noise=vals["distance_noise"],
+            turn_noise=vals["turn_noise"],
+            turn_per_metre=vals["turn_per_metre"],
+        )
     if kind == "linear":
         t = table(raw, "motion", ("type", "A", "B", "noise_cov"))
         A = matrix(t["A"], "motion.A", (None, None))
@@ -213,7 +309,7 @@ def _parse_sensor(raw: Any, path: str, motion: MotionSpec) -> SensorSpec:
     kind = choice(raw.get("type"), f"{path}.type", SENSOR_TYPES)
     n = motion.n
     if kind == "linear":
-        t = table(raw, path, ("type", "every", "C", "noise_cov"), ("names",))
+        t = table(raw, path, ("type", "every", "C", "noise_cov"), ("names", "gate"))
         C = matrix(t["C"], f"{path}.C", (None, n))
         m = len(C)
         default = motion.state_names[:m] if m <= n else tuple(f"z{i}" for i in range(m))
@@ -232,11 +328,17 @@ def _parse_sensor(raw: Any, path: str, motion: MotionSpec) -> SensorSpec:
             noise_cov=covariance(t["noise_cov"], f"{path}.noise_cov", m),
             C=C,
             names=names,
+            gate=_gate(t["gate"], f"{path}.gate") if "gate" in t else None,
         )
-    t = table(raw, path, ("type", "every", "noise_cov"), ("landmark", "landmarks", "max_range"))
-    if motion.type != "diff_drive":
+    extra = ("bias", "estimate_bias", "bias_prior", "bias_walk") if kind == "range" else ()
+    t = table(
+        raw, path, ("type", "every", "noise_cov"),
+        ("landmark", "landmarks", "max_range", "gate", *extra),
+    )  # fmt: skip
+    if not motion.heading:
         raise ScenarioError(
-            f"{path}.type", f"expected a motion model with a heading (diff_drive) for {kind}"
+            f"{path}.type",
+            f"expected a motion model with a heading (diff_drive, odometry) for {kind}",
         )
     if ("landmark" in t) == ("landmarks" in t):
         raise ScenarioError(
@@ -252,6 +354,17 @@ def _parse_sensor(raw: Any, path: str, motion: MotionSpec) -> SensorSpec:
             raise fail(f"{path}.landmarks", "a non-empty list of [x, y] pairs", raw_l)
         landmarks = tuple(vector(p, f"{path}.landmarks[{i}]", 2) for i, p in enumerate(raw_l))
     m = len(LANDMARK_PARTS[kind])
+    prior: Vector | None = None
+    if flag(t.get("estimate_bias", False), f"{path}.estimate_bias"):
+        prior = vector(t.get("bias_prior", [0.0, 1.0]), f"{path}.bias_prior", 2)
+        if prior[1] <= 0:
+            raise fail(f"{path}.bias_prior", "[mean, variance] with a variance > 0", prior)
+    elif "bias_prior" in t or "bias_walk" in t:
+        key = "bias_prior" if "bias_prior" in t else "bias_walk"
+        raise ScenarioError(f"{path}.{key}", "expected estimate_bias = true beside it")
+    walk = number(t.get("bias_walk", 0.0), f"{path}.bias_walk")
+    if walk < 0:
+        raise fail(f"{path}.bias_walk", "a variance per second >= 0", t["bias_walk"])
     return SensorSpec(
         type=kind,
         every=positive_int(t["every"], f"{path}.every"),
@@ -260,7 +373,19 @@ def _parse_sensor(raw: Any, path: str, motion: MotionSpec) -> SensorSpec:
         listed="landmarks" in t,
         max_range=positive(t["max_range"], f"{path}.max_range") if "max_range" in t else None,
         names=LANDMARK_PARTS[kind],
+        bias=number(t.get("bias", 0.0), f"{path}.bias"),
+        bias_prior=prior,
+        bias_walk=walk,
+        gate=_gate(t["gate"], f"{path}.gate") if "gate" in t else None,
     )
+
+
+def _gate(value: Any, path: str) -> float:
+    """A gate: the probability (0 < p < 1) whose chi-square quantile bounds the NIS."""
+    p = number(value, path)
+    if not 0.0 < p < 1.0:
+        raise fail(path, "a probability between 0 and 1 (such as 0.999)", value)
+    return p
 
 
 def _parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...]) -> FilterSpec:

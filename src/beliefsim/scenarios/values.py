@@ -23,9 +23,13 @@ from beliefsim.models import (
     RangeOnly,
 )
 from beliefsim.models.base import MeasurementModel, MotionModel
+from beliefsim.models.odometry import Augmented, Odometry
 from beliefsim.scenarios.checks import Matrix, Vector, seed_value
 
-MOTION_TYPES = ("linear", "diff_drive")
+MOTION_TYPES = ("linear", "diff_drive", "odometry")
+#: Each motion type's inputs: the keys of ``[control]``, the columns of a controls CSV
+#: and (prefixed u_ where they are not already) of the record.
+INPUTS = {"linear": ("u_r", "u_l"), "diff_drive": ("u_r", "u_l"), "odometry": ("distance", "turn")}
 SENSOR_TYPES = ("linear", "range_bearing", "range", "bearing")
 #: The landmark sensors and the measurement components each reports per landmark.
 LANDMARK_PARTS: dict[str, tuple[str, ...]] = {
@@ -45,10 +49,25 @@ class MotionSpec:
     B: Matrix = ()
     wheel_radius: float = 0.0
     wheelbase: float = 0.0
+    #: odometry: std of the distance per metre, of the turn per radian and per metre,
+    #: and the floor (m, rad) of each interval (models/odometry.py)
+    distance_noise: float = 0.0
+    turn_noise: float = 0.0
+    turn_per_metre: float = 0.0
+    floor: Vector = (0.0, 0.0)
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        return INPUTS[self.type]
+
+    @property
+    def heading(self) -> bool:
+        """The state is a pose [x, y, theta]."""
+        return self.type in ("diff_drive", "odometry")
 
     @property
     def state_names(self) -> tuple[str, ...]:
-        if self.type == "diff_drive":
+        if self.heading:
             return ("x", "y", "theta")
         return ("x", "y") if len(self.A) == 2 else tuple(f"s{i}" for i in range(len(self.A)))
 
@@ -73,6 +92,14 @@ class SensorSpec:
     listed: bool = False
     #: landmarks farther than this from the truth are not seen (None: all are)
     max_range: float | None = None
+    #: a range sensor's known bias (m), added to every reading
+    bias: float = 0.0
+    #: estimate the bias online: an extra state bias_<j> with this prior (mean, variance)
+    #: and random walk (variance per second); None: not estimated
+    bias_prior: Vector | None = None
+    bias_walk: float = 0.0
+    #: reject a measurement whose NIS exceeds the chi-square quantile of this probability
+    gate: float | None = None
 
     @property
     def measurement_names(self) -> tuple[str, ...]:
@@ -89,8 +116,10 @@ class SensorSpec:
 
     def simple(self) -> bool:
         """One measurement model whenever it reports: a linear sensor, or one landmark
-        always in view (the layouts the batched engines run)."""
-        return not self.is_landmark or (len(self.landmarks) == 1 and self.max_range is None)
+        always in view, with no gate and no bias (the layouts the batched engines run)."""
+        plain = self.gate is None and self.bias == 0.0 and self.bias_prior is None
+        one = not self.is_landmark or (len(self.landmarks) == 1 and self.max_range is None)
+        return plain and one and self.type in ("linear", "range_bearing")
 
 
 @dataclass(frozen=True)
@@ -130,15 +159,38 @@ class Scenario:
     source: str = field(default="", compare=False)
     #: ``[[control.segments]]``: (start time t, the inputs from then on), t increasing
     segments: tuple[tuple[float, Vector], ...] = ()
+    #: ``[data]``: recorded controls and measurements instead of the simulator
+    data: Any = None
+
+    @property
+    def bias_states(self) -> tuple[tuple[int, str], ...]:
+        """(sensor index, state name) of each online-estimated bias, in sensor order."""
+        return tuple(
+            (j, f"bias_{j}") for j, s in enumerate(self.sensors) if s.bias_prior is not None
+        )
 
     @property
     def state_names(self) -> tuple[str, ...]:
-        return self.motion.state_names
+        return self.motion.state_names + tuple(name for _, name in self.bias_states)
 
     @property
     def input_names(self) -> tuple[str, ...]:
         """The motion model's inputs: the record's ``u_*`` columns."""
-        return ("u_r", "u_l")
+        return tuple(u if u.startswith("u_") else f"u_{u}" for u in self.motion.inputs)
+
+    def initial_mean(self) -> NDArray[np.float64]:
+        """initial.state, then each estimated bias's prior mean."""
+        extra = [self.sensors[j].bias_prior[0] for j, _ in self.bias_states]  # type: ignore[index]
+        return np.array([*self.initial_state, *extra], dtype=np.float64)
+
+    def initial_covariance(self) -> NDArray[np.float64]:
+        """initial.cov, then each estimated bias's prior variance (independent)."""
+        n = len(self.initial_state)
+        out = np.zeros((len(self.state_names),) * 2)
+        out[:n, :n] = self.initial_cov
+        for i, (j, _) in enumerate(self.bias_states):
+            out[n + i, n + i] = self.sensors[j].bias_prior[1]  # type: ignore[index]
+        return out
 
     @property
     def measurement_names(self) -> tuple[str, ...]:
@@ -161,9 +213,15 @@ class Scenario:
         return len(self.sensors) > 1 or any(s.listed for s in self.sensors)
 
     def simple(self) -> bool:
-        """Every sensor one model when it reports, the inputs held: what the batched
-        engines run (anything else runs run by run)."""
-        return not self.segments and all(s.simple() for s in self.sensors)
+        """Every sensor one model when it reports, the inputs held, a simulated run of a
+        linear or diff-drive model: what the batched engines run (anything else runs run
+        by run)."""
+        return (
+            not self.segments
+            and self.data is None
+            and self.motion.type in ("linear", "diff_drive")
+            and all(s.simple() for s in self.sensors)
+        )
 
     def with_controls(self, u: NDArray[np.float64]) -> Scenario:
         """This scenario over len(u) steps with the inputs u (K, 2) as a schedule: the
@@ -189,9 +247,18 @@ class Scenario:
 
     # -- models ------------------------------------------------------------------
 
-    def truth_motion(self) -> MotionModel:
-        """The motion model the truth follows."""
-        return _motion_model(self.motion, self.dt, np.array(self.motion.noise_cov))
+    def truth_motion(self, dt: float | None = None) -> MotionModel:
+        """The motion model the truth follows (over a step of dt, default the scenario's)."""
+        return self._augment(
+            _motion_model(self.motion, dt or self.dt, np.array(self.motion.noise_cov))
+        )
+
+    def _augment(self, base: MotionModel) -> MotionModel:
+        if not self.bias_states:
+            return base
+        names = tuple(name for _, name in self.bias_states)
+        walk = tuple(self.sensors[j].bias_walk for j, _ in self.bias_states)
+        return Augmented(base, names, walk)
 
     def truth_sensors(self) -> tuple[MeasurementModel, ...]:
         """The sensor models the measurements come from (a landmark sensor's first
@@ -200,13 +267,22 @@ class Scenario:
 
     def truth_models(self) -> tuple[tuple[MeasurementModel, ...], ...]:
         """Per sensor, one measurement model per landmark (a linear sensor: one)."""
-        return tuple(_sensor_models(s, np.array(s.noise_cov)) for s in self.sensors)
+        return tuple(
+            _sensor_models(s, np.array(s.noise_cov), self._bias_index(j))
+            for j, s in enumerate(self.sensors)
+        )
 
-    def filter_motion(self) -> MotionModel:
+    def _bias_index(self, j: int) -> int | None:
+        names = [name for i, name in self.bias_states if i == j]
+        return self.state_names.index(names[0]) if names else None
+
+    def filter_motion(self, dt: float | None = None) -> MotionModel:
         """The motion model the filter assumes (its own, possibly mistuned, Sigma_w)."""
         f = self.filter
-        return _motion_model(
-            self.motion, self.dt, f.process_noise_scale * np.array(f.process_noise_cov)
+        return self._augment(
+            _motion_model(
+                self.motion, dt or self.dt, f.process_noise_scale * np.array(f.process_noise_cov)
+            )
         )
 
     @property
@@ -223,8 +299,8 @@ class Scenario:
         """Per sensor, the filter's model of each landmark (its own R)."""
         f = self.filter
         return tuple(
-            _sensor_models(s, f.measurement_noise_scale * np.array(R))
-            for s, R in zip(self.sensors, f.measurement_noise_cov, strict=True)
+            _sensor_models(s, f.measurement_noise_scale * np.array(R), self._bias_index(j))
+            for j, (s, R) in enumerate(zip(self.sensors, f.measurement_noise_cov, strict=True))
         )
 
     # -- serialisation -----------------------------------------------------------
@@ -235,6 +311,13 @@ class Scenario:
         motion: dict[str, Any] = {"type": m.type}
         if m.type == "linear":
             motion |= {"A": m.A, "B": m.B}
+        elif m.type == "odometry":
+            motion |= {
+                "distance_noise": m.distance_noise,
+                "turn_noise": m.turn_noise,
+                "turn_per_metre": m.turn_per_metre,
+                "floor": m.floor,
+            }
         else:
             motion |= {"wheel_radius": m.wheel_radius, "wheelbase": m.wheelbase}
         motion["noise_cov"] = m.noise_cov
@@ -249,20 +332,33 @@ class Scenario:
                 d["landmark"] = s.landmark
             if s.max_range is not None:
                 d["max_range"] = s.max_range
+            if s.bias:
+                d["bias"] = s.bias
+            if s.bias_prior is not None:
+                d |= {"estimate_bias": True, "bias_prior": s.bias_prior, "bias_walk": s.bias_walk}
+            if s.gate is not None:
+                d["gate"] = s.gate
+            if self.data is not None:
+                del d["every"]
             d["noise_cov"] = s.noise_cov
             sensors.append(d)
-        control: dict[str, Any] = {"u_r": self.control[0], "u_l": self.control[1]}
+        control: dict[str, Any] = dict(zip(m.inputs, self.control, strict=True))
         if self.segments:
             control["segments"] = [
                 {"t": t0, **dict(zip(self.input_names, v, strict=True))} for t0, v in self.segments
             ]
         f = self.filter
-        return {
+        head: dict[str, Any] = {
             "name": self.name,
             "description": self.description,
             "seed": self.seed,
             "steps": self.steps,
             "dt": self.dt,
+        }
+        if self.data is not None:  # steps come from the controls file
+            del head["steps"]
+            head["data"] = self.data.to_dict()
+        return head | {
             "motion": motion,
             "control": control,
             "initial": {"state": self.initial_state, "cov": self.initial_cov},
@@ -283,13 +379,25 @@ class Scenario:
 
 
 def _motion_model(m: MotionSpec, dt: float, noise_cov: np.ndarray) -> MotionModel:
+    if m.type == "odometry":
+        return Odometry(
+            dt, noise_cov, m.distance_noise, m.turn_noise, m.turn_per_metre,
+            (m.floor[0], m.floor[1]),
+        )  # fmt: skip
     if m.type == "linear":
         return LinearMotion(np.array(m.A), np.array(m.B), dt, noise_cov, state_names=m.state_names)
     return DiffDrive(m.wheel_radius, m.wheelbase, dt, noise_cov)
 
 
-def _sensor_models(s: SensorSpec, noise_cov: np.ndarray) -> tuple[MeasurementModel, ...]:
+def _sensor_models(
+    s: SensorSpec, noise_cov: np.ndarray, bias_state: int | None
+) -> tuple[MeasurementModel, ...]:
     if s.type == "linear":
         return (LinearSensor(np.array(s.C), noise_cov, names=s.names),)
-    cls = {"range_bearing": RangeBearing, "range": RangeOnly, "bearing": BearingOnly}[s.type]
+    if s.type == "range":
+        return tuple(
+            RangeOnly(np.array(p), noise_cov, bias=s.bias, bias_state=bias_state)
+            for p in s.landmarks
+        )
+    cls = RangeBearing if s.type == "range_bearing" else BearingOnly
     return tuple(cls(np.array(p), noise_cov) for p in s.landmarks)

@@ -15,19 +15,26 @@ from numpy.typing import NDArray
 from beliefsim import _log
 from beliefsim.filters import registry
 from beliefsim.filters.base import Belief, Filter, UpdateInfo
+from beliefsim.metrics import chi2_quantile
 from beliefsim.metrics import nees as nees_metric
-from beliefsim.record.model import INIT, PREDICT, UPDATE, RunRecord, Skip
+from beliefsim.record.model import PREDICT, REJECTED, UPDATE, RunRecord, Skip
 from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.finite import require_finite, step_failed
 from beliefsim.sim.streams import make_streams
+from beliefsim.sim import timeline
+from beliefsim.sim.timeline import event_table
+
+__all__ = ["FilterRun", "event_table", "filter_rows", "run", "run_filter", "smoothed"]
 from beliefsim.sim.truth import Simulation, simulate
 
 
 def run(scenario: Scenario) -> RunRecord:
-    """Simulate ``scenario`` from its seed and run its filter: the whole run."""
+    """Simulate ``scenario`` from its seed (or read its data) and run its filter."""
     streams = make_streams(scenario.seed, len(scenario.sensors))
-    sim = simulate(scenario, streams)
     filt = registry.make(scenario.filter.type, streams.filter, scenario.filter_params)
+    if scenario.data is not None:
+        return filter_rows(scenario, timeline.of_data(scenario), filt)
+    sim = simulate(scenario, streams)
     record = run_filter(scenario, sim, filt)
     return smoothed(record) if scenario.filter.smooth else record
 
@@ -47,58 +54,30 @@ def smoothed(record: RunRecord) -> RunRecord:
     return replace(record, smoothed=ms_ps)
 
 
-def event_table(
-    steps: int, sensor_steps: tuple[NDArray[np.int64], ...]
-) -> tuple[NDArray[np.int64], NDArray[np.int8], NDArray[np.int64], NDArray[np.int64]]:
-    """The rows of a run: k, event and sensor of each, and the measurement index i.
-
-    Row 0 is init at k = 0; each k = 1..K has its predict row, then one update row
-    per sensor due at k, in sensor order. ``sensor_steps[j]`` are the steps at which
-    sensor j reports (ascending); i is the index into them (-1 off update rows).
-    """
-    k_parts = [np.arange(steps + 1, dtype=np.int64)]
-    key_parts = [np.zeros(steps + 1, dtype=np.int64)]  # predict (and init) sort first in a k
-    sensor_parts = [np.full(steps + 1, -1, dtype=np.int64)]
-    i_parts = [np.full(steps + 1, -1, dtype=np.int64)]
-    for j, ks in enumerate(sensor_steps):
-        k_parts.append(ks)
-        key_parts.append(np.full(len(ks), j + 1, dtype=np.int64))
-        sensor_parts.append(np.full(len(ks), j, dtype=np.int64))
-        i_parts.append(np.arange(len(ks), dtype=np.int64))
-    k_all = np.concatenate(k_parts)
-    key = np.concatenate(key_parts)
-    order = np.lexsort((key, k_all))
-    sensor = np.concatenate(sensor_parts)[order]
-    event = np.where(sensor >= 0, UPDATE, PREDICT).astype(np.int8)
-    event[0] = INIT
-    return k_all[order], event, sensor, np.concatenate(i_parts)[order]
-
-
 def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
     """Run ``filt`` over the events of ``sim`` and record every belief."""
-    steps = tuple(t.steps for t in sim.sensors)
-    k_rows, ev_rows, sensor_rows, i_rows = event_table(scenario.steps, steps)
-    # per step: the (sensor, measurement) pairs due after its predict
-    due: dict[int, list[tuple[int, int]]] = {}
-    upd = np.flatnonzero(ev_rows == UPDATE)
-    for k, j, i in zip(
-        k_rows[upd].tolist(), sensor_rows[upd].tolist(), i_rows[upd].tolist(), strict=True
-    ):
-        due.setdefault(k, []).append((j, i))
+    return filter_rows(scenario, timeline.of_simulation(scenario, sim), filt)
+
+
+def filter_rows(scenario: Scenario, tl: timeline.Timeline, filt: Filter) -> RunRecord:
+    """Run ``filt`` over the rows of ``tl`` (a simulation's or a data run's)."""
     run = FilterRun(scenario, filt)
     predict, update = run.predict, run.update
+    cols = [np.array(scenario.measurement_columns(j)) for j in range(len(scenario.sensors))]
     k = 0
     with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported, below
         try:
-            for k, uk in enumerate(list(sim.controls), start=1):
-                predict(k, uk)
-                if k in due:
-                    for j, i in due[k]:
-                        track = sim.sensors[j]
-                        update(k, j, track.z[i], int(track.landmark[i]))
+            for e, (k, ev, j, lm) in enumerate(
+                zip(tl.k.tolist(), tl.event.tolist(), tl.sensor.tolist(), tl.landmark.tolist(),
+                    strict=True)
+            ):  # fmt: skip
+                if ev == PREDICT:
+                    predict(k, tl.u[e], float(tl.dts[k - 1]))
+                elif ev == UPDATE:
+                    update(k, j, tl.z[e, cols[j]], max(lm, 0))
         except (ArithmeticError, ValueError) as err:
             raise step_failed(k, f"the {scenario.filter.type} filter", err) from None
-    return run.record(scenario, sim)
+    return run.record_rows(scenario, tl)
 
 
 class FilterRun:
@@ -112,10 +91,12 @@ class FilterRun:
 
     def __init__(self, scenario: Scenario, filt: Filter) -> None:
         self.filt = filt
+        self.scenario = scenario
         self.motion = scenario.filter_motion()
+        self._motions = {scenario.dt: self.motion}
         self.models = scenario.filter_models()
         belief = Belief.of(
-            np.array(scenario.initial_state), np.array(scenario.initial_cov), self.motion.angular
+            scenario.initial_mean(), scenario.initial_covariance(), self.motion.angular
         )
         initialize = getattr(filt, "initialize", None)
         if initialize is not None:  # a sampling filter draws its prior (a PF's particles) here
@@ -125,6 +106,11 @@ class FilterRun:
         self.cov_l: list[np.ndarray] = [belief.cov]
         self.row_k: list[int] = [0]
         self.infos: list[UpdateInfo] = []
+        self.rejected: list[int] = []  # which updates (in order) the gate rejected
+        self.gates = [
+            math.inf if s.gate is None else chi2_quantile(s.gate, len(s.measurement_names))
+            for s in scenario.sensors
+        ]
         self.skipped: list[Skip] = []
         self.notes: list[Skip] = []
         self.keep = int(scenario.filter_params.get("cloud", 0))
@@ -141,14 +127,25 @@ class FilterRun:
         if belief.particles is not None:
             self.clouds.append(_cloud(belief.particles, self.keep))
 
-    def predict(self, k: int, u: np.ndarray) -> None:
-        """The predict row of step k, with the input u of that step."""
-        self.belief, _ = self.filt.predict(self.belief, u, self.motion)
+    def predict(self, k: int, u: np.ndarray, dt: float | None = None) -> None:
+        """The predict row of step k, with the input u of that step (over dt seconds)."""
+        motion = self.motion
+        if dt is not None and dt != self.scenario.dt:  # a data run's own step
+            motion = self._motions.get(dt) or self._motions.setdefault(
+                dt, self.scenario.filter_motion(dt)
+            )
+        self.belief, _ = self.filt.predict(self.belief, u, motion)
         self._keep(k)
 
     def update(self, k: int, j: int, z: np.ndarray, landmark: int = 0) -> None:
-        """An update row of step k: sensor j's measurement z (of that landmark)."""
-        self.belief, info = self.filt.update(self.belief, z, self.models[j][landmark])
+        """An update row of step k: sensor j's measurement z (of that landmark). A gated
+        sensor's measurement whose NIS exceeds its chi-square bound is rejected: the
+        belief stays as it was, the row keeps z, the innovation and the NIS."""
+        before = self.belief
+        self.belief, info = self.filt.update(before, z, self.models[j][landmark])
+        if info.skipped is None and info.nis > self.gates[j]:
+            self.belief = before
+            self.rejected.append(len(self.infos))
         self.infos.append(info)
         if info.skipped is not None:
             if not np.isfinite(self.belief.cov).all():  # overflow, not a skip: stop now
@@ -163,32 +160,23 @@ class FilterRun:
 
     def record(self, scenario: Scenario, sim: Simulation) -> RunRecord:
         """The run record of ``scenario`` (its steps: those of ``sim``) so far."""
+        return self.record_rows(scenario, timeline.of_simulation(scenario, sim))
+
+    def record_rows(self, scenario: Scenario, tl: timeline.Timeline) -> RunRecord:
+        """The run record of ``scenario`` over the rows of ``tl`` (filtered so far)."""
         motion = self.motion
         mnames = scenario.measurement_names
-        M = len(mnames)
-        k_rows, ev_rows, sensor_rows, _ = event_table(
-            len(sim.controls), tuple(t.steps for t in sim.sensors)
-        )
+        k_rows, ev_rows = tl.k, tl.event.copy()
         upd = np.flatnonzero(ev_rows == UPDATE)
         E = len(k_rows)
         mean = np.array(self.mean_l)
         cov = np.array(self.cov_l)
-        truth = sim.states[k_rows]
-        u = np.full((E, 2), math.nan)
-        pred = ev_rows == PREDICT
-        u[pred] = sim.controls[k_rows[pred] - 1]
-        z = np.full((E, M), math.nan)
-        nu = np.full((E, M), math.nan)
+        truth = tl.truth
+        nu = np.full(tl.z.shape, math.nan)
         nis = np.full(E, math.nan)
-        upd_sensor = sensor_rows[upd]
-        landmark = np.full(E, -1, dtype=np.int64)
-        for j, track in enumerate(sim.sensors):
+        for j in range(len(scenario.sensors)):
             cols = np.array(scenario.measurement_columns(j))
-            mine = upd_sensor == j
-            rows = upd[mine]  # sensor j's update rows, in time order: one per measurement
-            z[rows[:, None], cols] = track.z
-            if scenario.sensors[j].is_landmark:
-                landmark[rows] = track.landmark
+            mine = tl.sensor[upd] == j
             done = [
                 (e, info)
                 for e, info, me in zip(upd.tolist(), self.infos, mine.tolist(), strict=True)
@@ -199,6 +187,7 @@ class FilterRun:
                     [info.innovation for _, info in done]
                 )
                 nis[[e for e, _ in done]] = [info.nis for _, info in done]
+        ev_rows[upd[self.rejected]] = REJECTED
         with np.errstate(over="ignore", invalid="ignore"):
             nees = nees_metric(motion.residual(truth, mean), cov)
         require_finite(mean, k_rows, "the estimate's", scenario.state_names)
@@ -210,19 +199,20 @@ class FilterRun:
             scenario=scenario,
             k=k_rows,
             event=ev_rows,
-            sensor=sensor_rows,
-            landmark=landmark,
-            u=u,
+            sensor=tl.sensor,
+            landmark=tl.landmark,
+            u=tl.u,
             truth=truth,
             mean=mean,
             cov=cov,
-            z=z,
+            z=tl.z,
             nu=nu,
             nis=nis,
             nees=nees,
             skipped=tuple(self.skipped),
             notes=tuple(self.notes),
             particles=np.array(self.clouds, dtype=np.float32) if self.clouds else None,
+            times=tl.times,
         )
 
 

@@ -1,0 +1,246 @@
+"""``[data]``: recorded controls, measurements and truth read from CSV files (SPEC).
+
+controls.csv      t, then the motion model's inputs: row i is the input over (t_(i-1), t_i]
+measurements.csv  t, sensor, landmark, then measurement components by name (empty cells
+                  for components of other sensors)
+truth.csv         t, then the state names (optional)
+
+Every problem is one DataError naming the file, the line and the column: a time going
+backwards, an unknown sensor or landmark index, a missing column, a non-number.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beliefsim.errors import BeliefsimError
+
+Array = NDArray[np.float64]
+
+#: The names a run record gives the data files it carries (``record/outputs.py``).
+FILES = {"controls": "controls.csv", "measurements": "measurements.csv", "truth": "truth.csv"}
+
+
+class DataError(BeliefsimError):
+    """A data file that cannot be used: ``file: line L, column C (name): expected ..., got ...``."""
+
+
+@dataclass(frozen=True, eq=False)
+class DataSpec:
+    """The files of a data run (as written in the scenario) and what they hold."""
+
+    paths: dict[str, str]
+    root: Path
+    t0: float
+    controls_t: Array  # (K,)
+    controls_u: Array  # (K, nu)
+    meas_t: Array  # (M,)
+    meas_sensor: NDArray[np.int64]  # (M,)
+    meas_landmark: NDArray[np.int64]  # (M,) -1 for a linear sensor
+    meas_z: Array  # (M, len(measurement names)), NaN where a component is not the sensor's
+    truth_t: Array | None = None  # (T,)
+    truth_x: Array | None = None  # (T, n)
+    raw: dict[str, bytes] = field(default_factory=dict)  # each file's bytes, as read
+
+    def to_dict(self) -> dict[str, Any]:
+        return dict(self.paths)
+
+    @property
+    def steps(self) -> int:
+        return len(self.controls_t)
+
+
+def _read(root: Path, name: str, rel: Any, where: str) -> tuple[bytes, list[list[str]], str]:
+    if not isinstance(rel, str) or not rel:
+        raise DataError(f"{where}: expected a file name (a string), got {rel!r}")
+    path = root / rel
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise DataError(f"{path}: cannot read the {name} file: {e.strerror or e}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise DataError(f"{path}: expected a UTF-8 CSV file, got undecodable bytes") from None
+    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].startswith("#")]
+    if not rows:
+        raise DataError(f"{path}: empty file, expected a header line")
+    return data, rows, str(path)
+
+
+def _number(cell: str, path: str, line: int, col: int, name: str, empty_ok: bool = False) -> float:
+    where = f"{path}: line {line}, column {col} ({name})"
+    if cell.strip() == "":
+        if empty_ok:
+            return math.nan
+        raise DataError(f"{where}: expected a number, got an empty cell")
+    try:
+        x = float(cell)
+    except ValueError:
+        raise DataError(f"{where}: expected a number, got {cell!r}") from None
+    if not math.isfinite(x):
+        raise DataError(f"{where}: expected a finite number, got {cell!r}")
+    return x
+
+
+def _header(rows: list[list[str]], path: str, want: list[str], extra_ok: bool) -> list[str]:
+    header = [h.strip() for h in rows[0]]
+    for i, name in enumerate(want):
+        if name not in header:
+            raise DataError(
+                f"{path}: line 1: missing column {name!r} (expected {', '.join(want)}), "
+                f"got {', '.join(header)}"
+            )
+    if not extra_ok:
+        unknown = [h for h in header if h not in want]
+        if unknown:
+            raise DataError(f"{path}: line 1: unknown column {unknown[0]!r} (expected "
+                            f"{', '.join(want)})")  # fmt: skip
+    return header
+
+
+def _times(t: list[float], path: str, lines: list[int], after: float, what: str) -> None:
+    prev = after
+    for ti, line in zip(t, lines, strict=True):
+        if ti < prev or (what == "controls" and ti == prev):
+            raise DataError(
+                f"{path}: line {line}, column 1 (t): expected a time after {prev!r} "
+                f"({what} in time order), got {ti!r}"
+            )
+        prev = ti
+
+
+def load_data(
+    raw: Any,
+    root: Path,
+    inputs: tuple[str, ...],
+    sensors: list[tuple[tuple[str, ...], int]],
+    measurement_names: tuple[str, ...],
+    state_names: tuple[str, ...],
+    t0: float,
+) -> DataSpec:
+    """Read ``[data]``: ``sensors`` gives each sensor's component names and landmark
+    count (0 for a linear sensor)."""
+    from beliefsim.scenarios.checks import table
+
+    t = table(raw, "data", ("controls", "measurements"), ("truth",))
+    paths: dict[str, str] = {k: t[k] for k in ("controls", "measurements", "truth") if k in t}
+    files: dict[str, bytes] = {}
+
+    data, rows, path = _read(root, "controls", t["controls"], "data.controls")
+    files["controls"] = data
+    header = _header(rows, path, ["t", *inputs], extra_ok=False)
+    cols = [header.index(c) for c in ["t", *inputs]]
+    body = rows[1:]
+    if not body:
+        raise DataError(f"{path}: expected at least one controls row after the header")
+    vals = np.empty((len(body), len(cols)))
+    for r, row in enumerate(body):
+        if len(row) != len(header):
+            raise DataError(f"{path}: line {r + 2}: expected {len(header)} fields, got {len(row)}")
+        for c, ci in enumerate(cols):
+            vals[r, c] = _number(row[ci], path, r + 2, ci + 1, header[ci])
+    _times(vals[:, 0].tolist(), path, list(range(2, len(body) + 2)), t0, "controls")
+    controls_t, controls_u = vals[:, 0].copy(), vals[:, 1:].copy()
+
+    data, rows, path = _read(root, "measurements", t["measurements"], "data.measurements")
+    files["measurements"] = data
+    header = _header(rows, path, ["t", "sensor", "landmark"], extra_ok=True)
+    for h in header:
+        if h not in ("t", "sensor", "landmark") and h not in measurement_names:
+            raise DataError(
+                f"{path}: line 1: unknown column {h!r} (expected t, sensor, landmark and "
+                f"measurement names {', '.join(measurement_names)})"
+            )
+    it, js, ls = (header.index(c) for c in ("t", "sensor", "landmark"))
+    body = rows[1:]
+    M = len(body)
+    meas_t = np.empty(M)
+    meas_sensor = np.empty(M, dtype=np.int64)
+    meas_landmark = np.full(M, -1, dtype=np.int64)
+    meas_z = np.full((M, len(measurement_names)), math.nan)
+    for r, row in enumerate(body):
+        line = r + 2
+        if len(row) != len(header):
+            raise DataError(f"{path}: line {line}: expected {len(header)} fields, got {len(row)}")
+        meas_t[r] = _number(row[it], path, line, it + 1, "t")
+        cell = row[js].strip()
+        if not cell.isdigit() or int(cell) >= len(sensors):
+            raise DataError(
+                f"{path}: line {line}, column {js + 1} (sensor): expected a sensor index below "
+                f"{len(sensors)}, got {row[js]!r}"
+            )
+        j = int(cell)
+        meas_sensor[r] = j
+        names, n_land = sensors[j]
+        cell = row[ls].strip()
+        if n_land:
+            if not cell.isdigit() or int(cell) >= n_land:
+                raise DataError(
+                    f"{path}: line {line}, column {ls + 1} (landmark): expected a landmark index "
+                    f"below {n_land} for sensor {j}, got {row[ls]!r}"
+                )
+            meas_landmark[r] = int(cell)
+        elif cell:
+            raise DataError(
+                f"{path}: line {line}, column {ls + 1} (landmark): expected an empty cell for "
+                f"sensor {j} (a linear sensor), got {row[ls]!r}"
+            )
+        for name in names:
+            if name not in header:
+                raise DataError(f"{path}: line 1: missing column {name!r} (sensor {j}'s)")
+            ci = header.index(name)
+            meas_z[r, measurement_names.index(name)] = _number(row[ci], path, line, ci + 1, name)
+    _times(meas_t.tolist(), path, list(range(2, M + 2)), -math.inf, "measurements")
+
+    truth_t = truth_x = None
+    if "truth" in t:
+        data, rows, path = _read(root, "truth", t["truth"], "data.truth")
+        files["truth"] = data
+        header = _header(rows, path, ["t", *state_names], extra_ok=False)
+        cols = [header.index(c) for c in ["t", *state_names]]
+        body = rows[1:]
+        tv = np.empty((len(body), len(cols)))
+        for r, row in enumerate(body):
+            if len(row) != len(header):
+                raise DataError(f"{path}: line {r + 2}: expected {len(header)} fields, got "
+                                f"{len(row)}")  # fmt: skip
+            for c, ci in enumerate(cols):
+                tv[r, c] = _number(row[ci], path, r + 2, ci + 1, header[ci])
+        _times(tv[:, 0].tolist(), path, list(range(2, len(body) + 2)), -math.inf, "truth")
+        truth_t, truth_x = tv[:, 0].copy(), tv[:, 1:].copy()
+    return DataSpec(
+        paths=paths,
+        root=root,
+        t0=t0,
+        controls_t=controls_t,
+        controls_u=controls_u,
+        meas_t=meas_t,
+        meas_sensor=meas_sensor,
+        meas_landmark=meas_landmark,
+        meas_z=meas_z,
+        truth_t=truth_t,
+        truth_x=truth_x,
+        raw=files,
+    )
+
+
+def interpolate_truth(spec: DataSpec, times: Array, angular: tuple[bool, ...]) -> Array:
+    """The truth at ``times`` (E,), (E, n): linear between its rows, headings on the circle
+    (unwrapped, interpolated, wrapped); NaN outside the truth's time span."""
+    assert spec.truth_t is not None and spec.truth_x is not None
+    tt, xx = spec.truth_t, spec.truth_x
+    out = np.full((len(times), xx.shape[1]), math.nan)
+    inside = (times >= tt[0]) & (times <= tt[-1])
+    for c in range(xx.shape[1]):
+        col = np.unwrap(xx[:, c]) if angular[c] else xx[:, c]
+        v = np.interp(times[inside], tt, col)
+        out[inside, c] = (v + math.pi) % (2 * math.pi) - math.pi if angular[c] else v
+    return out
