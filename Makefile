@@ -40,6 +40,11 @@ demo: $(VENV)/.installed-demo
 	done
 	$(BIN)/beliefsim run q2b --seed 7 --set filter.process_noise_scale=4 --out $(OUT)/q2b-mistuned
 	$(BIN)/beliefsim report $(OUT)/q2b $(OUT)/q2b-mistuned --out $(OUT)/q2b-compare.html
+	$(BIN)/beliefsim run examples/plaza2/data --out $(OUT)/plaza2
+	$(BIN)/beliefsim run examples/plaza2/data --set 'sensors[0].gate=1e-9' --set name=Plaza2-dead-reckoning --out $(OUT)/plaza2-dead-reckoning
+	$(BIN)/beliefsim plot $(OUT)/plaza2 $(OUT)/plaza2-dead-reckoning --out $(OUT)/plaza2/figures >/dev/null
+	$(BIN)/beliefsim animate $(OUT)/plaza2 --save $(OUT)/plaza2/plaza2.gif --fps 10 --speed 20 --quiet
+	$(BIN)/beliefsim report $(OUT)/plaza2 $(OUT)/plaza2-dead-reckoning --out $(OUT)/plaza2/report.html
 	$(BIN)/beliefsim mc q2b --runs 1000 --seed 0 --out $(OUT)/mc-q2b
 	$(BIN)/beliefsim report $(OUT)/mc-q2b --out $(OUT)/mc-q2b/report.html
 	@echo "wrote:"; find $(OUT) -maxdepth 2 -type f \( -name '*.gif' -o -name '*.mp4' -o -name '*.html' -o -name '*.json' -o -name '*.png' \) | sort

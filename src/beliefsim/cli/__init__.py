@@ -14,6 +14,7 @@ from beliefsim.cli.commands import (
     _cmd_animate,
     _cmd_compare,
     _cmd_drive,
+    _cmd_import,
     _cmd_mc,
     _cmd_plot,
     _cmd_presets,
@@ -34,6 +35,7 @@ COMMANDS = {
     "animate": _cmd_animate,
     "drive": _cmd_drive,
     "compare": _cmd_compare,
+    "import": _cmd_import,
 }
 
 

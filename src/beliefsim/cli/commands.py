@@ -105,6 +105,26 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_import(args: argparse.Namespace) -> int:
+    import json
+
+    from beliefsim import plaza
+    from beliefsim.record.outputs import IMPORT, MARK, check_dir, write_dir
+
+    check_dir(Path(args.out), IMPORT)
+    files: dict[str, str | bytes] = dict(plaza.convert(Path(args.file)))
+    files["import.json"] = (
+        json.dumps(
+            {"kind": "import", "format": args.format, "source": str(args.file), "written_by": MARK},
+            indent=2,
+        )
+        + "\n"
+    )
+    path = write_dir(Path(args.out), files, IMPORT)
+    print(f"{args.file} -> {path} (run it: beliefsim run {path})")
+    return 0
+
+
 def _cmd_drive(args: argparse.Namespace) -> int:
     import os
 

@@ -97,6 +97,7 @@ COMMAND_NAMES = (
     "animate",
     "drive",
     "compare",
+    "import",
 )
 
 
@@ -283,6 +284,19 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
     dr.add_argument("--size", default="1000x760", help="window size WxH")
     dr.add_argument("--keys", default="", help=argparse.SUPPRESS)
     dr.add_argument("--max-steps", type=int, default=None, help=argparse.SUPPRESS)
+
+    im = sub.add_parser(
+        "import",
+        help="convert a recorded data set into a data-run scenario (CMU Plaza range-only)",
+        description="Write DIR/scenario.toml and the CSV files of a data run (SPEC, "
+        "'Recorded data') from a data set's own files; `beliefsim run DIR` is the experiment.",
+        epilog="examples:\n  beliefsim import plaza Plaza2_.mat --out plaza2\n"
+        "  beliefsim run plaza2 --out out/plaza2\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    im.add_argument("format", choices=["plaza"], help="the data set's format")
+    im.add_argument("file", help="the data set's file (Plaza: the .mat, e.g. Plaza2_.mat)")
+    im.add_argument("--out", required=True, help="the directory to write")
 
     rp.add_argument("records", nargs="+", help="run record or Monte Carlo record directories")
     rp.add_argument("--out", help="the HTML file (default: <first record>/report.html)")

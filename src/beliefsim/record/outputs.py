@@ -33,6 +33,7 @@ from typing import Any
 
 from beliefsim._version import __version__
 from beliefsim.errors import RecordError
+from beliefsim.scenarios.data import FILES as DATA_FILES
 
 #: The words every single file beliefsim writes carries (MARK_TEXT, with the version).
 MARK = "written by beliefsim"
@@ -212,7 +213,10 @@ RUN = OutputKind(
     "a run record",
     "summary.json",
     _run_summary,
-    frozenset({"scenario.toml", "steps.csv", "summary.json", "smoothed.csv", "particles.npz"}),
+    frozenset(
+        {"scenario.toml", "steps.csv", "summary.json", "smoothed.csv", "particles.npz"}
+        | set(DATA_FILES.values())  # a data run's files, carried so that it reruns
+    ),
 )
 MONTE_CARLO = OutputKind(
     "a Monte Carlo record",
@@ -229,7 +233,13 @@ COMPARISON = OutputKind(
     frozenset({"compare.json", "compare.md"}),
     note_kept=False,
 )
-KINDS = (RUN, MONTE_CARLO, COMPARISON)
+IMPORT = OutputKind(
+    "an imported data set",
+    "import.json",
+    lambda s: s.get("kind") == "import" and str(s.get("written_by", "")).startswith(MARK),
+    frozenset({"import.json", "scenario.toml", *DATA_FILES.values()}),
+)
+KINDS = (RUN, MONTE_CARLO, COMPARISON, IMPORT)
 
 
 def kind_of(path: Path) -> OutputKind | None:

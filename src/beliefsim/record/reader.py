@@ -56,7 +56,7 @@ def load_run(path: Path | str) -> RunRecord:
             raise RecordError(f"{root}: not a run record: missing {name}")
     try:
         raw = tomllib.loads((root / "scenario.toml").read_text("utf-8"))
-        scenario = from_dict(raw, str(root / "scenario.toml"))
+        scenario = from_dict(raw, str(root / "scenario.toml"), root)
     except tomllib.TOMLDecodeError as e:
         raise RecordError(f"{root / 'scenario.toml'}: not valid TOML: {e}") from None
     except ScenarioError as e:
@@ -101,6 +101,7 @@ def load_run(path: Path | str) -> RunRecord:
         )
 
     k = np.empty(E, dtype=np.int64)
+    times = np.empty(E)
     event = np.empty(E, dtype=np.int8)
     ids = np.full((E, 2), -1, dtype=np.int64)
     data = np.empty((E, len(want) - head))
@@ -112,6 +113,7 @@ def load_run(path: Path | str) -> RunRecord:
             k[r] = int(row[0])
         except ValueError:
             raise RecordError(f"{where}: k: expected an integer, got {row[0]!r}") from None
+        times[r] = _float(row[1], f"{where}: t")
         try:
             event[r] = EVENTS.index(row[2])
         except ValueError:
@@ -151,16 +153,16 @@ def load_run(path: Path | str) -> RunRecord:
 
     if labelled:
         sensor, landmark = ids[:, 0].copy(), ids[:, 1].copy()
-        bad = (event == UPDATE) & ((sensor < 0) | (sensor >= len(scenario.sensors)))
+        bad = (event >= UPDATE) & ((sensor < 0) | (sensor >= len(scenario.sensors)))
         if bad.any():
             raise RecordError(
                 f"{csv_path}: line {int(np.flatnonzero(bad)[0]) + 2}: sensor: expected an "
                 f"index below {len(scenario.sensors)} on an update row"
             )
     else:  # one sensor: every update row is sensor 0's (its only landmark)
-        sensor = np.where(event == UPDATE, 0, -1).astype(np.int64)
+        sensor = np.where(event >= UPDATE, 0, -1).astype(np.int64)
         one = bool(scenario.sensors) and scenario.sensors[0].is_landmark
-        landmark = np.where((event == UPDATE) & one, 0, -1).astype(np.int64)
+        landmark = np.where((event >= UPDATE) & one, 0, -1).astype(np.int64)
     skipped = tuple(
         Skip(k=int(s["k"]), sensor=int(s["sensor"]), reason=str(s["reason"]))
         for s in summary.get("skipped_updates", [])
@@ -202,6 +204,7 @@ def load_run(path: Path | str) -> RunRecord:
         notes=notes,
         particles=particles,
         smoothed=smoothed,
+        times=times if scenario.data is not None else None,
     )
 
 

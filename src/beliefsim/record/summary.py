@@ -17,7 +17,7 @@ from beliefsim._version import __version__
 from beliefsim.angles import wrap
 from beliefsim.gaussian import ellipse_area
 from beliefsim.metrics import ellipse_scale
-from beliefsim.record.model import RunRecord
+from beliefsim.record.model import REJECTED, RunRecord
 
 CONFIDENCE = 0.95
 
@@ -69,9 +69,14 @@ def summarize(record: RunRecord) -> dict[str, Any]:
     sc = record.scenario
     ends = record.step_end()[1:]  # k = 1..K
     err = errors(record)[ends]
-    pos_rmse = math.sqrt(float(np.mean(np.sum(err[:, :2] ** 2, axis=1))))
+    known = np.isfinite(err[:, :2]).all(axis=1)  # a data run may lack truth somewhere
     heading = "theta" in sc.state_names
-    head_rmse = math.sqrt(float(np.mean(err[:, 2] ** 2))) if heading else None
+    pos_rmse: float | None = None
+    head_rmse: float | None = None
+    if known.any():
+        e = err[known]
+        pos_rmse = math.sqrt(float(np.mean(np.sum(e[:, :2] ** 2, axis=1))))
+        head_rmse = math.sqrt(float(np.mean(e[:, 2] ** 2))) if heading else None
     nees_end = record.nees[ends]
     defined = np.isfinite(nees_end)
 
@@ -99,13 +104,13 @@ def summarize(record: RunRecord) -> dict[str, Any]:
                 "mean_nis": _finite_or_none(float(np.mean(vals))) if vals else None,
             }
         )
-    return {
+    out: dict[str, Any] = {
         "scenario": sc.name,
         "seed": sc.seed,
         "filter": sc.filter.type,
         "steps": sc.steps,
         "dt": sc.dt,
-        "duration_s": sc.steps * sc.dt,
+        "duration_s": sc.steps * sc.dt if sc.data is None else float(record.t[-1] - record.t[0]),
         "updates": len(ups),
         "updates_applied": len(applied),
         "updates_skipped": len(record.skipped),
@@ -134,3 +139,24 @@ def summarize(record: RunRecord) -> dict[str, Any]:
         ],
         "version": __version__,
     }
+    if any(s.gate is not None for s in sc.sensors):
+        rej = np.flatnonzero(record.event == REJECTED)
+        out["updates_rejected"] = len(rej)
+        out["rejected_by_sensor"] = [int(np.sum(record.sensor[rej] == j)) for j in
+                                     range(len(sc.sensors))]  # fmt: skip
+    if sc.data is not None:
+        out["truth"] = _truth_note(record, known, defined)
+    return out
+
+
+def _truth_note(record: RunRecord, known: np.ndarray, defined: np.ndarray) -> str:
+    """What a data run's errors and NEES rest on (or why there are none)."""
+    sc = record.scenario
+    if sc.data.truth_t is None:
+        return "no truth file: RMSE and NEES left out"
+    note = f"errors at {int(known.sum())} of {len(known)} steps (the truth file's time span)"
+    if not defined.any():
+        missing = [s for s in sc.state_names if s not in sc.motion.state_names]
+        why = f"the truth has no {', '.join(missing)}" if missing else "no truth at any step"
+        note += f"; NEES left out: {why}"
+    return note

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -128,11 +129,15 @@ def smoothed_csv(record: RunRecord) -> str:
 
 def write_run(record: RunRecord, out: Path | str) -> Path:
     """Write ``record`` to directory ``out`` as scenario.toml, steps.csv and summary.json."""
+    sc = record.scenario
+    data = sc.data
     files: dict[str, str | bytes] = {
-        "scenario.toml": scenario_dumps(record.scenario),
+        "scenario.toml": scenario_dumps(sc if data is None else replace(sc, data=data.carried())),
         "steps.csv": steps_csv(record),
         "summary.json": summary_json(record),
     }
+    if data is not None:  # the record carries its data: `beliefsim run DIR` reruns it
+        files |= data.files()
     if record.smoothed is not None:
         files["smoothed.csv"] = smoothed_csv(record)
     if record.particles is not None:

@@ -107,6 +107,8 @@ STATE_CHECK_RUNS = {"kf": 1000, "ekf": 1000, "ukf": 1000, "pf": 40}
 def state_check_runs(rec: RunRecord) -> int:
     """How many runs the report's state verdict uses for ``rec`` (0: none can be made)."""
     sc = rec.scenario
+    if sc.data is not None:
+        return 0  # recorded data: no batch of runs to draw (the report says so)
     steered = not np.array_equal(rec.u[rec.event == PREDICT], sc.controls())
     runs = STATE_CHECK_RUNS.get(sc.filter.type, 100)
     # a layout the batched engines do not run goes run by run (as the PF does)

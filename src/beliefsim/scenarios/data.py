@@ -52,6 +52,16 @@ class DataSpec:
     def to_dict(self) -> dict[str, Any]:
         return dict(self.paths)
 
+    def carried(self) -> DataSpec:
+        """This data as a run record carries it: its files under the FILES names."""
+        from dataclasses import replace
+
+        return replace(self, paths={k: FILES[k] for k in self.paths})
+
+    def files(self) -> dict[str, bytes]:
+        """The bytes a run record writes for it: each file as it was read."""
+        return {FILES[k]: self.raw[k] for k in self.paths}
+
     @property
     def steps(self) -> int:
         return len(self.controls_t)
@@ -92,7 +102,7 @@ def _number(cell: str, path: str, line: int, col: int, name: str, empty_ok: bool
 
 def _header(rows: list[list[str]], path: str, want: list[str], extra_ok: bool) -> list[str]:
     header = [h.strip() for h in rows[0]]
-    for i, name in enumerate(want):
+    for name in want:
         if name not in header:
             raise DataError(
                 f"{path}: line 1: missing column {name!r} (expected {', '.join(want)}), "

@@ -111,11 +111,11 @@ def _from_dict(raw: Mapping[str, Any], source: str, root: Path | None = None) ->
     assert name is not None and description is not None and seed is not None
     assert steps is not None and dt is not None and motion is not None and control is not None
     assert initial is not None and sensors is not None and filt is not None
-    initial_state, initial_cov = initial
+    initial_state, initial_cov, initial_t = initial
     control_u, segments = control
     data = None
     if is_data:
-        data, steps, dt = _parse_data(top["data"], root, motion, sensors, dt, filt)
+        data, steps, dt = _parse_data(top["data"], root, motion, sensors, dt, filt, initial_t)
     return Scenario(
         name=name,
         description=description,
@@ -128,6 +128,7 @@ def _from_dict(raw: Mapping[str, Any], source: str, root: Path | None = None) ->
         data=data,
         initial_state=initial_state,
         initial_cov=initial_cov,
+        initial_t=initial_t,
         sensors=sensors,
         filter=filt,
         source=source,
@@ -156,7 +157,7 @@ INPUTS = ("u_r", "u_l")
 
 def _parse_data(
     raw: Any, root: Path | None, motion: MotionSpec, sensors: tuple[SensorSpec, ...],
-    dt: float, filt: FilterSpec,
+    dt: float, filt: FilterSpec, t0: float,
 ) -> tuple[Any, int, float]:  # fmt: skip
     """Read the data files; the steps are the controls rows, dt (when not given) their
     median interval. A linear model needs its rows dt apart."""
@@ -167,7 +168,7 @@ def _parse_data(
         names += [m for m in sp.measurement_names if m not in names]
     per_sensor = [(sp.measurement_names, len(sp.landmarks)) for sp in sensors]
     data = load_data(
-        raw, root or Path("."), motion.inputs, per_sensor, tuple(names), motion.state_names, 0.0
+        raw, root or Path("."), motion.inputs, per_sensor, tuple(names), motion.state_names, t0
     )
     steps_t = np.diff(np.concatenate([[data.t0], data.controls_t]))
     if motion.type == "linear":
@@ -216,14 +217,15 @@ def _parse_control(
     return u, tuple(segments)
 
 
-def _parse_initial(raw: Any, n: int) -> tuple[Vector, Matrix]:
-    init = table(raw, "initial", ("state", "cov"))
+def _parse_initial(raw: Any, n: int) -> tuple[Vector, Matrix, float]:
+    init = table(raw, "initial", ("state", "cov"), ("t",))
     errs = Errors()
     state = errs.part(vector, init["state"], "initial.state", n)
     cov = errs.part(covariance, init["cov"], "initial.cov", n)
+    t0 = errs.part(number, init.get("t", 0.0), "initial.t")
     errs.raise_any()
-    assert state is not None and cov is not None
-    return state, cov
+    assert state is not None and cov is not None and t0 is not None
+    return state, cov, t0
 
 
 def _parse_sensors(

@@ -161,6 +161,8 @@ class Scenario:
     segments: tuple[tuple[float, Vector], ...] = ()
     #: ``[data]``: recorded controls and measurements instead of the simulator
     data: Any = None
+    #: initial.t: the time of the initial belief (a data run's start)
+    initial_t: float = 0.0
 
     @property
     def bias_states(self) -> tuple[tuple[int, str], ...]:
@@ -361,7 +363,8 @@ class Scenario:
         return head | {
             "motion": motion,
             "control": control,
-            "initial": {"state": self.initial_state, "cov": self.initial_cov},
+            "initial": {"state": self.initial_state, "cov": self.initial_cov}
+            | ({"t": self.initial_t} if self.initial_t else {}),
             "filter": {
                 "type": f.type,
                 "process_noise_scale": f.process_noise_scale,

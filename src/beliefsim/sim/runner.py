@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
 from beliefsim import _log
 from beliefsim.filters import registry
@@ -19,9 +18,9 @@ from beliefsim.metrics import chi2_quantile
 from beliefsim.metrics import nees as nees_metric
 from beliefsim.record.model import PREDICT, REJECTED, UPDATE, RunRecord, Skip
 from beliefsim.scenarios.values import Scenario
+from beliefsim.sim import timeline
 from beliefsim.sim.finite import require_finite, step_failed
 from beliefsim.sim.streams import make_streams
-from beliefsim.sim import timeline
 from beliefsim.sim.timeline import event_table
 
 __all__ = ["FilterRun", "event_table", "filter_rows", "run", "run_filter", "smoothed"]

@@ -293,7 +293,9 @@ def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
             rec.nees[ends][ok],
             color=_colour(i),
             lw=0.6,
-            label=f"NEES: {label} (mean {np.mean(rec.nees[ends][ok]):.2f})",
+            label=f"NEES: {label} (mean {np.mean(rec.nees[ends][ok]):.2f})"
+            if ok.any()
+            else f"NEES: {label} (none: no full truth)",
         )
         up = np.flatnonzero((rec.event == UPDATE) & np.isfinite(rec.nis))
         ax2.plot(
@@ -343,7 +345,7 @@ def same_truth(records: Labelled) -> None:
     base = records[0][1]
     for label, rec in records[1:]:
         if rec.truth.shape != base.truth.shape or not np.array_equal(
-            rec.truth[rec.step_end()], base.truth[base.step_end()]
+            rec.truth[rec.step_end()], base.truth[base.step_end()], equal_nan=True
         ):
             raise RecordError(
                 f"{label}: expected the same truth as {records[0][0]} (same scenario and seed), "

@@ -67,7 +67,9 @@ class Scene(Panels):
             raise BeliefsimError("animate: expected at least one record")
         base = records[0][1]
         for label, rec in records[1:]:
-            if rec.k.shape != base.k.shape or not np.array_equal(rec.truth, base.truth):
+            if rec.k.shape != base.k.shape or not np.array_equal(
+                rec.truth, base.truth, equal_nan=True
+            ):
                 raise BeliefsimError(
                     f"{label}: expected the same truth as {records[0][0]} "
                     "(same scenario and seed), got a different one"
@@ -85,7 +87,12 @@ class Scene(Panels):
         sc = base.scenario
         self.dt = sc.dt
         self.heading = "theta" in sc.state_names
-        self.t_disp = base.k * sc.dt + np.where(base.event == UPDATE, 0.5 * sc.dt, 0.0)
+        # display time: an update half a step after its predict (a data run: its own time)
+        self.t_disp = (
+            base.t - base.t[0]
+            if sc.data is not None
+            else base.k * sc.dt + np.where(base.event == UPDATE, 0.5 * sc.dt, 0.0)
+        )
         self.duration = float(self.t_disp[-1])
         self.ends = base.step_end()
         self.meas = {m.row: (m.point, m.origin) for m in measurement_points(base)}

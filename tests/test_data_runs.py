@@ -1,0 +1,218 @@
+"""Recorded data (SPEC, "Recorded data"), the odometry model, biases, gates, and Plaza2.
+
+Oracles: the simulated run a data run was written from; an EKF written here for the
+odometry and range-with-bias model; the committed conversion of the Plaza2 .mat.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from beliefsim.models.odometry import Odometry
+from beliefsim.record.model import REJECTED
+from beliefsim.record.summary import summarize
+from beliefsim.scenarios import load, read_preset, toml_out
+from beliefsim.sim.runner import run
+from beliefsim.sim.truth import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+PLAZA = ROOT / "examples" / "plaza2"
+
+
+def write_q2b_as_data(tmp: Path, seed: int = 3) -> Path:
+    """q2b's own simulated controls, measurements and truth as a data run."""
+    sc = load("q2b", seed=seed)
+    sim = simulate(sc)
+    K = sc.steps
+    t = (np.arange(1, K + 1) * sc.dt).tolist()
+    lines = ["t,u_r,u_l"] + [
+        f"{ti!r},{u[0]!r},{u[1]!r}" for ti, u in zip(t, sim.controls.tolist(), strict=False)
+    ]
+    (tmp / "controls.csv").write_text("\n".join(lines) + "\n")
+    track = sim.sensors[0]
+    lines = ["t,sensor,landmark,range,bearing"] + [
+        f"{k * sc.dt!r},0,0,{z[0]!r},{z[1]!r}"
+        for k, z in zip(track.steps.tolist(), track.z.tolist(), strict=False)
+    ]
+    (tmp / "measurements.csv").write_text("\n".join(lines) + "\n")
+    st = sim.states
+    lines = ["t,x,y,theta"] + [
+        f"{k * sc.dt!r},{x!r},{y!r},{h!r}" for k, (x, y, h) in enumerate(st.tolist())
+    ]
+    (tmp / "truth.csv").write_text("\n".join(lines) + "\n")
+    raw = read_preset("q2b")
+    del raw["steps"]
+    raw["sensors"][0].pop("every")
+    raw["seed"] = seed
+    raw["data"] = {
+        "controls": "controls.csv",
+        "measurements": "measurements.csv",
+        "truth": "truth.csv",
+    }
+    # the filter starts where the simulated run's filter started
+    (tmp / "scenario.toml").write_text(toml_out.dumps(raw))
+    return tmp / "scenario.toml"
+
+
+def test_a_data_run_of_q2bs_own_measurements_equals_the_simulated_run(tmp_path: Path) -> None:
+    path = write_q2b_as_data(tmp_path)
+    data_rec = run(load(str(path)))
+    sim_rec = run(load("q2b", seed=3))
+    for name in ("k", "event", "u", "mean", "cov", "z", "nu", "nis"):
+        np.testing.assert_allclose(
+            getattr(data_rec, name), getattr(sim_rec, name), rtol=0, atol=1e-12, err_msg=name
+        )
+    # the truth is interpolated at the rows' times: at the steps it is the truth itself
+    np.testing.assert_allclose(data_rec.truth, sim_rec.truth, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(data_rec.nees, sim_rec.nees, rtol=1e-6)
+
+
+def test_a_data_record_reruns_from_its_own_folder_byte_for_byte(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    path = write_q2b_as_data(tmp_path)
+    assert cli("run", str(path), "--out", str(tmp_path / "a")).code == 0
+    assert cli("run", str(tmp_path / "a"), "--out", str(tmp_path / "b")).code == 0
+    for name in ("steps.csv", "summary.json", "scenario.toml", "controls.csv", "truth.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("file", "line", "text", "message"),
+    [
+        ("controls.csv", 5, "0.1,5.0,5.0", "line 5, column 1 (t): expected a time after"),
+        (
+            "measurements.csv",
+            3,
+            "2.0,7,0,10.0,0.1",
+            "line 3, column 2 (sensor): expected a sensor index below 1",
+        ),
+        (
+            "measurements.csv",
+            3,
+            "2.0,0,4,10.0,0.1",
+            "line 3, column 3 (landmark): expected a landmark index below 1",
+        ),
+        (
+            "controls.csv",
+            4,
+            "0.375,abc,5.0",
+            "line 4, column 2 (u_r): expected a number, got 'abc'",
+        ),
+        ("truth.csv", 1, "t,x,y", "line 1: missing column 'theta'"),
+    ],
+)
+def test_bad_data_files_name_file_line_and_column(
+    tmp_path: Path,
+    cli,
+    file: str,
+    line: int,
+    text: str,
+    message: str,  # type: ignore[no-untyped-def]
+) -> None:
+    path = write_q2b_as_data(tmp_path)
+    lines = (tmp_path / file).read_text().splitlines()
+    lines[line - 1] = text
+    (tmp_path / file).write_text("\n".join(lines) + "\n")
+    r = cli("run", str(path), "--out", str(tmp_path / "out"))
+    assert r.code == 2, r.err
+    assert len(r.err.strip().splitlines()) == 1
+    assert file in r.err and message in r.err, r.err
+    assert not (tmp_path / "out").exists()
+
+
+def test_odometry_jacobians_match_finite_differences() -> None:
+    m = Odometry(0.1, np.eye(2), 0.05, 0.05, 0.01, (1e-3, 1e-3))
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        x, u, w = rng.normal(size=3), rng.normal(size=2) * [1, 0.3], rng.normal(size=2)
+        for J, arg, fn in (
+            (m.F_x(x, u), x, lambda a, u=u: m.f(a, u, np.zeros(2))),
+            (m.F_w(x, u), np.zeros(2), lambda a, x=x, u=u: m.f(x, u, a)),
+        ):
+            num = np.empty_like(J)
+            for c in range(len(arg)):
+                d = np.zeros(len(arg))
+                d[c] = 1e-6
+                num[:, c] = m.residual(fn(arg + d), fn(arg - d)) / 2e-6
+            np.testing.assert_allclose(J, num, atol=1e-7)
+        # the noise grows with the distance and the turn
+        s_d, s_t = m.sigmas(np.array([2.0, 0.5]))
+        assert s_d == pytest.approx(math.hypot(1e-3, 0.1))
+        assert s_t == pytest.approx(math.sqrt(1e-6 + 0.025**2 + 0.02**2))
+        del w
+
+
+def test_plaza2_import_reproduces_the_committed_conversion(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    r = cli("import", "plaza", str(PLAZA / "Plaza2_.mat"), "--out", str(tmp_path / "p"))
+    assert r.code == 0, r.err
+    for name in ("scenario.toml", "controls.csv", "measurements.csv", "truth.csv"):
+        assert (tmp_path / "p" / name).read_bytes() == (PLAZA / "data" / name).read_bytes(), name
+    # the import never writes over a folder that is not its own
+    other = tmp_path / "mine"
+    other.mkdir()
+    (other / "notes.txt").write_text("keep me")
+    r = cli("import", "plaza", str(PLAZA / "Plaza2_.mat"), "--out", str(other / "notes.txt"))
+    assert r.code == 2 and (other / "notes.txt").read_text() == "keep me"
+
+
+@pytest.fixture(scope="module")
+def plaza_records() -> dict[str, object]:
+    sc = load(str(PLAZA / "data"))
+    out = {f: run(load(str(PLAZA / "data"), [f"filter.type={f}"])) for f in ("ekf", "ukf", "pf")}
+    out["dead reckoning"] = run(load(str(PLAZA / "data"), ["sensors[0].gate=1e-9"]))
+    out["scenario"] = sc
+    return out
+
+
+def test_plaza2_position_rmse_within_the_target(plaza_records) -> None:  # type: ignore[no-untyped-def]
+    rmse = {k: summarize(v)["rmse_position_m"] for k, v in plaza_records.items() if k != "scenario"}
+    assert rmse["ekf"] <= 1.2 and rmse["ukf"] <= 1.2 and rmse["pf"] <= 1.2, rmse
+    assert 30 < rmse["dead reckoning"] < 34, rmse  # the odometry alone drifts ~32 m
+    s = summarize(plaza_records["ekf"])
+    assert s["mean_nees"] is None and "NEES left out" in s["truth"]
+    assert s["updates_rejected"] == 0 and s["updates_applied"] == 1816
+    dr = plaza_records["dead reckoning"]
+    assert (dr.event == REJECTED).sum() == 1816 and np.isfinite(dr.nis[dr.event == REJECTED]).all()
+
+
+def test_plaza2_bias_is_estimated_from_the_data_and_reads_long(plaza_records) -> None:  # type: ignore[no-untyped-def]
+    rec = plaza_records["ekf"]
+    b = rec.mean[-1, 3]
+    assert 2.0 < b < 4.0  # the ranges read 2-4 m long (the data set's README)
+    assert rec.state_names[-1] == "bias_0"
+
+
+def test_what_each_step_buys_on_plaza2(tmp_path: Path) -> None:
+    """The README's ablation: unbiased ranges, then the bias state, then the gate."""
+    import tomllib
+
+    base = tomllib.loads((PLAZA / "data" / "scenario.toml").read_text())
+    for name in ("controls.csv", "measurements.csv", "truth.csv"):
+        shutil.copy(PLAZA / "data" / name, tmp_path / name)
+
+    def rmse(change) -> float:  # type: ignore[no-untyped-def]
+        raw = tomllib.loads(toml_out.dumps(base))
+        change(raw["sensors"][0])
+        (tmp_path / "s.toml").write_text(toml_out.dumps(raw))
+        return float(summarize(run(load(str(tmp_path / "s.toml"))))["rmse_position_m"])
+
+    def unbiased(s: dict) -> None:  # type: ignore[type-arg]
+        for key in ("estimate_bias", "bias_prior", "bias_walk", "gate"):
+            s.pop(key)
+        s["noise_cov"] = [[1.0]]
+
+    def biased_1m(s: dict) -> None:  # type: ignore[type-arg]
+        s.pop("gate")
+        s["noise_cov"] = [[1.0]]
+
+    def biased(s: dict) -> None:  # type: ignore[type-arg]
+        s.pop("gate")
+
+    steps = [rmse(unbiased), rmse(biased_1m), rmse(biased), rmse(lambda s: None)]
+    assert 3.5 < steps[0] < 4.5  # trusting the ranges as unbiased: little better than 4 m
+    assert steps[1] < 1.2 and steps[2] <= steps[1] and steps[3] <= 1.2
+    print("plaza2 ablation (m):", [round(x, 3) for x in steps])
