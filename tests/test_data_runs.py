@@ -216,3 +216,108 @@ def test_what_each_step_buys_on_plaza2(tmp_path: Path) -> None:
     assert 3.5 < steps[0] < 4.5  # trusting the ranges as unbiased: little better than 4 m
     assert steps[1] < 1.2 and steps[2] <= steps[1] and steps[3] <= 1.2
     print("plaza2 ablation (m):", [round(x, 3) for x in steps])
+
+
+# -- a linear constant-velocity target from CSV files ------------------------------------
+
+DT = 0.5
+A_CV = np.array([[1, 0, DT, 0], [0, 1, 0, DT], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=float)
+Q_CV = 0.3 * np.kron(np.array([[DT**3 / 3, DT**2 / 2], [DT**2 / 2, DT]]), np.eye(2))
+Q_CV = Q_CV[[0, 2, 1, 3]][:, [0, 2, 1, 3]]  # state order x, y, vx, vy
+C_CV = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0]])
+R_CV = np.array([[0.4, 0.1], [0.1, 0.25]])
+M0 = np.array([0.0, 0.0, 1.0, 0.5])
+P0 = np.diag([1.0, 1.0, 0.5, 0.5])
+
+
+def write_cv(tmp: Path, K: int = 40, smooth: bool = False) -> tuple[Path, np.ndarray]:
+    rng = np.random.default_rng(11)
+    x = M0 + np.linalg.cholesky(P0) @ rng.normal(size=4)
+    xs, zs = [x], []
+    for _ in range(K):
+        x = A_CV @ x + np.linalg.cholesky(Q_CV) @ rng.normal(size=4)
+        xs.append(x)
+        zs.append(C_CV @ x + np.linalg.cholesky(R_CV) @ rng.normal(size=2))
+    t = [(k + 1) * DT for k in range(K)]
+    (tmp / "controls.csv").write_text("t\n" + "".join(f"{ti!r}\n" for ti in t))
+    (tmp / "measurements.csv").write_text(
+        "t,sensor,landmark,px,py\n"
+        + "".join(
+            f"{ti!r},0,,{z[0]!r},{z[1]!r}\n" for ti, z in zip(t, np.array(zs).tolist(), strict=True)
+        )
+    )
+    raw = {
+        "name": "cv-target",
+        "dt": DT,
+        "data": {"controls": "controls.csv", "measurements": "measurements.csv"},
+        "motion": {"type": "linear", "A": A_CV.tolist(), "names": ["x", "y", "vx", "vy"],
+                   "process_cov": Q_CV.tolist()},
+        "initial": {"state": M0.tolist(), "cov": P0.tolist()},
+        "sensors": [{"type": "linear", "C": C_CV.tolist(), "names": ["px", "py"],
+                     "noise_cov": R_CV.tolist()}],
+        "filter": {"type": "kf", "smooth": smooth},
+    }  # fmt: skip
+    (tmp / "scenario.toml").write_text(toml_out.dumps(raw))
+    return tmp / "scenario.toml", np.array(zs)
+
+
+def test_a_constant_velocity_target_from_csv_equals_a_kf_written_here(tmp_path: Path) -> None:
+    path, zs = write_cv(tmp_path)
+    rec = run(load(str(path)))
+    assert rec.state_names == ("x", "y", "vx", "vy") and rec.u.shape[1] == 0
+    m, P = M0.copy(), P0.copy()
+    ends = rec.step_end()
+    for k, z in enumerate(zs, start=1):
+        m, P = A_CV @ m, A_CV @ P @ A_CV.T + Q_CV
+        S = C_CV @ P @ C_CV.T + R_CV
+        K = P @ C_CV.T @ np.linalg.inv(S)
+        m = m + K @ (z - C_CV @ m)
+        IKC = np.eye(4) - K @ C_CV
+        P = IKC @ P @ IKC.T + K @ R_CV @ K.T
+        np.testing.assert_allclose(rec.mean[ends[k]], m, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(rec.cov[ends[k]], P, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rec.t[ends], np.arange(len(zs) + 1) * DT)
+
+
+def test_the_rts_smoother_on_a_data_run_equals_batch_least_squares(tmp_path: Path) -> None:
+    path, zs = write_cv(tmp_path, K=25, smooth=True)
+    rec = run(load(str(path)))
+    assert rec.smoothed is not None
+    ms, Ps = rec.smoothed
+    # the MAP trajectory: one linear least-squares problem over x_0..x_K
+    K, n = len(zs), 4
+    rows, rhs = [], []
+
+    def block(i: int, mat: np.ndarray) -> np.ndarray:
+        out = np.zeros((mat.shape[0], (K + 1) * n))
+        out[:, i * n : (i + 1) * n] = mat
+        return out
+
+    def whiten(cov: np.ndarray) -> np.ndarray:
+        return np.linalg.inv(np.linalg.cholesky(cov))
+
+    W0, Wq, Wr = whiten(P0), whiten(Q_CV), whiten(R_CV)
+    rows.append(W0 @ block(0, np.eye(n)))
+    rhs.append(W0 @ M0)
+    for k in range(1, K + 1):
+        rows.append(Wq @ (block(k, np.eye(n)) - block(k - 1, A_CV)))
+        rhs.append(np.zeros(n))
+        rows.append(Wr @ block(k, C_CV))
+        rhs.append(Wr @ zs[k - 1])
+    J, b = np.vstack(rows), np.concatenate(rhs)
+    x_ls = np.linalg.lstsq(J, b, rcond=None)[0].reshape(K + 1, n)
+    cov_ls = np.linalg.inv(J.T @ J)
+    np.testing.assert_allclose(ms, x_ls, rtol=0, atol=1e-9)
+    for k in range(K + 1):
+        np.testing.assert_allclose(
+            Ps[k], cov_ls[k * n : (k + 1) * n, k * n : (k + 1) * n], atol=1e-9
+        )
+
+
+def test_a_linear_data_run_needs_rows_dt_apart(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    path, _ = write_cv(tmp_path, K=5)
+    lines = (tmp_path / "controls.csv").read_text().splitlines()
+    lines[3] = "1.6"
+    (tmp_path / "controls.csv").write_text("\n".join(lines) + "\n")
+    r = cli("run", str(path), "--out", str(tmp_path / "o"))
+    assert r.code == 2 and "data.controls" in r.err and "0.5 s apart" in r.err, r.err

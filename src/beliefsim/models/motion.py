@@ -34,7 +34,11 @@ def _frozen(a: Array) -> Array:
 
 @dataclass(frozen=True, eq=False)
 class LinearMotion:
-    """x_k = A x + B u + dt w; A (n, n), B (n, 2), noise_cov Sigma_w (n, n) on the velocity."""
+    """x_k = A x + B u + dt w; A (n, n), B (n, p), noise_cov Sigma_w (n, n) on the velocity.
+
+    ``per_step``: noise_cov is the per-step process covariance Q itself (``process_cov``:
+    a constant-velocity model's white-noise acceleration), x_k = A x + B u + w.
+    """
 
     A: Array
     B: Array
@@ -42,6 +46,7 @@ class LinearMotion:
     noise_cov: Array
     state_names: tuple[str, ...] = ("x", "y")
     angular: tuple[bool, ...] = field(default=())
+    per_step: bool = False
     #: A == I (a random walk, q1): the predict needs no product with A
     A_is_identity: bool = field(init=False, default=False)
 
@@ -51,6 +56,8 @@ class LinearMotion:
         if A.shape != (n, n):
             raise ModelError(f"LinearMotion.A: expected a square matrix, got shape {A.shape}")
         B = _frozen(self.B)
+        if B.ndim == 1 and B.size == 0:
+            B = _frozen(np.zeros((n, 0)))
         if B.ndim != 2 or B.shape[0] != n:
             raise ModelError(f"LinearMotion.B: expected shape ({n}, nu), got {B.shape}")
         S = _frozen(self.noise_cov)
@@ -62,8 +69,9 @@ class LinearMotion:
         object.__setattr__(self, "B", B)
         object.__setattr__(self, "noise_cov", S)
         object.__setattr__(self, "angular", self.angular or (False,) * n)
-        object.__setattr__(self, "_G", _frozen(self.dt * np.eye(n)))
-        object.__setattr__(self, "_Q", _frozen(self.dt * self.dt * S))
+        g = 1.0 if self.per_step else self.dt
+        object.__setattr__(self, "_G", _frozen(g * np.eye(n)))
+        object.__setattr__(self, "_Q", _frozen(S if self.per_step else self.dt * self.dt * S))
         object.__setattr__(self, "A_is_identity", bool(np.array_equal(A, np.eye(n))))
 
     @property
@@ -77,7 +85,7 @@ class LinearMotion:
     def f(self, x: Array, u: Array, w: Array | None = None) -> Array:
         out: Array = x @ self.A.T + u @ self.B.T
         if w is not None:
-            out = out + self.dt * w
+            out = out + (1.0 if self.per_step else self.dt) * w
         return out
 
     def F_x(self, x: Array, u: Array) -> Array:

@@ -122,8 +122,8 @@ def smoothed_csv(record: RunRecord) -> str:
     block = np.concatenate([ms, Ps[:, iu[:, 0], iu[:, 1]], e[:, None]], axis=1)
     lines = [",".join(smoothed_columns(sc.state_names))]
     ks = record.k[ends]
-    for k, row in zip(ks.tolist(), block.tolist(), strict=True):
-        lines.append(f"{k},{_cell(k * sc.dt)}," + ",".join(_cell(x) for x in row))
+    for k, tk, row in zip(ks.tolist(), record.t[ends].tolist(), block.tolist(), strict=True):
+        lines.append(f"{k},{_cell(tk)}," + ",".join(_cell(x) for x in row))
     return "\n".join(lines) + "\n"
 
 

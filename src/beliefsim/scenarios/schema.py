@@ -50,8 +50,8 @@ from beliefsim.scenarios.values import (
 
 T = TypeVar("T")
 
-TOP_REQUIRED = ("name", "steps", "dt", "motion", "control", "initial", "sensors", "filter")
-TOP_OPTIONAL = ("description", "seed")
+TOP_REQUIRED = ("name", "steps", "dt", "motion", "initial", "sensors", "filter")
+TOP_OPTIONAL = ("description", "seed", "control")  # control: required with inputs
 #: a data run: the controls file gives the steps and their times (dt optional)
 DATA_REQUIRED = ("name", "data", "motion", "initial", "sensors", "filter")
 DATA_OPTIONAL = ("description", "seed", "dt", "control")
@@ -96,8 +96,10 @@ def _from_dict(raw: Mapping[str, Any], source: str, root: Path | None = None) ->
     control: Any = None
     if "control" in top:
         control = errs.part(_parse_control, top["control"], inputs)
-    elif is_data:
+    elif is_data or not inputs:
         control = (tuple(0.0 for _ in inputs), ())
+    else:
+        errs.errors.append(ScenarioError("control", "missing required key"))
     initial = sensors = filt = None
     shape = motion or _motion_shape(top.get("motion"))  # enough to check what builds on it
     if shape is not None:
@@ -182,8 +184,12 @@ def _parse_data(
                 f"expected rows {dt!r} s apart (a linear model's fixed step), got "
                 f"{float(steps_t[i])!r} s before line {i + 2}",
             )
-    if filt.smooth:
-        raise ScenarioError("filter.smooth", "expected false for a data run (not smoothed yet)")
+    if filt.smooth and motion.type != "linear":
+        raise ScenarioError(
+            "filter.smooth",
+            "expected false for a data run of a nonlinear model (its steps differ in length; "
+            "the smoother runs data of a linear model, whose steps are dt apart)",
+        )
     return data, data.steps, dt or float(np.median(steps_t))
 
 
@@ -288,14 +294,34 @@ def _parse_motion(raw: Any) -> MotionSpec:
             turn_per_metre=vals["turn_per_metre"],
         )
     if kind == "linear":
-        t = table(raw, "motion", ("type", "A", "B", "noise_cov"))
+        t = table(raw, "motion", ("type", "A"), ("B", "inputs", "names", "noise_cov",
+                                                 "process_cov"))  # fmt: skip
         A = matrix(t["A"], "motion.A", (None, None))
         n = len(A)
         if len(A[0]) != n:
             raise ScenarioError("motion.A", f"expected a square matrix, got {n}x{len(A[0])}")
-        B = matrix(t["B"], "motion.B", (n, 2))
-        cov = covariance(t["noise_cov"], "motion.noise_cov", n)
-        return MotionSpec(type=kind, noise_cov=cov, A=A, B=B)
+        B: Matrix = ()
+        inputs: tuple[str, ...] | None = ()
+        if "B" in t:
+            B = matrix(t["B"], "motion.B", (n, None))
+            p = len(B[0])
+            inputs = _names(t, "motion.inputs", p, ("u_r", "u_l") if p == 2 else
+                            tuple(f"u{i}" for i in range(p)))  # fmt: skip
+        elif "inputs" in t:
+            raise ScenarioError("motion.inputs", "expected B (n x p) beside it")
+        names = _names(t, "motion.names", n, ()) if "names" in t else ()
+        if ("noise_cov" in t) == ("process_cov" in t):
+            raise ScenarioError(
+                "motion",
+                "expected one of noise_cov (Sigma_w on the velocity) or process_cov (the "
+                "per-step covariance), got " + ("both" if "noise_cov" in t else "neither"),
+            )
+        key = "noise_cov" if "noise_cov" in t else "process_cov"
+        cov = covariance(t[key], f"motion.{key}", n)
+        return MotionSpec(
+            type=kind, noise_cov=cov, A=A, B=B, names=names, input_names=inputs,
+            per_step=key == "process_cov",
+        )  # fmt: skip
     t = table(raw, "motion", ("type", "wheel_radius", "wheelbase", "noise_cov"))
     return MotionSpec(
         type=kind,
@@ -303,6 +329,23 @@ def _parse_motion(raw: Any) -> MotionSpec:
         wheel_radius=positive(t["wheel_radius"], "motion.wheel_radius"),
         wheelbase=positive(t["wheelbase"], "motion.wheelbase"),
     )
+
+
+def _names(
+    t: Mapping[str, Any], path: str, count: int, default: tuple[str, ...]
+) -> tuple[str, ...]:
+    """A list of ``count`` distinct identifiers at ``path`` (or the default)."""
+    key = path.rsplit(".", 1)[-1]
+    raw = t.get(key, list(default))
+    if not isinstance(raw, list) or len(raw) != count:
+        raise fail(path, f"a list of {count} names", raw)
+    out = tuple(string(v, f"{path}[{i}]") for i, v in enumerate(raw))
+    for i, v in enumerate(out):
+        if not v.isidentifier():
+            raise fail(f"{path}[{i}]", "a name of letters, digits and _", v)
+        if v in out[:i]:
+            raise fail(f"{path}[{i}]", "distinct names", v)
+    return out
 
 
 def _parse_sensor(raw: Any, path: str, motion: MotionSpec) -> SensorSpec:

@@ -55,9 +55,17 @@ class MotionSpec:
     turn_noise: float = 0.0
     turn_per_metre: float = 0.0
     floor: Vector = (0.0, 0.0)
+    #: linear: the state names (default x, y for two states, else s0, s1, ...), the input
+    #: names (default u_r, u_l for a B of two columns), and whether noise_cov is the
+    #: per-step covariance itself (``process_cov``) rather than Sigma_w on the velocity
+    names: tuple[str, ...] = ()
+    input_names: tuple[str, ...] | None = None
+    per_step: bool = False
 
     @property
     def inputs(self) -> tuple[str, ...]:
+        if self.type == "linear" and self.input_names is not None:
+            return self.input_names
         return INPUTS[self.type]
 
     @property
@@ -69,6 +77,8 @@ class MotionSpec:
     def state_names(self) -> tuple[str, ...]:
         if self.heading:
             return ("x", "y", "theta")
+        if self.names:
+            return self.names
         return ("x", "y") if len(self.A) == 2 else tuple(f"s{i}" for i in range(len(self.A)))
 
     @property
@@ -218,10 +228,12 @@ class Scenario:
         """Every sensor one model when it reports, the inputs held, a simulated run of a
         linear or diff-drive model: what the batched engines run (anything else runs run
         by run)."""
+        m = self.motion
+        plain_linear = len(m.inputs) == 2 and not m.per_step
         return (
             not self.segments
             and self.data is None
-            and self.motion.type in ("linear", "diff_drive")
+            and (m.type == "diff_drive" or m.type == "linear" and plain_linear)
             and all(s.simple() for s in self.sensors)
         )
 
@@ -312,7 +324,16 @@ class Scenario:
         m = self.motion
         motion: dict[str, Any] = {"type": m.type}
         if m.type == "linear":
-            motion |= {"A": m.A, "B": m.B}
+            if m.names:
+                motion["names"] = list(m.names)
+            if m.B:
+                motion["B"] = m.B
+            p = len(m.B[0]) if m.B else 0
+            if m.B and m.input_names != (
+                ("u_r", "u_l") if p == 2 else tuple(f"u{i}" for i in range(p))
+            ):
+                motion["inputs"] = list(m.input_names or ())
+            motion = {"type": m.type, "A": m.A} | {k: v for k, v in motion.items() if k != "type"}
         elif m.type == "odometry":
             motion |= {
                 "distance_noise": m.distance_noise,
@@ -322,7 +343,7 @@ class Scenario:
             }
         else:
             motion |= {"wheel_radius": m.wheel_radius, "wheelbase": m.wheelbase}
-        motion["noise_cov"] = m.noise_cov
+        motion["process_cov" if m.per_step else "noise_cov"] = m.noise_cov
         sensors = []
         for s in self.sensors:
             d: dict[str, Any] = {"type": s.type, "every": s.every}
@@ -388,7 +409,11 @@ def _motion_model(m: MotionSpec, dt: float, noise_cov: np.ndarray) -> MotionMode
             (m.floor[0], m.floor[1]),
         )  # fmt: skip
     if m.type == "linear":
-        return LinearMotion(np.array(m.A), np.array(m.B), dt, noise_cov, state_names=m.state_names)
+        n = len(m.A)
+        B = np.array(m.B, dtype=np.float64).reshape(n, -1) if m.B else np.zeros((n, 0))
+        return LinearMotion(
+            np.array(m.A), B, dt, noise_cov, state_names=m.state_names, per_step=m.per_step
+        )
     return DiffDrive(m.wheel_radius, m.wheelbase, dt, noise_cov)
 
 

@@ -32,9 +32,9 @@ def run(scenario: Scenario) -> RunRecord:
     streams = make_streams(scenario.seed, len(scenario.sensors))
     filt = registry.make(scenario.filter.type, streams.filter, scenario.filter_params)
     if scenario.data is not None:
-        return filter_rows(scenario, timeline.of_data(scenario), filt)
-    sim = simulate(scenario, streams)
-    record = run_filter(scenario, sim, filt)
+        record = filter_rows(scenario, timeline.of_data(scenario), filt)
+    else:
+        record = run_filter(scenario, simulate(scenario, streams), filt)
     return smoothed(record) if scenario.filter.smooth else record
 
 
