@@ -233,7 +233,7 @@ class Scenario:
         return (
             not self.segments
             and self.data is None
-            and (m.type == "diff_drive" or m.type == "linear" and plain_linear)
+            and (m.type == "diff_drive" or (m.type == "linear" and plain_linear))
             and all(s.simple() for s in self.sensors)
         )
 
