@@ -321,3 +321,27 @@ def test_a_linear_data_run_needs_rows_dt_apart(tmp_path: Path, cli) -> None:  # 
     (tmp_path / "controls.csv").write_text("\n".join(lines) + "\n")
     r = cli("run", str(path), "--out", str(tmp_path / "o"))
     assert r.code == 2 and "data.controls" in r.err and "0.5 s apart" in r.err, r.err
+
+
+def test_odometry_with_an_online_bias_and_a_gate_is_consistent_over_runs(tmp_path: Path) -> None:
+    """The new models in the chi-square battery: 100 simulated runs of an odometry robot
+    among three range beacons that read 1 m long on average (the bias a state)."""
+    from beliefsim.engine.driver import monte_carlo
+    from beliefsim.scenarios import from_dict
+
+    raw = {
+        "name": "odo-sim", "steps": 300, "dt": 0.1,
+        "motion": {"type": "odometry", "distance_noise": 0.05, "turn_noise": 0.05,
+                   "turn_per_metre": 0.01, "floor": [0.001, 0.001]},
+        "control": {"distance": 0.05, "turn": 0.01},
+        "initial": {"state": [0.0, 0.0, 0.0], "cov": (0.01 * np.eye(3)).tolist()},
+        "sensors": [{"type": "range", "every": 5, "landmarks": [[5.0, 5.0], [-5.0, 5.0], [0.0, -6.0]],
+                     "noise_cov": [[0.25]], "estimate_bias": True, "bias_prior": [1.0, 1.0],
+                     "gate": 0.999}],
+        "filter": {"type": "ekf"},
+    }  # fmt: skip
+    sc = from_dict(raw)
+    assert sc.state_names == ("x", "y", "theta", "bias_0")
+    res = monte_carlo(sc, runs=100, seed=4)
+    assert res.engine == "one-run"
+    assert res.verdict["verdict"] == "consistent", res.verdict

@@ -30,14 +30,21 @@ from beliefsim.record.summary import summarize
 from beliefsim.record.writer import write_run
 from beliefsim.scenarios import load
 from beliefsim.scenarios.values import Scenario
-from beliefsim.sim.runner import run_filter, smoothed
+from beliefsim.sim import timeline
+from beliefsim.sim.runner import filter_rows, smoothed
 from beliefsim.sim.streams import make_streams
 from beliefsim.sim.truth import simulate
 
 
 def run_filters(scenarios: Sequence[Scenario]) -> list[tuple[str, RunRecord, float]]:
-    """Each scenario's filter over the truth of the first: (name, record, seconds per step)."""
-    sim = simulate(scenarios[0])
+    """Each scenario's filter over the truth of the first (a data run: over its data):
+    (name, record, seconds per step)."""
+    data = scenarios[0].data is not None
+    rows = (
+        timeline.of_data(scenarios[0])
+        if data
+        else timeline.of_simulation(scenarios[0], simulate(scenarios[0]))
+    )
     out = []
     for sc in scenarios:
         name = sc.filter.type
@@ -48,7 +55,7 @@ def run_filters(scenarios: Sequence[Scenario]) -> list[tuple[str, RunRecord, flo
                 name, make_streams(sc.seed, len(sc.sensors)).filter, sc.filter_params
             )
             t0 = time.perf_counter()
-            record = run_filter(sc, sim, filt)
+            record = filter_rows(sc, rows, filt)
             best = min(best, time.perf_counter() - t0)
         assert record is not None
         if sc.filter.smooth:
@@ -113,11 +120,14 @@ def compare(
         "| filter | RMSE position (m) | RMSE heading (rad) | mean NEES | mean NIS | us/step |",
         "|---|---|---|---|---|---|",
     ]
+    def cell(x: float | None, fmt: str) -> str:
+        return "—" if x is None else format(x, fmt)  # none: no truth, no update
+
     for r in rows:
-        h = "—" if r["rmse_heading_rad"] is None else f"{r['rmse_heading_rad']:.4g}"
         lines.append(
-            f"| {r['filter']} | {r['rmse_position_m']:.4g} | {h} | {r['mean_nees']:.3f} | "
-            f"{r['mean_nis']:.3f} | {r['us_per_step']:.1f} |"
+            f"| {r['filter']} | {cell(r['rmse_position_m'], '.4g')} | "
+            f"{cell(r['rmse_heading_rad'], '.4g')} | {cell(r['mean_nees'], '.3f')} | "
+            f"{cell(r['mean_nis'], '.3f')} | {r['us_per_step']:.1f} |"
         )
     write_comparison(root, table, lines)
     for name, record, _ in results:

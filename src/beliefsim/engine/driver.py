@@ -189,6 +189,11 @@ def monte_carlo(
     chunk = -(-chunk // BLOCK) * BLOCK
     if workers <= 0:
         raise MonteCarloError(f"--workers: expected a positive integer, got {workers}")
+    if scenario.data is not None:
+        raise MonteCarloError(
+            "a data run filters one recorded log: Monte Carlo draws its runs from the "
+            "simulator (a scenario without [data]); `beliefsim run` filters the log"
+        )
     path = resolve_engine(engine, scenario, keep_runs, runs)
     seeds = run_seeds(seed, runs)
     K = scenario.steps

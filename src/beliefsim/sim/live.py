@@ -33,7 +33,7 @@ class LiveSession:
         self.motion = scenario.truth_motion()
         self.models = scenario.truth_models()
         n = self.motion.n
-        x0 = np.array(scenario.initial_state) + noise_factor(np.array(scenario.initial_cov)) @ (
+        x0 = scenario.initial_mean() + noise_factor(scenario.initial_covariance()) @ (
             self.streams.initial.standard_normal(n)
         )
         self._Lw = noise_factor(self.motion.noise_cov)

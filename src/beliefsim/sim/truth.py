@@ -82,7 +82,7 @@ def simulate(scenario: Scenario, streams: Streams | None = None) -> Simulation:
     n = motion.n
     controls = scenario.controls()
 
-    x0 = np.array(scenario.initial_state) + noise_factor(np.array(scenario.initial_cov)) @ (
+    x0 = scenario.initial_mean() + noise_factor(scenario.initial_covariance()) @ (
         streams.initial.standard_normal(n)
     )
     w = streams.process.standard_normal((K, motion.nw)) @ noise_factor(motion.noise_cov).T
