@@ -186,8 +186,10 @@ def test_plaza2_bias_is_estimated_from_the_data_and_reads_long(plaza_records) ->
     assert rec.state_names[-1] == "bias_0"
 
 
-def test_what_each_step_buys_on_plaza2(tmp_path: Path) -> None:
-    """The README's ablation: unbiased ranges, then the bias state, then the gate."""
+def plaza_ablation(tmp_path: Path) -> tuple[list[float], float]:
+    """The README's ablation on Plaza2 (EKF position RMSE, m): unbiased ranges with a 1 m
+    noise, then the bias as a state, then a 1.5 m noise, then the gate (the import's
+    defaults); and the bias the defaults end with."""
     import tomllib
 
     base = tomllib.loads((PLAZA / "data" / "scenario.toml").read_text())
@@ -213,9 +215,15 @@ def test_what_each_step_buys_on_plaza2(tmp_path: Path) -> None:
         s.pop("gate")
 
     steps = [rmse(unbiased), rmse(biased_1m), rmse(biased), rmse(lambda s: None)]
+    bias = float(run(load(str(PLAZA / "data"))).mean[-1, 3])
+    return steps, bias
+
+
+def test_what_each_step_buys_on_plaza2(tmp_path: Path) -> None:
+    steps, bias = plaza_ablation(tmp_path)
     assert 3.5 < steps[0] < 4.5  # trusting the ranges as unbiased: little better than 4 m
     assert steps[1] < 1.2 and steps[2] <= steps[1] and steps[3] <= 1.2
-    print("plaza2 ablation (m):", [round(x, 3) for x in steps])
+    assert 2.0 < bias < 4.0
 
 
 # -- a linear constant-velocity target from CSV files ------------------------------------
@@ -335,8 +343,8 @@ def test_odometry_with_an_online_bias_and_a_gate_is_consistent_over_runs(tmp_pat
                    "turn_per_metre": 0.01, "floor": [0.001, 0.001]},
         "control": {"distance": 0.05, "turn": 0.01},
         "initial": {"state": [0.0, 0.0, 0.0], "cov": (0.01 * np.eye(3)).tolist()},
-        "sensors": [{"type": "range", "every": 5, "landmarks": [[5.0, 5.0], [-5.0, 5.0], [0.0, -6.0]],
-                     "noise_cov": [[0.25]], "estimate_bias": True, "bias_prior": [1.0, 1.0],
+        "sensors": [{"type": "range", "every": 5,
+                     "landmarks": [[5.0, 5.0], [-5.0, 5.0], [0.0, -6.0]], "noise_cov": [[0.25]], "estimate_bias": True, "bias_prior": [1.0, 1.0],
                      "gate": 0.999}],
         "filter": {"type": "ekf"},
     }  # fmt: skip

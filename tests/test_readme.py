@@ -136,3 +136,23 @@ def test_filters_side_by_side_table() -> None:
             f"| {name} | {s['rmse_position_m']:.3f} | {s['rmse_heading_rad']:.4f} | "
             f"{s['mean_nees']:.2f} | {s['mean_nis']:.2f} |"
         )
+
+
+def test_plaza2_table_and_what_each_step_bought(tmp_path: Path) -> None:
+    """README "A real robot": `beliefsim compare examples/plaza2/data --filters
+    ekf,ukf,pf`, dead reckoning (every range rejected) and the ablation."""
+    from test_data_runs import PLAZA, plaza_ablation
+
+    data = str(PLAZA / "data")
+    scs = [scenario_for(data, [], None, f) for f in ("ekf", "ukf", "pf")]
+    for name, rec, _ in run_filters(scs):
+        s = summarize(rec)
+        says(f"| {name} | {s['rmse_position_m']:.4g} | {s['rmse_heading_rad']:.4g} | "
+             f"{s['mean_nis']:.3f} |")  # fmt: skip
+    dr = summarize(run(load(data, ["sensors[0].gate=1e-9"])))
+    says(f"| dead reckoning | {dr['rmse_position_m']:.4g} | {dr['rmse_heading_rad']:.4g} | — |")
+    steps, bias = plaza_ablation(tmp_path)
+    says(f"unbiased with a 1 m noise, {steps[0]:.3f} m; the bias as a state, {steps[1]:.3f} m")
+    says(f"(it settles near {bias:.1f} m: the ranges read long)")
+    says(f"a 1.5 m range noise for their spread, {steps[2]:.3f} m; the gate at 0.999, "
+         f"{steps[3]:.3f} m")  # fmt: skip
