@@ -344,8 +344,8 @@ def test_odometry_with_an_online_bias_and_a_gate_is_consistent_over_runs(tmp_pat
         "control": {"distance": 0.05, "turn": 0.01},
         "initial": {"state": [0.0, 0.0, 0.0], "cov": (0.01 * np.eye(3)).tolist()},
         "sensors": [{"type": "range", "every": 5,
-                     "landmarks": [[5.0, 5.0], [-5.0, 5.0], [0.0, -6.0]], "noise_cov": [[0.25]], "estimate_bias": True, "bias_prior": [1.0, 1.0],
-                     "gate": 0.999}],
+                     "landmarks": [[5.0, 5.0], [-5.0, 5.0], [0.0, -6.0]], "noise_cov": [[0.25]],
+                     "estimate_bias": True, "bias_prior": [1.0, 1.0], "gate": 0.999}],
         "filter": {"type": "ekf"},
     }  # fmt: skip
     sc = from_dict(raw)
