@@ -120,6 +120,7 @@ def compare(
         "| filter | RMSE position (m) | RMSE heading (rad) | mean NEES | mean NIS | us/step |",
         "|---|---|---|---|---|---|",
     ]
+
     def cell(x: float | None, fmt: str) -> str:
         return "—" if x is None else format(x, fmt)  # none: no truth, no update
 
