@@ -258,6 +258,10 @@ def test_monte_carlo_over_a_map_runs_run_by_run_and_counts_unseen_slots_as_none(
         ({"max_range": 0.0}, "sensors[0].max_range", "positive"),
         ({"max_range": -3}, "sensors[0].max_range", "positive"),
         ({"landmark": [1.0, 1.0]}, "sensors[0]", "both"),
+        ({"gate": 0.0}, "sensors[0].gate", "a probability between 0 and 1"),
+        ({"gate": -0.5}, "sensors[0].gate", "a probability between 0 and 1"),
+        ({"gate": 1.0}, "sensors[0].gate", "a probability between 0 and 1"),
+        ({"bias": 1.0}, "sensors[0].bias", "unknown key"),  # a range_bearing sensor
     ],
 )
 def test_bad_maps_are_refused_by_field(
@@ -295,3 +299,27 @@ def test_bad_map_from_the_command_line_is_one_line_exit_2(tmp_path: Path, cli) -
     assert r.code == 2
     assert len(r.err.strip().splitlines()) == 1 and "max_range" in r.err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_long_schedule_from_a_csv_equals_the_same_segments_inline(tmp_path: Path) -> None:
+    import tomllib
+
+    from beliefsim.scenarios import toml_out
+
+    raw = figure_eight()
+    segs = raw["control"].pop("segments")  # type: ignore[union-attr]
+    lines = ["t,u_r,u_l"] + [f"{g['t']!r},{g['u_r']!r},{g['u_l']!r}" for g in segs]
+    (tmp_path / "schedule.csv").write_text("\n".join(lines) + "\n")
+    raw["control"]["segments_file"] = "schedule.csv"  # type: ignore[index]
+    (tmp_path / "s.toml").write_text(toml_out.dumps(raw))
+    from_csv = load(str(tmp_path / "s.toml"))
+    inline = from_dict(figure_eight())
+    assert from_csv.segments == inline.segments
+    np.testing.assert_array_equal(run(from_csv).mean, run(inline).mean)
+    # the resolved scenario holds the segments inline: a record reruns without the file
+    assert "segments_file" not in dumps(from_csv)
+    assert from_dict(tomllib.loads(dumps(from_csv))).segments == inline.segments
+    lines[2] = "1.0,5.0,5.0"  # before the previous row's time
+    (tmp_path / "schedule.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(Exception, match=r"schedule.csv: line 3, column 1 \(t\)"):
+        load(str(tmp_path / "s.toml"))

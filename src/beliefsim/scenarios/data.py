@@ -127,6 +127,25 @@ def _times(t: list[float], path: str, lines: list[int], after: float, what: str)
         prev = ti
 
 
+def read_segments(rel: Any, root: Path, inputs: tuple[str, ...]) -> list[dict[str, float]]:
+    """``control.segments_file``: rows of t and every input, as segment tables."""
+    _, rows, path = _read(root, "segments", rel, "control.segments_file")
+    header = _header(rows, path, ["t", *inputs], extra_ok=False)
+    out = []
+    for r, row in enumerate(rows[1:]):
+        if len(row) != len(header):
+            raise DataError(f"{path}: line {r + 2}: expected {len(header)} fields, got {len(row)}")
+        out.append(
+            {
+                h: _number(cell, path, r + 2, c + 1, h)
+                for c, (h, cell) in enumerate(zip(header, row, strict=True))
+            }
+        )
+    times = [seg["t"] for seg in out]
+    _times(times, path, list(range(2, len(out) + 2)), -math.inf, "controls")
+    return out
+
+
 def load_data(
     raw: Any,
     root: Path,

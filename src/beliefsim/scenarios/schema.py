@@ -95,7 +95,7 @@ def _from_dict(raw: Mapping[str, Any], source: str, root: Path | None = None) ->
     inputs = motion.inputs if motion is not None else INPUTS
     control: Any = None
     if "control" in top:
-        control = errs.part(_parse_control, top["control"], inputs)
+        control = errs.part(_parse_control, top["control"], inputs, root)
     elif is_data or not inputs:
         control = (tuple(0.0 for _ in inputs), ())
     else:
@@ -194,12 +194,20 @@ def _parse_data(
 
 
 def _parse_control(
-    raw: Any, inputs: tuple[str, ...] = INPUTS
+    raw: Any, inputs: tuple[str, ...] = INPUTS, root: Path | None = None
 ) -> tuple[Vector, tuple[tuple[float, Vector], ...]]:
     """``[control]``: the inputs from t = 0, and ``[[control.segments]]``, each a start
-    time t (increasing) and the inputs it changes (the others keep their values)."""
-    ctl = table(raw, "control", inputs, ("segments",))
+    time t (increasing) and the inputs it changes (the others keep their values), or
+    ``segments_file``: a CSV of them (t, then the inputs; the resolved scenario holds
+    them inline, so a record reruns without the file)."""
+    ctl = table(raw, "control", inputs, ("segments", "segments_file"))
     u = tuple(number(ctl[k], f"control.{k}") for k in inputs)
+    if "segments_file" in ctl:
+        if "segments" in ctl:
+            raise ScenarioError("control", "expected segments or segments_file, got both")
+        from beliefsim.scenarios.data import read_segments
+
+        ctl["segments"] = read_segments(ctl["segments_file"], root or Path("."), inputs)
     segs_raw = ctl.get("segments", [])
     if not isinstance(segs_raw, list) or not all(isinstance(g, Mapping) for g in segs_raw):
         raise fail("control.segments", "an array of tables ([[control.segments]])", segs_raw)
