@@ -232,3 +232,51 @@ def test_compare_runs_every_filter_on_one_truth(cli, tmp_path: Path) -> None:
     assert (out / "figures" / "trajectory.png").is_file()
     r = cli("compare", "q2b", "--filters", "ekf,magic", "--out", str(tmp_path / "x"))
     assert r.code == 2 and "--filters" in r.err and not (tmp_path / "x").exists()
+
+
+def _new_models():  # type: ignore[no-untyped-def]
+    from beliefsim.models import BearingOnly, RangeOnly
+    from beliefsim.models.odometry import Augmented, Odometry
+
+    odo = Augmented(Odometry(0.1, np.eye(2), 0.05, 0.05, 0.01, (1e-3, 1e-3)), ("bias_0",), (1e-3,))
+    return {
+        "odometry+range with a bias state": (
+            odo, RangeOnly(np.array([5.0, 5.0]), np.eye(1) * 0.25, bias_state=3),
+            np.array([0.0, 0.0, 0.0, 1.0]), np.diag([0.01, 0.01, 0.01, 1.0]),
+            np.array([0.05, 0.01]), np.array([8.0]),
+        ),
+        "diff drive+bearing": (
+            DD, BearingOnly(np.array([10.0, 10.0]), np.eye(1) * 0.01),
+            np.array([10.0, 0.0, 0.0]), np.diag([0.01, 0.01, 0.01]),
+            np.array([5.075, 4.925]), np.array([1.5]),
+        ),
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize("case", sorted(_new_models()))
+@pytest.mark.parametrize("name", [f for f in ALL if not registry.is_linear_only(f)])
+def test_conformance_covers_the_new_models(name: str, case: str) -> None:
+    motion, sensor, m0, P0, u, z = _new_models()[case]
+    f = _make(name)
+    b = Belief.of(m0, P0, motion.angular)
+    init = getattr(f, "initialize", None)
+    if init is not None:
+        b = init(b)
+    for _ in range(5):
+        mean0, cov0 = b.mean.copy(), b.cov.copy()
+        b2, _ = f.predict(b, u, motion)
+        np.testing.assert_array_equal(b.mean, mean0)  # no mutation
+        np.testing.assert_array_equal(b.cov, cov0)
+        b = b2
+        np.testing.assert_allclose(b.cov, b.cov.T, atol=1e-15)
+        assert is_psd(b.cov)
+    post, info = f.update(b, z, sensor)
+    assert info.skipped is None and np.isfinite(info.nis)
+    assert is_psd(post.cov) and np.trace(post.cov) <= np.trace(b.cov) + 1e-12
+    if name == "ukf":  # the UKF's prior agrees with the EKF's where the model is near linear
+        e, _ = _make("ekf").predict(Belief.of(m0, P0 * 1e-6, motion.angular), u, motion)
+        k, _ = f.predict(Belief.of(m0, P0 * 1e-6, motion.angular), u, motion)
+        # the process noise enters f nonlinearly (through the heading): its second-order
+        # effect on the mean is d s_t^2 / 8 = 9.4e-9 m here (the 9.6e-9 seen), which the EKF drops
+        np.testing.assert_allclose(k.mean, e.mean, atol=5e-8)
+        np.testing.assert_allclose(k.cov, e.cov, rtol=1e-4, atol=1e-12)
