@@ -283,6 +283,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print("  " + ", ".join(parts))
     if s["updates_skipped"]:
         print(f"  {s['updates_skipped']} update(s) skipped: see {path}/summary.json")
+    if s.get("updates_rejected"):
+        print(f"  {s['updates_rejected']} measurement(s) rejected by the gate (NIS above it)")
     if s.get("smoother"):
         sm = s["smoother"]
         print(f"  smoothed (RTS, smoothed.csv): rmse position {sm['rmse_position_m']:.4g} m")

@@ -162,6 +162,12 @@ def _state_verdict(rec: RunRecord, path: Path, runs: int, quiet: bool) -> tuple[
         t.rows.append(
             ["time-averaged NEES", None, len(sc.state_names), None, None, 0, "not judged"]
         )
+        if sc.data is not None:
+            return t, (
+                "The state is not judged: this record filters recorded data, one log with one "
+                "truth, so there is no batch of runs to judge its covariance by (the NIS "
+                "below still tests its innovations)."
+            )
         return t, (
             "The state is not judged: this record was steered (`beliefsim drive`), so a Monte "
             "Carlo batch of its scenario is not the same experiment."
