@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 
-from beliefsim.compare import run_filters, scenario_for
+from beliefsim.comparison import run_filters, scenario_for
 from beliefsim.engine.driver import monte_carlo
 from beliefsim.scenarios import load
 

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from beliefsim.analysis.updates import effect_statistics, update_effects
-from beliefsim.compare import run_filters, scenario_for
+from beliefsim.comparison import run_filters, scenario_for
 from beliefsim.engine.driver import monte_carlo
 from beliefsim.record.mc import MonteCarloResult
 from beliefsim.record.summary import summarize

@@ -97,7 +97,7 @@ def _filters_arg(text: str) -> list[str]:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from beliefsim.compare import compare
+    from beliefsim.comparison import compare
 
     names = _filters_arg(args.filters)
     out = compare(args.scenario, names, args.overrides, args.seed, args.out)
@@ -186,7 +186,7 @@ def _cmd_mc(args: argparse.Namespace) -> int:
         raise MonteCarloError(f"--runs: expected a positive integer, got {args.runs}")
     overrides = list(args.overrides)
     if args.filters:
-        from beliefsim.compare import check_comparison, mc_table, scenario_for, write_comparison
+        from beliefsim.comparison import check_comparison, mc_table, scenario_for, write_comparison
         from beliefsim.record.mc import write_mc
         from beliefsim.record.outputs import MONTE_CARLO
 
@@ -216,23 +216,18 @@ def _cmd_mc(args: argparse.Namespace) -> int:
 
 
 def _mc_batch(scenario: Scenario, args: argparse.Namespace) -> MonteCarloResult:
-    from beliefsim.engine.driver import DEFAULT_CHUNK, monte_carlo
-    from beliefsim.progress import Progress
+    from beliefsim import api
 
-    label = f"mc {scenario.name} {scenario.filter.type}"
-    with Progress(args.runs, "runs", label=label, quiet=args.quiet) as bar:
-        result = monte_carlo(
-            scenario,
-            args.runs,
-            scenario.seed,
-            chunk=DEFAULT_CHUNK if args.chunk is None else args.chunk,
-            workers=args.workers,
-            dask=args.dask,
-            keep_runs=args.keep_runs,
-            on_chunk=bar.advance,
-            engine=args.engine,
-        )
-    return result
+    return api.monte_carlo(
+        scenario,
+        args.runs,
+        chunk=args.chunk,
+        workers=args.workers,
+        dask=args.dask,
+        keep_runs=args.keep_runs,
+        engine=args.engine,
+        progress=not args.quiet,
+    ).result
 
 
 def _mc_figures(result: MonteCarloResult) -> dict[str, bytes]:
@@ -257,19 +252,18 @@ def _mc_said(result: MonteCarloResult, path: Path) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from beliefsim.record.writer import write_run
+    from beliefsim import api
     from beliefsim.scenarios import load
-    from beliefsim.sim.runner import run
 
     scenario = load(args.scenario, _overrides(args), seed=args.seed)
     out = args.out or f"out/{scenario.name}"
     _warn_about(scenario)
-    record = run(scenario)
-    path = write_run(record, out)
-    from beliefsim.record.summary import summarize
-
-    s = summarize(record)
-    parts = [f"rmse position {s['rmse_position_m']:.4g} m"]
+    record = api.run(scenario)
+    path = record.save(out)
+    s = record.summary
+    parts = []
+    if s["rmse_position_m"] is not None:
+        parts.append(f"rmse position {s['rmse_position_m']:.4g} m")
     if s["rmse_heading_rad"] is not None:
         parts.append(f"heading {s['rmse_heading_rad']:.4g} rad")
     if s["mean_nees"] is not None:
@@ -280,7 +274,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"{scenario.name} seed {scenario.seed} {scenario.filter.type}: {s['steps']} steps, "
         f"{s['updates_applied']}/{s['updates']} updates -> {path}"
     )
-    print("  " + ", ".join(parts))
+    print("  " + (", ".join(parts) or "no truth: no errors"))
     if s["updates_skipped"]:
         print(f"  {s['updates_skipped']} update(s) skipped: see {path}/summary.json")
     if s.get("updates_rejected"):

@@ -25,6 +25,7 @@ __all__ = [
     "load",
     "preset_names",
     "read_preset",
+    "set_values",
 ]
 
 
@@ -91,12 +92,21 @@ def _parse_value(text: str) -> Any:
 
 def apply_overrides(raw: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
     """A copy of ``raw`` with each ``dotted.key=value`` set (value parsed as TOML)."""
-    doc = copy.deepcopy(raw)
+    pairs = []
     for item in overrides:
         if "=" not in item:
             raise ScenarioError(f"--set {item}", "expected dotted.key=value")
         key, _, text = item.partition("=")
-        key = key.strip()
+        pairs.append((key.strip(), _parse_value(text.strip())))
+    return set_values(raw, pairs)
+
+
+def set_values(raw: dict[str, Any], pairs: Any) -> dict[str, Any]:
+    """A copy of ``raw`` with each (dotted key, value) set: the Python form of ``--set``
+    (``{"filter.process_noise_scale": 4.0, "sensors[0].every": 4}``)."""
+    doc = copy.deepcopy(raw)
+    items = pairs.items() if isinstance(pairs, dict) else pairs
+    for key, value in items:
         parts = _split_key(key)
         node: Any = doc
         for depth, part in enumerate(parts):
@@ -109,7 +119,7 @@ def apply_overrides(raw: dict[str, Any], overrides: list[str]) -> dict[str, Any]
             elif not isinstance(node, dict):
                 raise ScenarioError(where, f"expected a table at {part!r}, got a value")
             if last:
-                node[part] = _parse_value(text.strip())
+                node[part] = copy.deepcopy(value)
             else:
                 if isinstance(part, str) and part not in node:
                     node[part] = {}
@@ -123,7 +133,12 @@ def looks_like_path(spec: str) -> bool:
     return "/" in spec or os.sep in spec or spec.endswith(".toml") or spec.startswith((".", "~"))
 
 
-def load(spec: str, overrides: list[str] | None = None, seed: int | None = None) -> Scenario:
+def load(
+    spec: str,
+    overrides: list[str] | None = None,
+    seed: int | None = None,
+    values: dict[str, Any] | None = None,
+) -> Scenario:
     """A preset name, a TOML path or a record directory, with overrides and a seed, validated.
 
     A preset name wins over a file or folder of the same name in the current folder
@@ -161,6 +176,8 @@ def load(spec: str, overrides: list[str] | None = None, seed: int | None = None)
             raise e.with_source("") from None
     try:
         raw = apply_overrides(raw, overrides or [])
+        if values:
+            raw = set_values(raw, values)
         if seed is not None:
             raw["seed"] = seed
     except ScenarioError as e:

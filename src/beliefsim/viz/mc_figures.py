@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from beliefsim.errors import BeliefsimError
 from beliefsim.scenarios.values import Scenario
 from beliefsim.viz._mpl import (
     BAND,
@@ -17,41 +18,62 @@ from beliefsim.viz._mpl import (
     new_figure,
 )
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+
+#: The figures of a Monte Carlo record, by kind (anis only where there are updates).
+MC_KINDS = ("anees", "anis", "rmse")
+
 
 def mc_figures(
     scenario: Scenario, a: dict[str, np.ndarray], verdict: dict[str, Any], fmt: str = "png"
 ) -> dict[str, bytes]:
     """{file name: bytes} of anees, anis and rmse figures."""
+    out: dict[str, bytes] = {}
+    for kind in MC_KINDS:
+        if kind == "anis" and not len(a["anis"]):
+            continue
+        out[f"{kind}.{fmt}"] = figure_bytes(mc_figure(kind, scenario, a, verdict), fmt)
+    return out
+
+
+def mc_figure(
+    kind: str, scenario: Scenario, a: dict[str, np.ndarray], verdict: dict[str, Any]
+) -> Figure:
+    """One figure of a Monte Carlo batch: "anees", "anis" or "rmse" (MC_KINDS)."""
     n = len(scenario.state_names)
     runs = len(a["seeds"])
-    out: dict[str, bytes] = {}
-
-    fig = fixed_figure(9, 4.5)
-    ax = fig.add_subplot()
     t = a["t"]
-    ok = np.isfinite(a["anees"])
-    ax.fill_between(
-        t,
-        a["anees_lo"],
-        a["anees_hi"],
-        color=BAND,
-        alpha=0.25,
-        label=f"95% band of chi2({runs}·{n})/{runs}",
-    )
-    ax.plot(t[ok], a["anees"][ok], color=ESTIMATE, lw=1.0, label="ANEES per step")
-    ax.axhline(n, color="k", lw=0.8, ls="--", label=f"n = {n}")
-    inside = np.mean((a["anees"][ok] >= a["anees_lo"][ok]) & (a["anees"][ok] <= a["anees_hi"][ok]))
-    ax.set(
-        xlabel="time t (s)",
-        ylabel="average NEES over runs",
-        title=f"{scenario.name} {scenario.filter.type}: ANEES over {runs} runs "
-        f"({100 * inside:.1f}% of steps inside the band) — {verdict.get('verdict', '')}",
-    )
-    legend_outside(ax)
-    ax.grid(alpha=0.3)
-    out[f"anees.{fmt}"] = figure_bytes(fig, fmt)
-
-    if len(a["anis"]):
+    if kind == "anees":
+        fig = fixed_figure(9, 4.5)
+        ax = fig.add_subplot()
+        ok = np.isfinite(a["anees"])
+        ax.fill_between(
+            t,
+            a["anees_lo"],
+            a["anees_hi"],
+            color=BAND,
+            alpha=0.25,
+            label=f"95% band of chi2({runs}·{n})/{runs}",
+        )
+        ax.plot(t[ok], a["anees"][ok], color=ESTIMATE, lw=1.0, label="ANEES per step")
+        ax.axhline(n, color="k", lw=0.8, ls="--", label=f"n = {n}")
+        inside = np.mean(
+            (a["anees"][ok] >= a["anees_lo"][ok]) & (a["anees"][ok] <= a["anees_hi"][ok])
+        )
+        ax.set(
+            xlabel="time t (s)",
+            ylabel="average NEES over runs",
+            title=f"{scenario.name} {scenario.filter.type}: ANEES over {runs} runs "
+            f"({100 * inside:.1f}% of steps inside the band) — {verdict.get('verdict', '')}",
+        )
+        legend_outside(ax)
+        ax.grid(alpha=0.3)
+        return fig
+    if kind == "anis":
+        if not len(a["anis"]):
+            raise BeliefsimError("plot anis: expected updates in the batch, got none")
         fig = fixed_figure(9, 4.5)
         ax = fig.add_subplot()
         tk = a["update_k"] * scenario.dt
@@ -77,8 +99,9 @@ def mc_figures(
         )
         legend_outside(ax)
         ax.grid(alpha=0.3)
-        out[f"anis.{fmt}"] = figure_bytes(fig, fmt)
-
+        return fig
+    if kind != "rmse":
+        raise BeliefsimError(f"plot: expected one of {', '.join(MC_KINDS)}, got {kind!r}")
     fig = new_figure(9, 4.5)
     ax = fig.add_subplot()
     ax.plot(t, a["rmse_position"], color=ESTIMATE, lw=1.0, label="position (m)")
@@ -95,5 +118,4 @@ def mc_figures(
         legend_outside(ax, "below", 2, ax2)
     else:
         legend_outside(ax)
-    out[f"rmse.{fmt}"] = figure_bytes(fig, fmt)
-    return out
+    return fig

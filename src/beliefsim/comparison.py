@@ -84,19 +84,11 @@ def scenario_for(spec: str, overrides: Sequence[str], seed: int | None, name: st
     return load(spec, [*keep, f"filter.type={name}"], seed=seed)
 
 
-def compare(
-    spec: str,
-    names: Sequence[str],
-    overrides: Sequence[str] = (),
-    seed: int | None = None,
-    out: str | Path | None = None,
-) -> Path:
-    from beliefsim.viz.plots import FIGURES, label_of, render_all, write_figures
-
-    scenarios = [scenario_for(spec, overrides, seed, name) for name in names]
-    scenario = scenarios[0]
-    root = Path(out or f"out/compare-{scenario.name}")
-    check_comparison(root, names, RUN, [f"{name}.png" for name in FIGURES])
+def table_rows(
+    scenarios: Sequence[Scenario],
+) -> tuple[list[tuple[str, RunRecord, float]], list[dict[str, Any]]]:
+    """Each scenario's filter over one truth (run_filters), and the comparison's table:
+    one row per filter (RMSE, mean NEES and NIS, skipped updates, microseconds per step)."""
     results = run_filters(scenarios)
     rows: list[dict[str, Any]] = []
     for name, record, per_step in results:
@@ -113,6 +105,23 @@ def compare(
                 "record": name,
             }
         )
+    return results, rows
+
+
+def compare(
+    spec: str,
+    names: Sequence[str],
+    overrides: Sequence[str] = (),
+    seed: int | None = None,
+    out: str | Path | None = None,
+) -> Path:
+    from beliefsim.viz.plots import FIGURES, label_of, render_all, write_figures
+
+    scenarios = [scenario_for(spec, overrides, seed, name) for name in names]
+    scenario = scenarios[0]
+    root = Path(out or f"out/compare-{scenario.name}")
+    check_comparison(root, names, RUN, [f"{name}.png" for name in FIGURES])
+    results, rows = table_rows(scenarios)
     table = {"scenario": scenario.name, "seed": scenario.seed, "filters": rows}
     lines = [
         f"# {scenario.name}, seed {scenario.seed}: {', '.join(names)} on one truth",

@@ -1,0 +1,408 @@
+"""The Python API: everything the command line does, from a script or a notebook.
+
+    import beliefsim as bs
+
+    sc = bs.load_scenario("q2b", {"filter.process_noise_scale": 4.0})
+    rec = bs.run(sc, seed=7)              # a RunRecord: rec.summary, rec["est_x"], rec.plot()
+    rec.save("out/q2b")                   # the bytes `beliefsim run q2b --seed 7` writes
+    mc = bs.monte_carlo(sc, runs=1000)    # mc.summary["verdict"], mc.plot("anees")
+    cmp = bs.compare(sc, ["ekf", "ukf"])  # cmp.records["ukf"], cmp.table
+
+The names here are the stable ones (``beliefsim.__all__``); everything else is the
+implementation and may move. The command line is a layer over these functions.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from beliefsim.errors import BeliefsimError
+from beliefsim.record import model as _model
+from beliefsim.record.mc import MonteCarloResult
+from beliefsim.scenarios.values import Scenario
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = [
+    "Animation",
+    "Comparison",
+    "MonteCarlo",
+    "RunRecord",
+    "Scenario",
+    "compare",
+    "load_record",
+    "load_scenario",
+    "monte_carlo",
+    "run",
+]
+
+#: The one-run figures, as ``beliefsim plot`` writes them (``RunRecord.plot(kind)``).
+RUN_FIGURES = ("trajectory", "prior", "covariance", "errors", "uncertainty", "consistency")
+#: The Monte Carlo figures (``MonteCarlo.plot(kind)``).
+MC_FIGURES = ("anees", "anis", "rmse")
+
+
+def load_scenario(
+    preset_or_path: str | Path,
+    overrides: Mapping[str, Any] | None = None,
+    seed: int | None = None,
+) -> Scenario:
+    """A preset (``"q2b"``), a scenario file or a record folder, validated.
+
+    ``overrides`` maps dotted keys to values, as ``--set`` does on the command line:
+    ``{"filter.process_noise_scale": 4.0, "sensors[0].every": 4}``. A bad value raises
+    ``beliefsim.errors.ScenarioError`` naming the field.
+
+    >>> load_scenario("q2b", {"steps": 100}).steps
+    100
+    """
+    from beliefsim.scenarios import load
+
+    return load(str(preset_or_path), seed=seed, values=dict(overrides or {}))
+
+
+def _scenario(scenario: Scenario | str | Path) -> Scenario:
+    return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+
+
+def with_filter(scenario: Scenario, name: str) -> Scenario:
+    """``scenario`` with filter ``name`` (its noise model kept, the other filter's
+    options dropped; the smoother kept where the filter has one)."""
+    from beliefsim.filters import registry
+    from beliefsim.scenarios import from_dict
+
+    if name == scenario.filter.type:
+        return scenario
+    doc = scenario.to_dict()
+    old = doc["filter"]
+    keep = ("process_noise_scale", "measurement_noise_scale", "process_noise_cov",
+            "measurement_noise_cov")  # fmt: skip
+    doc["filter"] = {"type": name, **{k: old[k] for k in keep if k in old}}
+    if old.get("smooth") and name in ("kf", "ekf", "ukf"):
+        doc["filter"]["smooth"] = True
+    if name not in registry.names():
+        raise BeliefsimError(f"filter: expected one of {', '.join(registry.names())}, got {name!r}")
+    root = scenario.data.root if scenario.data is not None else None
+    return from_dict(doc, scenario.source, root)
+
+
+class RunRecord(_model.RunRecord):
+    """One run: its arrays, and what the commands make of them.
+
+    ``rec.summary`` is summary.json's document; ``rec["est_x"]`` (any steps.csv column)
+    an array with one entry per row; ``rec.columns`` all of them; ``rec.to_dataframe()``
+    the table as pandas; ``rec.save(dir)`` the run record; ``rec.plot(kind)`` a figure;
+    ``rec.animate()`` the animation inline.
+    """
+
+    @classmethod
+    def of(cls, record: _model.RunRecord) -> RunRecord:
+        """The API's view of a record the library made."""
+        if isinstance(record, cls):
+            return record
+        return cls(**{f.name: getattr(record, f.name) for f in fields(record)})
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        """summary.json's document (RMSE, mean NEES and NIS, covariance change, ...)."""
+        from beliefsim.record.summary import summarize
+
+        return summarize(self)
+
+    @property
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every steps.csv column as an array (NaN where the file has an empty cell)."""
+        from beliefsim.record.schema import columns as names
+        from beliefsim.record.schema import cov_pairs
+
+        sc = self.scenario
+        out: dict[str, np.ndarray] = {
+            "k": self.k,
+            "t": self.t,
+            "event": np.array([_model.EVENTS[e] for e in self.event.tolist()]),
+        }
+        if sc.labelled:
+            out["sensor"], out["landmark"] = self.sensor, self.landmark
+        for i, u in enumerate(sc.input_names):
+            out[u] = self.u[:, i]
+        s = self.state_names
+        for i, x in enumerate(s):
+            out[f"true_{x}"] = self.truth[:, i]
+        for i, x in enumerate(s):
+            out[f"est_{x}"] = self.mean[:, i]
+        for a, b in cov_pairs(len(s)):
+            out[f"P_{s[a]}_{s[b]}"] = self.cov[:, a, b]
+        for i, m in enumerate(self.measurement_names):
+            out[f"z_{m}"] = self.z[:, i]
+        for i, m in enumerate(self.measurement_names):
+            out[f"nu_{m}"] = self.nu[:, i]
+        out["nis"], out["nees"] = self.nis, self.nees
+        assert list(out) == names(s, self.measurement_names, sc.labelled, sc.input_names)
+        return out
+
+    def __getitem__(self, column: str) -> np.ndarray:
+        cols = self.columns
+        if column not in cols:
+            raise KeyError(f"{column!r}: expected a steps.csv column ({', '.join(cols)})")
+        return cols[column]
+
+    def to_dataframe(self) -> Any:
+        """The steps as a pandas DataFrame, one row per event (needs pandas)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise BeliefsimError("to_dataframe: needs pandas: pip install pandas") from None
+        return pd.DataFrame(self.columns)
+
+    def save(self, out: str | Path) -> Path:
+        """Write the run record to ``out``: the same bytes as ``beliefsim run --out``."""
+        from beliefsim.record.writer import write_run
+
+        return write_run(self, out)
+
+    def plot(
+        self, kind: str = "trajectory", *others: RunRecord, labels: Sequence[str] = ()
+    ) -> Figure:
+        """A figure of ``beliefsim plot``: one of RUN_FIGURES, this record (and ``others``
+        over the same truth) drawn together."""
+        from beliefsim.viz import plots
+
+        if kind not in plots.FIGURES:
+            raise BeliefsimError(f"plot: expected one of {', '.join(plots.FIGURES)}, got {kind!r}")
+        recs = [self, *others]
+        names = list(labels) or [plots.label_of(r) for r in recs]
+        labelled = list(zip(names, recs, strict=True))
+        plots.same_truth(labelled)
+        return plots.FIGURES[kind](labelled)
+
+    def animate(
+        self, fps: float = 10.0, speed: float | None = None, size: tuple[int, int] = (800, 600)
+    ) -> Animation:
+        """The animation as a GIF a notebook shows inline (needs pygame: the viz extra)."""
+        return _animation([(self.scenario.filter.type, self)], fps, speed, size)
+
+    def _repr_html_(self) -> str:
+        s = self.summary
+        rows = [
+            ("scenario", s["scenario"]), ("filter", s["filter"]), ("seed", s["seed"]),
+            ("steps", s["steps"]), ("updates applied", f"{s['updates_applied']}/{s['updates']}"),
+            ("RMSE position (m)", s["rmse_position_m"]),
+            ("RMSE heading (rad)", s["rmse_heading_rad"]),
+            ("mean NEES", s["mean_nees"]), ("mean NIS", s["mean_nis"]),
+        ]  # fmt: skip
+        return _table(rows) + _figure_html(self.plot("trajectory"))
+
+
+class Animation:
+    """A GIF of the animation: ``_repr_html_`` shows it inline; ``data`` its bytes."""
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+
+    def save(self, path: str | Path) -> Path:
+        """Write the GIF to ``path`` (never over a file beliefsim did not write)."""
+        from beliefsim.record.outputs import write_file
+
+        return write_file(Path(path), self.data)
+
+    def _repr_html_(self) -> str:
+        b64 = base64.b64encode(self.data).decode("ascii")
+        return f'<img src="data:image/gif;base64,{b64}" alt="beliefsim animation"/>'
+
+
+def _animation(
+    records: list[tuple[str, _model.RunRecord]], fps: float, speed: float | None,
+    size: tuple[int, int],
+) -> Animation:  # fmt: skip
+    from beliefsim.viz.export import export
+    from beliefsim.viz.scene import Scene
+
+    scene = Scene(records, size=size)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = export(scene, Path(tmp) / "animation.gif", fps=fps, speed=speed, quiet=True)
+        return Animation(path.read_bytes())
+
+
+def _figure_html(fig: Figure) -> str:
+    from beliefsim.viz._mpl import figure_bytes
+
+    b64 = base64.b64encode(figure_bytes(fig, "png")).decode("ascii")
+    return f'<img src="data:image/png;base64,{b64}" style="max-width:640px"/>'
+
+
+def _cell(v: Any) -> str:
+    if isinstance(v, float):
+        return "—" if not math.isfinite(v) else f"{v:.4g}"
+    return "—" if v is None else html.escape(str(v))
+
+
+def _table(rows: Iterable[tuple[str, Any]]) -> str:
+    body = "".join(f"<tr><th style='text-align:left'>{html.escape(k)}</th><td>{_cell(v)}</td></tr>"
+                   for k, v in rows)  # fmt: skip
+    return f"<table>{body}</table>"
+
+
+def run(
+    scenario: Scenario | str | Path, seed: int | None = None, filter: str | None = None
+) -> RunRecord:
+    """Simulate the scenario (or read its data) and run its filter: ``beliefsim run``.
+
+    ``seed`` and ``filter`` (a filter name: kf, ekf, ukf, pf) replace the scenario's.
+
+    >>> run("q1", seed=7).summary["steps"]
+    160
+    """
+    from beliefsim.sim.runner import run as run_scenario
+
+    sc = _scenario(scenario)
+    if filter is not None:
+        sc = with_filter(sc, filter)
+    if seed is not None:
+        sc = sc.with_seed(seed)
+    return RunRecord.of(run_scenario(sc))
+
+
+def load_record(path: str | Path) -> RunRecord | MonteCarlo:
+    """A run record or a Monte Carlo record read back from its folder."""
+    from beliefsim.record.outputs import MONTE_CARLO, kind_of
+
+    root = Path(path)
+    if root.is_dir() and kind_of(root) is MONTE_CARLO:
+        from beliefsim.record.mc import load_mc
+
+        summary, arrays = load_mc(root)
+        sc = load_scenario(root / "scenario.toml")
+        return MonteCarlo(MonteCarloResult(
+            scenario=sc, seed=int(summary["seed"]), runs=int(summary["runs"]), arrays=arrays,
+            verdict=summary["verdict"], engine=str(summary.get("engine", "numpy")),
+        ))  # fmt: skip
+    from beliefsim.record.reader import load_run
+
+    return RunRecord.of(load_run(root))
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarlo:
+    """The statistics of a batch of runs: ``summary`` (summary.json, the verdict
+    included), ``arrays`` (results.npz), ``plot(kind)``, ``save(dir)``."""
+
+    result: MonteCarloResult
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        return self.result.summary()
+
+    @property
+    def arrays(self) -> dict[str, np.ndarray]:
+        return self.result.arrays
+
+    @property
+    def verdict(self) -> dict[str, Any]:
+        return self.result.verdict
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.result.scenario
+
+    def plot(self, kind: str = "anees") -> Figure:
+        """One of MC_FIGURES: ANEES with its band, ANIS, RMSE over time."""
+        from beliefsim.viz.mc_figures import mc_figure
+
+        r = self.result
+        return mc_figure(kind, r.scenario, r.arrays, r.verdict)
+
+    def save(self, out: str | Path) -> Path:
+        """Write the Monte Carlo record: the same bytes as ``beliefsim mc --out``."""
+        from beliefsim.record.mc import write_mc
+        from beliefsim.viz.mc_figures import mc_figures
+
+        r = self.result
+        return write_mc(r, out, mc_figures(r.scenario, r.arrays, r.verdict))
+
+    def _repr_html_(self) -> str:
+        s = self.summary
+        v = s["verdict"]
+        rows = [
+            ("scenario", s["scenario"]), ("filter", s["filter"]), ("runs", s["runs"]),
+            ("seed", s["seed"]), ("engine", s["engine"]), ("verdict", v.get("verdict")),
+            ("time-averaged NEES", v.get("value")), ("95% interval", v.get("ci95")),
+            ("mean ANIS", s["mean_anis"]), ("RMSE position (m)", s["rmse_position_m"]),
+        ]  # fmt: skip
+        return _table(rows) + _figure_html(self.plot("anees"))
+
+
+def monte_carlo(
+    scenario: Scenario | str | Path,
+    runs: int,
+    seed: int | None = None,
+    filter: str | None = None,
+    *,
+    engine: str = "auto",
+    chunk: int | None = None,
+    workers: int = 1,
+    dask: str | None = None,
+    keep_runs: bool = False,
+    progress: bool = False,
+) -> MonteCarlo:
+    """``runs`` seeded runs of the scenario and their consistency statistics: ``beliefsim
+    mc`` (``seed``: the batch's, default the scenario's; run i has seed
+    ``beliefsim.engine.driver.run_seeds(seed, runs)[i]``)."""
+    from beliefsim.engine.driver import DEFAULT_CHUNK
+    from beliefsim.engine.driver import monte_carlo as batch
+    from beliefsim.progress import Progress
+
+    sc = _scenario(scenario)
+    if filter is not None:
+        sc = with_filter(sc, filter)
+    if seed is not None:
+        sc = sc.with_seed(seed)
+    with Progress(runs, "runs", label=f"mc {sc.name} {sc.filter.type}", quiet=not progress) as bar:
+        result = batch(sc, runs, sc.seed, chunk=DEFAULT_CHUNK if chunk is None else chunk,
+                       workers=workers, dask=dask, keep_runs=keep_runs, on_chunk=bar.advance,
+                       engine=engine)  # fmt: skip
+    return MonteCarlo(result)
+
+
+@dataclass(frozen=True, eq=False)
+class Comparison:
+    """Filters over one truth: ``records`` by filter name, and ``table`` (one dict per
+    filter: RMSE, mean NEES and NIS, microseconds per step)."""
+
+    records: dict[str, RunRecord]
+    table: list[dict[str, Any]]
+
+    def plot(self, kind: str = "trajectory") -> Figure:
+        recs = list(self.records.values())
+        return recs[0].plot(kind, *recs[1:], labels=list(self.records))
+
+    def _repr_html_(self) -> str:
+        keys = ["filter", "rmse_position_m", "rmse_heading_rad", "mean_nees", "mean_nis",
+                "us_per_step"]  # fmt: skip
+        head = "".join(f"<th>{k}</th>" for k in keys)
+        body = "".join("<tr>" + "".join(f"<td>{_cell(r[k])}</td>" for k in keys) + "</tr>"
+                       for r in self.table)  # fmt: skip
+        return f"<table><tr>{head}</tr>{body}</table>" + _figure_html(self.plot())
+
+
+def compare(
+    scenario: Scenario | str | Path, filters: Sequence[str], seed: int | None = None
+) -> Comparison:
+    """Each filter over the same truth (``beliefsim compare``), returned, not printed."""
+    from beliefsim.comparison import table_rows
+
+    sc = _scenario(scenario)
+    if seed is not None:
+        sc = sc.with_seed(seed)
+    scenarios = [with_filter(sc, f) for f in filters]
+    results, rows = table_rows(scenarios)
+    return Comparison({n: RunRecord.of(r) for n, r, _ in results}, rows)
