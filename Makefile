@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 OUT    ?= out
 
-.PHONY: demo test lint typecheck layers unit bench clean xvfb
+.PHONY: demo test lint typecheck layers unit bench clean xvfb docs
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -77,6 +77,13 @@ xvfb:
 	  else echo "warning: Xvfb not found and not root: the window test will be skipped"; fi; }
 
 test: lint typecheck layers xvfb unit
+
+# The API reference (pdoc) of the public names, into build/docs; a warning fails it.
+# tests/test_docs.py builds it too (so make test checks it) and checks the docstrings'
+# references and examples.
+docs: $(VENV)/.installed-dev
+	$(BIN)/python -W error -m pdoc -o build/docs beliefsim.api beliefsim.errors
+	@echo "API reference: build/docs/index.html"
 
 bench: $(VENV)/.installed-bench
 	$(BIN)/python bench/bench_filter_step.py

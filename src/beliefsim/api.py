@@ -260,7 +260,7 @@ def run(
     ``seed`` and ``filter`` (a filter name: kf, ekf, ukf, pf) replace the scenario's.
 
     >>> run("q1", seed=7).summary["steps"]
-    160
+    800
     """
     from beliefsim.sim.runner import run as run_scenario
 

@@ -1,0 +1,77 @@
+"""The API reference builds (pdoc, warnings as errors), every ``beliefsim.`` name the
+public docstrings mention exists, and their examples run (doctest)."""
+
+from __future__ import annotations
+
+import doctest
+import importlib
+import inspect
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import beliefsim
+from beliefsim import api
+
+PUBLIC = [api, beliefsim, importlib.import_module("beliefsim.errors")]
+
+
+def _docstrings() -> list[tuple[str, str]]:
+    out = []
+    for mod in PUBLIC:
+        out.append((mod.__name__, mod.__doc__ or ""))
+        for name in getattr(mod, "__all__", []):
+            obj = getattr(mod, name)
+            out.append((f"{mod.__name__}.{name}", inspect.getdoc(obj) or ""))
+            for attr, member in inspect.getmembers(obj):
+                if (
+                    not attr.startswith("_")
+                    and inspect.getdoc(member)
+                    and (inspect.isfunction(member) or isinstance(member, property))
+                ):
+                    out.append((f"{mod.__name__}.{name}.{attr}", inspect.getdoc(member) or ""))
+    return out
+
+
+def _resolves(dotted: str) -> bool:
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        try:
+            for p in parts[cut:]:
+                obj = getattr(obj, p)
+        except AttributeError:
+            return False
+        return True
+    return False
+
+
+def test_every_beliefsim_name_in_a_public_docstring_exists() -> None:
+    bad = []
+    for where, doc in _docstrings():
+        for ref in re.findall(r"\bbeliefsim(?:\.[A-Za-z_][A-Za-z0-9_]*)+", doc):
+            if not _resolves(ref.rstrip(".")):
+                bad.append(f"{where}: {ref}")
+    assert not bad, "broken references:\n" + "\n".join(bad)
+
+
+def test_the_public_docstrings_examples_run() -> None:
+    for mod in (api,):
+        result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
+        assert result.failed == 0 and result.attempted > 0
+
+
+def test_make_docs_builds_the_reference_without_a_warning(tmp_path: Path) -> None:
+    r = subprocess.run(
+        [sys.executable, "-W", "error", "-m", "pdoc", "-o", str(tmp_path), "beliefsim.api",
+         "beliefsim.errors"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    page = (tmp_path / "beliefsim" / "api.html").read_text()
+    for name in api.__all__:
+        assert f'id="{name}"' in page, name
