@@ -183,7 +183,7 @@ class RunRecord(_model.RunRecord):
         names = list(labels) or [plots.label_of(r) for r in recs]
         labelled = list(zip(names, recs, strict=True))
         plots.same_truth(labelled)
-        return plots.FIGURES[kind](labelled)
+        return _shown_inline(plots.FIGURES[kind](labelled))
 
     def animate(
         self, fps: float = 10.0, speed: float | None = None, size: tuple[int, int] = (800, 600)
@@ -231,6 +231,25 @@ def _animation(
     with tempfile.TemporaryDirectory() as tmp:
         path = export(scene, Path(tmp) / "animation.gif", fps=fps, speed=speed, quiet=True)
         return Animation(path.read_bytes())
+
+
+def _shown_inline(fig: Figure) -> Figure:
+    """``fig``, with IPython (when it is running) told to show figures as PNG: ours are
+    made without pyplot, which is what would otherwise register that."""
+    import sys
+
+    if "IPython" in sys.modules:
+        from IPython import get_ipython
+
+        ip = get_ipython()
+        if ip is not None:
+            from matplotlib.figure import Figure as _Figure
+
+            from beliefsim.viz._mpl import figure_bytes
+
+            png = ip.display_formatter.formatters["image/png"]
+            png.for_type(_Figure, lambda f: figure_bytes(f, "png"))
+    return fig
 
 
 def _figure_html(fig: Figure) -> str:
@@ -319,7 +338,7 @@ class MonteCarlo:
         from beliefsim.viz.mc_figures import mc_figure
 
         r = self.result
-        return mc_figure(kind, r.scenario, r.arrays, r.verdict)
+        return _shown_inline(mc_figure(kind, r.scenario, r.arrays, r.verdict))
 
     def save(self, out: str | Path) -> Path:
         """Write the Monte Carlo record: the same bytes as ``beliefsim mc --out``."""
