@@ -52,8 +52,8 @@ demo: $(VENV)/.installed-demo
 	 else echo "no display: skipping the window (open $(OUT)/q2b/q2b.gif instead)"; fi
 
 lint: $(VENV)/.installed-dev
-	$(BIN)/ruff check src tests bench
-	$(BIN)/ruff format --check src tests bench
+	$(BIN)/ruff check src tests bench examples
+	$(BIN)/ruff format --check src tests bench examples
 
 typecheck: $(VENV)/.installed-dev
 	$(BIN)/mypy

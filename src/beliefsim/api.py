@@ -39,6 +39,7 @@ __all__ = [
     "MonteCarlo",
     "RunRecord",
     "Scenario",
+    "build_scenario",
     "compare",
     "load_record",
     "load_scenario",
@@ -71,6 +72,81 @@ def load_scenario(
     return load(str(preset_or_path), seed=seed, values=dict(overrides or {}))
 
 
+def _label(obj: Any) -> str:
+    return f"{type(obj).__module__}.{type(obj).__qualname__}"
+
+
+def build_scenario(
+    motion: Any,
+    sensors: Sequence[tuple[Any, int]],
+    *,
+    initial_state: Sequence[float],
+    initial_cov: Sequence[Sequence[float]],
+    steps: int,
+    dt: float,
+    control: Sequence[float] = (),
+    segments: Sequence[Mapping[str, float]] = (),
+    filter: str = "ekf",
+    seed: int = 0,
+    name: str = "custom",
+    description: str = "",
+) -> Scenario:
+    """A scenario over your own models, written in Python (``beliefsim.models.python``
+    says what a model class provides): ``sensors`` are (model, every) pairs.
+
+    The truth and the filter use the models as given (the filter's noise scales and
+    covariances can be changed as for any scenario). Each model's Jacobians are checked
+    against finite differences of its f or h at the initial state and at four states
+    drawn around it: a mismatch is a ``beliefsim.errors.ModelError`` naming the model,
+    the method, the entry and the size.
+    """
+    from dataclasses import replace
+
+    from beliefsim.models.python import check_motion, check_sensor
+    from beliefsim.scenarios import from_dict
+
+    inputs = tuple(getattr(motion, "input_names", ()))
+    names = tuple(motion.state_names)
+
+    def angular(obj: Any, n: int) -> list[bool]:
+        return [bool(a) for a in getattr(obj, "angular", (False,) * n)]
+
+    doc: dict[str, Any] = {
+        "name": name, "description": description, "seed": seed, "steps": steps, "dt": dt,
+        "motion": {"type": "python", "model": _label(motion), "names": list(names),
+                   "inputs": list(inputs), "angular": angular(motion, len(names)),
+                   "noise_cov": np.asarray(motion.noise_cov, dtype=float).tolist()},
+        "initial": {"state": [float(v) for v in initial_state],
+                    "cov": np.asarray(initial_cov, dtype=float).tolist()},
+        "sensors": [{"type": "python", "every": every, "model": _label(m),
+                     "names": list(m.names), "angular": angular(m, len(m.names)),
+                     "noise_cov": np.asarray(m.noise_cov, dtype=float).tolist()}
+                    for m, every in sensors],
+        "filter": {"type": filter},
+    }  # fmt: skip
+    if inputs:
+        doc["control"] = dict(zip(inputs, [float(c) for c in control], strict=True))
+        if segments:
+            doc["control"]["segments"] = [dict(g) for g in segments]
+    sc = from_dict(doc, "python")
+    sc = replace(
+        sc,
+        motion=replace(sc.motion, model=motion),
+        sensors=tuple(
+            replace(spec, model=m) for spec, (m, _) in zip(sc.sensors, sensors, strict=True)
+        ),
+    )
+    rng = np.random.default_rng(0)
+    m0, P0 = sc.initial_mean(), sc.initial_covariance()
+    L = np.linalg.cholesky(P0 + 1e-2 * np.eye(len(m0)))
+    states = [m0] + [m0 + L @ rng.standard_normal(len(m0)) for _ in range(4)]
+    u0 = sc.controls()[0] if steps else np.zeros(len(inputs))
+    check_motion(sc.truth_motion(), states, u0)  # type: ignore[arg-type]
+    for model in sc.filter_sensors():
+        check_sensor(model, states)  # type: ignore[arg-type]
+    return sc
+
+
 def _scenario(scenario: Scenario | str | Path) -> Scenario:
     return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
 
@@ -93,7 +169,22 @@ def with_filter(scenario: Scenario, name: str) -> Scenario:
     if name not in registry.names():
         raise BeliefsimError(f"filter: expected one of {', '.join(registry.names())}, got {name!r}")
     root = scenario.data.root if scenario.data is not None else None
-    return from_dict(doc, scenario.source, root)
+    return _with_models(from_dict(doc, scenario.source, root), scenario)
+
+
+def _with_models(new: Scenario, old: Scenario) -> Scenario:
+    """``new`` holding ``old``'s models written in Python (a document cannot carry them)."""
+    from dataclasses import replace
+
+    if old.motion.model is None and all(s.model is None for s in old.sensors):
+        return new
+    return replace(
+        new,
+        motion=replace(new.motion, model=old.motion.model),
+        sensors=tuple(
+            replace(s, model=o.model) for s, o in zip(new.sensors, old.sensors, strict=True)
+        ),
+    )
 
 
 class RunRecord(_model.RunRecord):

@@ -78,6 +78,8 @@ def measurement_points(record: RunRecord) -> list[MeasurementPoint]:
             pos = np.linalg.lstsq(C, z, rcond=None)[0][:2]
             out.append(MeasurementPoint(e, j, pos, None, pos))
             continue
+        if not spec.is_landmark:
+            continue  # a model written in Python: no point it implies that we know of
         M = np.array(spec.landmarks[int(record.landmark[e])])
         th = float(prior[2])
         to_m = M - prior[:2]

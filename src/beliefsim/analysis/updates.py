@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.analysis.geometry import measurement_points
+from beliefsim.errors import ModelError
 from beliefsim.gaussian import ellipse_area, kalman_gain
 from beliefsim.metrics import ellipse_scale
 from beliefsim.record.model import RunRecord
@@ -71,11 +72,15 @@ def update_effects(record: RunRecord, confidence: float = 0.95) -> list[UpdateEf
         model = models[j][max(lm, 0)]
         prior_mean, Pm = record.mean[e - 1], record.cov[e - 1]
         Pp = record.cov[e]
-        H = model.H(prior_mean)
-        S = H @ Pm @ H.T + model.noise_cov
-        K, _ = kalman_gain(Pm, H, S)  # the filters' own gain (a Cholesky solve)
+        try:
+            H = model.H(prior_mean)
+        except ModelError:  # a model written in Python, read back without its code
+            K = np.full((len(prior_mean), len(model.names)), math.nan)
+        else:
+            S = H @ Pm @ H.T + model.noise_cov
+            K, _ = kalman_gain(Pm, H, S)  # the filters' own gain (a Cholesky solve)
         moved = float(np.hypot(*(record.mean[e, :2] - prior_mean[:2])))
-        target = implied[e] - prior_mean[:2]
+        target = implied[e] - prior_mean[:2] if e in implied else np.zeros(2)
         dist = float(np.hypot(*target))
         toward = (
             float(np.dot(record.mean[e, :2] - prior_mean[:2], target) / dist**2)

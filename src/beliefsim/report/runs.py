@@ -109,6 +109,8 @@ def state_check_runs(rec: RunRecord) -> int:
     sc = rec.scenario
     if sc.data is not None:
         return 0  # recorded data: no batch of runs to draw (the report says so)
+    if sc.motion.type == "python" and sc.motion.model is None:
+        return 0  # a model written in Python, read back without its code
     steered = not np.array_equal(rec.u[rec.event == PREDICT], sc.controls())
     runs = STATE_CHECK_RUNS.get(sc.filter.type, 100)
     # a layout the batched engines do not run goes run by run (as the PF does)
@@ -162,6 +164,12 @@ def _state_verdict(rec: RunRecord, path: Path, runs: int, quiet: bool) -> tuple[
         t.rows.append(
             ["time-averaged NEES", None, len(sc.state_names), None, None, 0, "not judged"]
         )
+        if sc.motion.type == "python" and sc.motion.model is None:
+            return t, (
+                "The state is not judged here: the record's models were written in Python, "
+                "and a record keeps their names, not their code (run "
+                "beliefsim.monte_carlo on the scenario you built)."
+            )
         if sc.data is not None:
             return t, (
                 "The state is not judged: this record filters recorded data, one log with one "

@@ -279,6 +279,27 @@ def _parse_motion(raw: Any) -> MotionSpec:
     if not isinstance(raw, Mapping):
         raise fail("motion", "a table", raw)
     kind = choice(raw.get("type"), "motion.type", MOTION_TYPES)
+    if kind == "python":  # a record of a model written in Python: its names, not its code
+        t = table(raw, "motion", ("type", "model", "names", "inputs", "angular", "noise_cov"))
+        names = _names(
+            t, "motion.names", len(t["names"]) if isinstance(t["names"], list) else 0, ()
+        )
+        py_inputs = _names(
+            t, "motion.inputs", len(t["inputs"]) if isinstance(t["inputs"], list) else 0, ()
+        )
+        ang = t["angular"]
+        if (
+            not isinstance(ang, list)
+            or len(ang) != len(names)
+            or not all(isinstance(a, bool) for a in ang)
+        ):
+            raise fail("motion.angular", f"{len(names)} booleans", ang)
+        cov_raw = t["noise_cov"]
+        nw = len(cov_raw) if isinstance(cov_raw, list | tuple) else 0
+        return MotionSpec(
+            type=kind, noise_cov=covariance(cov_raw, "motion.noise_cov", nw), names=names,
+            input_names=py_inputs, angular=tuple(ang), label=string(t["model"], "motion.model"),
+        )  # fmt: skip
     if kind == "odometry":
         t = table(
             raw, "motion", ("type",),
@@ -361,6 +382,19 @@ def _parse_sensor(raw: Any, path: str, motion: MotionSpec) -> SensorSpec:
         raise fail(path, "a table", raw)
     kind = choice(raw.get("type"), f"{path}.type", SENSOR_TYPES)
     n = motion.n
+    if kind == "python":
+        t = table(raw, path, ("type", "every", "model", "names", "angular", "noise_cov"), ("gate",))
+        m = len(t["names"]) if isinstance(t["names"], list) else 0
+        names = _names(t, f"{path}.names", m, ())
+        ang = t["angular"]
+        if not isinstance(ang, list) or len(ang) != m or not all(isinstance(a, bool) for a in ang):
+            raise fail(f"{path}.angular", f"{m} booleans", ang)
+        return SensorSpec(
+            type=kind, every=positive_int(t["every"], f"{path}.every"),
+            noise_cov=covariance(t["noise_cov"], f"{path}.noise_cov", m), names=names,
+            angular=tuple(ang), label=string(t["model"], f"{path}.model"),
+            gate=_gate(t["gate"], f"{path}.gate") if "gate" in t else None,
+        )  # fmt: skip
     if kind == "linear":
         t = table(raw, path, ("type", "every", "C", "noise_cov"), ("names", "gate"))
         C = matrix(t["C"], f"{path}.C", (None, n))
@@ -492,6 +526,8 @@ def _parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...])
                     f"sensors[{i}] of type {s.type!r}, got {kind!r}",
                 )
     nw = motion.n if motion.type == "linear" else 2
+    if motion.type == "python":
+        nw = len(motion.noise_cov)
     q_cov = (
         covariance(t["process_noise_cov"], "filter.process_noise_cov", nw)
         if "process_noise_cov" in t

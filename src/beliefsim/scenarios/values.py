@@ -24,13 +24,19 @@ from beliefsim.models import (
 )
 from beliefsim.models.base import MeasurementModel, MotionModel
 from beliefsim.models.odometry import Augmented, Odometry
+from beliefsim.models.python import PyMotion, PySensor
 from beliefsim.scenarios.checks import Matrix, Vector, seed_value
 
-MOTION_TYPES = ("linear", "diff_drive", "odometry")
+MOTION_TYPES = ("linear", "diff_drive", "odometry", "python")
 #: Each motion type's inputs: the keys of ``[control]``, the columns of a controls CSV
 #: and (prefixed u_ where they are not already) of the record.
-INPUTS = {"linear": ("u_r", "u_l"), "diff_drive": ("u_r", "u_l"), "odometry": ("distance", "turn")}
-SENSOR_TYPES = ("linear", "range_bearing", "range", "bearing")
+INPUTS = {
+    "linear": ("u_r", "u_l"),
+    "diff_drive": ("u_r", "u_l"),
+    "odometry": ("distance", "turn"),
+    "python": (),
+}
+SENSOR_TYPES = ("linear", "range_bearing", "range", "bearing", "python")
 #: The landmark sensors and the measurement components each reports per landmark.
 LANDMARK_PARTS: dict[str, tuple[str, ...]] = {
     "range_bearing": ("range", "bearing"),
@@ -61,24 +67,31 @@ class MotionSpec:
     names: tuple[str, ...] = ()
     input_names: tuple[str, ...] | None = None
     per_step: bool = False
+    #: python: the user's model object (None when read back from a record), its angles
+    #: and its name (module.class, as the record's scenario.toml names it)
+    model: Any = field(default=None, compare=False)
+    angular: tuple[bool, ...] = ()
+    label: str = ""
 
     @property
     def inputs(self) -> tuple[str, ...]:
-        if self.type == "linear" and self.input_names is not None:
+        if self.type in ("linear", "python") and self.input_names is not None:
             return self.input_names
         return INPUTS[self.type]
 
     @property
     def heading(self) -> bool:
         """The state is a pose [x, y, theta]."""
+        if self.type == "python":
+            return self.names[:3] == ("x", "y", "theta")
         return self.type in ("diff_drive", "odometry")
 
     @property
     def state_names(self) -> tuple[str, ...]:
-        if self.heading:
-            return ("x", "y", "theta")
         if self.names:
             return self.names
+        if self.heading:
+            return ("x", "y", "theta")
         return ("x", "y") if len(self.A) == 2 else tuple(f"s{i}" for i in range(len(self.A)))
 
     @property
@@ -110,6 +123,10 @@ class SensorSpec:
     bias_walk: float = 0.0
     #: reject a measurement whose NIS exceeds the chi-square quantile of this probability
     gate: float | None = None
+    #: python: the user's model object (None when read back), its angles and its name
+    model: Any = field(default=None, compare=False)
+    angular: tuple[bool, ...] = ()
+    label: str = ""
 
     @property
     def measurement_names(self) -> tuple[str, ...]:
@@ -334,6 +351,13 @@ class Scenario:
             ):
                 motion["inputs"] = list(m.input_names or ())
             motion = {"type": m.type, "A": m.A} | {k: v for k, v in motion.items() if k != "type"}
+        elif m.type == "python":
+            motion |= {
+                "model": m.label,
+                "names": list(m.names),
+                "inputs": list(m.inputs),
+                "angular": list(m.angular),
+            }
         elif m.type == "odometry":
             motion |= {
                 "distance_noise": m.distance_noise,
@@ -349,6 +373,8 @@ class Scenario:
             d: dict[str, Any] = {"type": s.type, "every": s.every}
             if s.type == "linear":
                 d |= {"C": s.C, "names": list(s.names)}
+            elif s.type == "python":
+                d |= {"model": s.label, "names": list(s.names), "angular": list(s.angular)}
             elif s.listed:
                 d["landmarks"] = [list(p) for p in s.landmarks]
             else:
@@ -368,7 +394,7 @@ class Scenario:
         control: dict[str, Any] = dict(zip(m.inputs, self.control, strict=True))
         if self.segments:
             control["segments"] = [
-                {"t": t0, **dict(zip(self.input_names, v, strict=True))} for t0, v in self.segments
+                {"t": t0, **dict(zip(m.inputs, v, strict=True))} for t0, v in self.segments
             ]
         f = self.filter
         head: dict[str, Any] = {
@@ -403,6 +429,8 @@ class Scenario:
 
 
 def _motion_model(m: MotionSpec, dt: float, noise_cov: np.ndarray) -> MotionModel:
+    if m.type == "python":
+        return PyMotion(m.model, dt, noise_cov, m.names, m.angular, m.label)
     if m.type == "odometry":
         return Odometry(
             dt, noise_cov, m.distance_noise, m.turn_noise, m.turn_per_metre,
@@ -422,6 +450,8 @@ def _sensor_models(
 ) -> tuple[MeasurementModel, ...]:
     if s.type == "linear":
         return (LinearSensor(np.array(s.C), noise_cov, names=s.names),)
+    if s.type == "python":
+        return (PySensor(s.model, noise_cov, s.names, s.angular, s.label),)
     if s.type == "range":
         return tuple(
             RangeOnly(np.array(p), noise_cov, bias=s.bias, bias_state=bias_state)

@@ -262,8 +262,8 @@ class Scene(Panels):
 
     def _measurements(self, surf: pygame.Surface, e: int) -> None:
         pygame = require_pygame()
-        shown = self.updates[self.updates <= e]
-        for n, u in enumerate(shown[::-1].tolist()):
+        shown = [u for u in self.updates[self.updates <= e].tolist() if u in self.meas]
+        for n, u in enumerate(shown[::-1]):
             p, origin = self.meas[u]
             a = max(0.18, 1.0 - 0.12 * n)
             col = _mix(MEASURE, BG, a)
@@ -324,7 +324,7 @@ class Scene(Panels):
         if u is None:
             return
         age = state.play_time - float(self.t_disp[u])
-        if u == e and (state.paused or age < CUE_SECONDS):
+        if u == e and u in self.meas and (state.paused or age < CUE_SECONDS):
             p, _ = self.meas[u]
             c = self.view.px(float(p[0]), float(p[1]))
             grow = 0.0 if state.paused else min(1.0, max(0.0, age / CUE_SECONDS))

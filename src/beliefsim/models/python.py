@@ -1,0 +1,223 @@
+"""Your own models, written in Python: the adapters that give every filter and view a
+user's class, and the check of its Jacobians.
+
+A motion model is any object with
+
+    state_names  tuple of names (the record's columns; "x", "y" first for the views)
+    input_names  tuple of names of the inputs u (may be empty)
+    angular      tuple of bools, True for each state that is an angle (default: none)
+    noise_cov    (nw, nw) covariance of the noise input w
+    f(x, u, w)   the next state, for x (..., n), u (p,), w (..., nw) or None (w = 0)
+    F_x(x, u)    df/dx at w = 0, (n, n) for one state x (n,)
+    F_w(x, u)    df/dw at w = 0, (n, nw)
+
+and a measurement model any object with
+
+    names        tuple of the measurement components' names
+    angular      tuple of bools, True for each component that is an angle (default: none)
+    noise_cov    (m, m)
+    h(x)         the noise-free measurement, (..., m) for x (..., n)
+    H(x)         dh/dx, (m, n) for one state x (n,)
+
+``f`` and ``h`` must accept a stack of states (the UKF's sigma points, the PF's
+particles): write them with ``x[..., i]``. Angles are wrapped by the adapters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beliefsim.angles import wrap
+from beliefsim.errors import ModelError
+
+Array = NDArray[np.float64]
+
+#: Finite differences: central, step h (1 + |x|); a Jacobian is refused when it differs
+#: by more than TOLERANCE (1 + |numerical|) in any entry.
+STEP = 1e-6
+TOLERANCE = 1e-4
+
+
+def _wrap_flags(a: Array, flags: tuple[bool, ...]) -> Array:
+    out = np.array(a, dtype=np.float64)
+    for i, ang in enumerate(flags):
+        if ang:
+            out[..., i] = wrap(np.asarray(out[..., i]))
+    return out
+
+
+def _unavailable(name: str) -> ModelError:
+    return ModelError(
+        f"{name}: a model written in Python is not stored in a record's scenario.toml; "
+        "build the scenario again with beliefsim.build_scenario to run it"
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class PyMotion:
+    """A user's motion model as the library's MotionModel (``user`` None: read from a
+    record, which names the model but cannot run it)."""
+
+    user: Any
+    dt: float
+    noise_cov: Array
+    state_names: tuple[str, ...]
+    angular: tuple[bool, ...]
+    label: str = "python motion model"
+
+    @property
+    def n(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def nw(self) -> int:
+        return int(np.shape(self.noise_cov)[0])
+
+    def _model(self) -> Any:
+        if self.user is None:
+            raise _unavailable(self.label)
+        return self.user
+
+    def f(self, x: Array, u: Array, w: Array | None = None) -> Array:
+        out = np.asarray(self._model().f(x, u, w), dtype=np.float64)
+        return _wrap_flags(out, self.angular)
+
+    def F_x(self, x: Array, u: Array) -> Array:
+        return _per_state(lambda xi: self._model().F_x(xi, u), x)
+
+    def F_w(self, x: Array, u: Array) -> Array:
+        return _per_state(lambda xi: self._model().F_w(xi, u), x)
+
+    def Q(self, x: Array, u: Array) -> Array:
+        W = self.F_w(x, u)
+        Q: Array = W @ self.noise_cov @ W.swapaxes(-1, -2)
+        return Q
+
+    def residual(self, a: Array, b: Array) -> Array:
+        return _wrap_flags(a - b, self.angular)
+
+    def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
+        F = self.F_x(mean, u)
+        P = F @ cov @ F.T + self.Q(mean, u)
+        return self.f(mean, u), 0.5 * (P + P.T)
+
+    def f_entries(self, x: Any, u: Any, w: Any) -> Any:
+        raise ModelError(f"{self.label}: not run by the batched engines")
+
+    def moments_entries(self, mean: Any, P: Any, u: Any) -> Any:
+        raise ModelError(f"{self.label}: not run by the batched engines")
+
+
+@dataclass(frozen=True, eq=False)
+class PySensor:
+    """A user's measurement model as the library's MeasurementModel."""
+
+    user: Any
+    noise_cov: Array
+    names: tuple[str, ...]
+    angular: tuple[bool, ...]
+    label: str = "python measurement model"
+
+    @property
+    def m(self) -> int:
+        return len(self.names)
+
+    def _model(self) -> Any:
+        if self.user is None:
+            raise _unavailable(self.label)
+        return self.user
+
+    def h(self, x: Array) -> Array:
+        return _wrap_flags(np.asarray(self._model().h(x), dtype=np.float64), self.angular)
+
+    def H(self, x: Array) -> Array:
+        return _per_state(lambda xi: self._model().H(xi), x)
+
+    def measure(self, x: Array, noise: Array) -> Array:
+        return _wrap_flags(self.h(x) + noise, self.angular)
+
+    def residual(self, z: Array, z_hat: Array) -> Array:
+        return _wrap_flags(z - z_hat, self.angular)
+
+    def singularity(self, x: Array) -> str | None:
+        check = getattr(self._model(), "singularity", None)
+        return None if check is None else check(x)
+
+    def h_entries(self, x: Any) -> Any:
+        raise ModelError(f"{self.label}: not run by the batched engines")
+
+    def H_entries(self, x: Any) -> Any:
+        raise ModelError(f"{self.label}: not run by the batched engines")
+
+    def singular_entries(self, x: Any) -> Any:
+        raise ModelError(f"{self.label}: not run by the batched engines")
+
+
+def _per_state(fn: Any, x: Array) -> Array:
+    """A Jacobian the user wrote for one state, applied to one state or a stack."""
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim == 1:
+        return np.asarray(fn(x), dtype=np.float64)
+    flat = x.reshape(-1, x.shape[-1])
+    out = np.array([np.asarray(fn(xi), dtype=np.float64) for xi in flat])
+    return out.reshape(*x.shape[:-1], *out.shape[1:])
+
+
+def _numerical(fn: Any, at: Array, residual: Any) -> Array:
+    cols = []
+    for i in range(len(at)):
+        h = STEP * (1.0 + abs(float(at[i])))
+        d = np.zeros(len(at))
+        d[i] = h
+        cols.append(residual(np.asarray(fn(at + d)), np.asarray(fn(at - d))) / (2 * h))
+    return np.stack(cols, axis=-1)
+
+
+def _compare(label: str, method: str, J: Any, num: Array, where: str) -> None:
+    J = np.asarray(J, dtype=np.float64)
+    if J.shape != num.shape:
+        raise ModelError(f"{label}.{method}: expected shape {num.shape}, got {J.shape} ({where})")
+    err = np.abs(J - num) / (1.0 + np.abs(num))
+    if not np.all(np.isfinite(J)) or err.max() > TOLERANCE:
+        i, j = np.unravel_index(
+            int(np.nanargmax(np.where(np.isfinite(err), err, np.inf))), err.shape
+        )
+        size = float(np.abs(J - num)[i, j])
+        raise ModelError(
+            f"{label}.{method}: differs from finite differences by {size:.3g} "
+            f"at entry [{i}, {j}] (yours {float(J[i, j]):.6g}, numerical {float(num[i, j]):.6g}; "
+            f"{where})"
+        )
+
+
+def check_motion(model: PyMotion, states: list[Array], u: Array) -> None:
+    """ModelError naming the model, the method and the mismatch when F_x or F_w is not
+    the derivative of f at these states (and input u)."""
+    user = model._model()
+    nw = model.nw
+    for x in states:
+        where = f"x = {np.round(x, 4).tolist()}, u = {np.round(u, 4).tolist()}"
+
+        def of_x(xx: Array) -> Array:
+            return model.f(xx, u)
+
+        def of_w(ww: Array, x: Array = x) -> Array:
+            return model.f(x, u, ww)
+
+        _compare(model.label, "F_x", user.F_x(x, u), _numerical(of_x, x, model.residual), where)
+        w0 = np.zeros(nw)
+        _compare(model.label, "F_w", user.F_w(x, u), _numerical(of_w, w0, model.residual), where)
+
+
+def check_sensor(model: PySensor, states: list[Array]) -> None:
+    """ModelError when H is not the derivative of h at these states."""
+    user = model._model()
+    for x in states:
+        if model.singularity(x) is not None:
+            continue
+        where = f"x = {np.round(x, 4).tolist()}"
+        _compare(model.label, "H", user.H(x), _numerical(model.h, x, model.residual), where)
