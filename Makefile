@@ -20,7 +20,7 @@ $(VENV)/.installed-dev: pyproject.toml | $(BIN)/python
 	touch $@ $(VENV)/.installed
 
 $(VENV)/.installed-bench: pyproject.toml $(VENV)/.installed
-	$(BIN)/python -m pip install --quiet -e '.[bench,fast,viz]'
+	$(BIN)/python -m pip install --quiet -e '.[bench,fast,viz,distributed]'
 	touch $@
 
 $(VENV)/.installed-demo: pyproject.toml | $(BIN)/python
@@ -90,6 +90,7 @@ bench: $(VENV)/.installed-bench
 	$(BIN)/python bench/bench_engine.py
 	SDL_VIDEODRIVER=dummy $(BIN)/python bench/bench_render.py
 	$(BIN)/python bench/readme_figures.py
+	$(BIN)/python bench/bench_sweep.py
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .mypy_cache .ruff_cache

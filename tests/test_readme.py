@@ -156,3 +156,29 @@ def test_plaza2_table_and_what_each_step_bought(tmp_path: Path) -> None:
     says(f"(it settles near {bias:.1f} m: the ranges read long)")
     says(f"a 1.5 m range noise for their spread, {steps[2]:.3f} m; the gate at 0.999, "
          f"{steps[3]:.3f} m")  # fmt: skip
+
+
+def test_tune_a_filter_sweep_of_q2b(tmp_path: Path) -> None:
+    """README "Tune a filter": the 1-key sweep's table and cost, the 2-key claim."""
+    import beliefsim as bs
+
+    one = bs.sweep("q2b", ["filter.process_noise_scale=1,1.1,1.2,1.3,1.5"], runs=1000, seed=0,
+                   out=tmp_path / "one")  # fmt: skip
+    rows = one.rows
+    for r in rows:
+        says(f"| {r['filter.process_noise_scale']} | {r['anees']:.3f} ({r['anees_lo']:.3f}-"
+             f"{r['anees_hi']:.3f}) | {r['verdict']} | {r['rmse_position_m']:.4f} |")  # fmt: skip
+    first = next(r for r in rows if r["verdict"] == "consistent")
+    cost = 100 * (first["rmse_position_m"] / rows[0]["rmse_position_m"] - 1)
+    says(f"The smallest consistent scale costs {cost:.1f}% (scale "
+         f"{first['filter.process_noise_scale']}: {first['rmse_position_m']:.4f} m against "
+         f"{rows[0]['rmse_position_m']:.4f} m)")  # fmt: skip
+    two = bs.sweep("q2b", ["filter.process_noise_scale=1,1.5,2",
+                           "filter.measurement_noise_scale=0.5,1,2"], runs=500, seed=0,
+                   out=tmp_path / "two")  # fmt: skip
+    by_r = {}
+    for r in two.rows:
+        by_r.setdefault(r["filter.measurement_noise_scale"], set()).add(r["verdict"])
+    assert by_r[0.5] == {"overconfident"} and by_r[2] == {"pessimistic"}
+    says("shrinking R makes the EKF overconfident whatever Q, growing it makes the filter "
+         "pessimistic")  # fmt: skip

@@ -35,6 +35,7 @@ if TYPE_CHECKING:
         load_scenario,
         monte_carlo,
         run,
+        sweep,
     )
 
 __all__ = [
@@ -50,6 +51,7 @@ __all__ = [
     "load_scenario",
     "monte_carlo",
     "run",
+    "sweep",
 ]
 
 

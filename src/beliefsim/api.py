@@ -45,6 +45,7 @@ __all__ = [
     "load_scenario",
     "monte_carlo",
     "run",
+    "sweep",
 ]
 
 #: The one-run figures, as ``beliefsim plot`` writes them (``RunRecord.plot(kind)``).
@@ -516,3 +517,83 @@ def compare(
     scenarios = [with_filter(sc, f) for f in filters]
     results, rows = table_rows(scenarios)
     return Comparison({n: RunRecord.of(r) for n, r, _ in results}, rows)
+
+
+@dataclass(frozen=True, eq=False)
+class Sweep:
+    """A grid of Monte Carlo batches: ``summary`` (summary.json: the grid, a row per
+    cell), ``rows``, ``cell(i)`` (cell i's Monte Carlo record, read back)."""
+
+    out: Path
+    summary: dict[str, Any]
+
+    @property
+    def rows(self) -> list[dict[str, Any]]:
+        return list(self.summary["rows"])
+
+    def cell(self, i: int) -> MonteCarlo:
+        from beliefsim.sweeps import CELLS
+
+        name = f"{i:03d}-{self.summary['rows'][i]['filter']}"
+        got = load_record(self.out / CELLS / name)
+        assert isinstance(got, MonteCarlo)
+        return got
+
+    def _repr_html_(self) -> str:
+        keys = [g["key"] for g in self.summary["grid"]]
+        cols = [*keys, "filter", "anees", "anees_lo", "anees_hi", "verdict", "rmse_position_m"]
+        head = "".join(f"<th>{html.escape(k)}</th>" for k in cols)
+        body = "".join("<tr>" + "".join(f"<td>{_cell(r[k])}</td>" for k in cols) + "</tr>"
+                       for r in self.rows)  # fmt: skip
+        figure = self.out / "anees.png"
+        img = ""
+        if figure.is_file():
+            b64 = base64.b64encode(figure.read_bytes()).decode("ascii")
+            img = f'<img src="data:image/png;base64,{b64}" style="max-width:720px"/>'
+        return f"<table><tr>{head}</tr>{body}</table>" + img
+
+
+def sweep(
+    scenario: str | Path,
+    grid: Mapping[str, Sequence[Any]] | Sequence[str],
+    *,
+    runs: int,
+    out: str | Path,
+    filters: Sequence[str] | None = None,
+    seed: int | None = None,
+    overrides: Sequence[str] = (),
+    workers: int = 1,
+    dask: str | None = None,
+    resume: bool = False,
+    engine: str = "auto",
+    progress: bool = False,
+) -> Sweep:
+    """``beliefsim sweep``: a Monte Carlo batch per cell of the grid (``{key: values}``
+    or ``["KEY=V1,V2", ...]``), each equal to ``beliefsim mc`` with those values; written
+    to ``out`` (sweep.csv, summary.json, figures, cells/)."""
+    from beliefsim import sweeps as sw
+    from beliefsim.progress import Progress
+
+    if isinstance(grid, Mapping):
+        pairs = [(str(k), list(v)) for k, v in grid.items()]
+        if not pairs or any(not v for _, v in pairs):
+            raise BeliefsimError("grid: expected each key with at least one value")
+    else:
+        pairs = sw.parse_grid(list(grid))
+    base = load_scenario(scenario, seed=seed) if not overrides else None
+    from beliefsim.scenarios import load
+
+    base = base or load(str(scenario), list(overrides), seed=seed)
+    names = list(filters) if filters else [base.filter.type]
+    total = len(sw.cells_of(pairs, names))
+    with Progress(total * runs, "runs", label=f"sweep 0/{total} cells", quiet=not progress) as bar:
+
+        def on_cell(done: int, n: int) -> None:
+            bar.label = f"sweep {done}/{total} cells"
+            bar.advance(n)
+
+        summary = sw.run_sweep(
+            str(scenario), pairs, names, runs, base.seed, out, base=list(overrides),
+            workers=workers, dask=dask, resume=resume, engine=engine, on_cell=on_cell,
+        )  # fmt: skip
+    return Sweep(Path(out), summary)

@@ -20,6 +20,7 @@ from beliefsim.cli.commands import (
     _cmd_presets,
     _cmd_report,
     _cmd_run,
+    _cmd_sweep,
     _cmd_validate,
 )
 from beliefsim.cli.parser import _build_parser, _command_in
@@ -36,6 +37,7 @@ COMMANDS = {
     "drive": _cmd_drive,
     "compare": _cmd_compare,
     "import": _cmd_import,
+    "sweep": _cmd_sweep,
 }
 
 

@@ -105,6 +105,31 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from beliefsim import api
+    from beliefsim.scenarios import load
+
+    base = load(args.scenario, _overrides(args), seed=args.seed)
+    filters = _filters_arg(args.filters) if args.filters else [base.filter.type]
+    out = args.out or f"out/sweep-{base.name}"
+    result = api.sweep(
+        args.scenario, list(args.grid), filters=filters, runs=args.runs,
+        seed=base.seed, out=out, overrides=list(_overrides(args)), workers=args.workers,
+        dask=args.dask, resume=args.resume, engine=args.engine, progress=not args.quiet,
+    )  # fmt: skip
+    s = result.summary
+    print(f"{base.name}: {s['cells']} cells x {s['runs']} runs (seed {s['seed']}) -> {out}")
+    for r in s["rows"]:
+        vals = ", ".join(f"{g['key']}={r[g['key']]!r}" for g in s["grid"])
+        if r["verdict"] == "failed":
+            print(f"  {vals}, {r['filter']}: failed: {r['error']}")
+        else:
+            print(f"  {vals}, {r['filter']}: ANEES {r['anees']:.3f} "
+                  f"({r['anees_lo']:.3f}-{r['anees_hi']:.3f}) {r['verdict']}, "
+                  f"RMSE {r['rmse_position_m']:.4g} m")  # fmt: skip
+    return 1 if s["failed"] else 0
+
+
 def _cmd_import(args: argparse.Namespace) -> int:
     import json
 

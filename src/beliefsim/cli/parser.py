@@ -98,6 +98,7 @@ COMMAND_NAMES = (
     "drive",
     "compare",
     "import",
+    "sweep",
 )
 
 
@@ -284,6 +285,39 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
     dr.add_argument("--size", default="1000x760", help="window size WxH")
     dr.add_argument("--keys", default="", help=argparse.SUPPRESS)
     dr.add_argument("--max-steps", type=int, default=None, help=argparse.SUPPRESS)
+
+    sw = sub.add_parser(
+        "sweep",
+        help="a grid of settings, a Monte Carlo batch per cell: which Q and R are consistent",
+        description="Each cell of the product of the --grid options (times the filters) is a "
+        "Monte Carlo batch with the same seed, equal to `beliefsim mc` with those --set values; "
+        "DIR gets sweep.csv, summary.json, a heatmap (two keys) or lines (one key) of ANEES, and "
+        "each cell's Monte Carlo record in DIR/cells/.",
+        epilog="examples:\n  beliefsim sweep q2b --grid filter.process_noise_scale=0.5,1,2,4 "
+        "--runs 1000 --out out/sweep-q2b\n"
+        "  beliefsim sweep q1 --grid filter.process_noise_scale=0.1,1,10 "
+        "--grid filter.measurement_noise_scale=0.1,1 --filters kf --runs 256 --workers 2 "
+        "--out out/sweep-q1\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _scenario_options(sw)
+    sw.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="a key --set takes and its values (TOML); repeat for a product",
+    )
+    sw.add_argument("--filters", help="comma-separated filter names (default: the scenario's)")
+    sw.add_argument("--runs", type=int, required=True, help="runs per cell")
+    sw.add_argument("--seed", type=int, help="every cell's batch seed (default: the scenario's)")
+    sw.add_argument("--out", help="output directory (default: out/sweep-<scenario name>)")
+    sw.add_argument("--workers", type=int, default=1, help="cells in parallel processes")
+    sw.add_argument("--dask", metavar="ADDRESS", help="run the cells on a Dask scheduler")
+    sw.add_argument("--resume", action="store_true", help="keep the cells already written")
+    sw.add_argument("--engine", default="auto", help="auto, numba or numpy (as mc)")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    _set_option(sw)
 
     im = sub.add_parser(
         "import",

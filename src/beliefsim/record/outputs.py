@@ -239,7 +239,14 @@ IMPORT = OutputKind(
     lambda s: s.get("kind") == "import" and str(s.get("written_by", "")).startswith(MARK),
     frozenset({"import.json", "scenario.toml", *DATA_FILES.values()}),
 )
-KINDS = (RUN, MONTE_CARLO, COMPARISON, IMPORT)
+SWEEP = OutputKind(
+    "a sweep",
+    "summary.json",
+    lambda s: s.get("kind") == "sweep" and str(s.get("written_by", "")).startswith(MARK),
+    frozenset({"summary.json", "sweep.csv", "anees.png", "rmse.png"}),
+    note_kept=False,  # its cells/ folder holds the cells' Monte Carlo records
+)
+KINDS = (RUN, MONTE_CARLO, COMPARISON, IMPORT, SWEEP)
 
 
 def kind_of(path: Path) -> OutputKind | None:
