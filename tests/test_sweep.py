@@ -124,3 +124,13 @@ def test_bad_input_is_one_line_exit_2(tmp_path: Path, cli, args: list[str], mess
     assert r.code == 2, r.err
     assert len(r.err.strip().splitlines()) == 1 and message in r.err, r.err
     assert not (tmp_path / "o").exists()
+
+
+def test_the_report_renders_a_sweep(reference: Path, tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    r = cli("report", str(reference), "--out", str(tmp_path / "r.html"))
+    assert r.code == 0, r.err
+    md = (tmp_path / "r.md").read_text()
+    assert "beliefsim sweep report: q1, 6 cells of 256 runs" in md
+    assert "kf: 1 of 6 cells consistent" in md
+    assert (tmp_path / "r_figures" / "anees.png").is_file()
+    assert "data:image/png;base64" in (tmp_path / "r.html").read_text()

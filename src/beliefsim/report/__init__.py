@@ -17,6 +17,7 @@ from beliefsim.record.outputs import check_file, write_into
 from beliefsim.report.document import Section, to_html, to_markdown
 from beliefsim.report.mc import build_mc
 from beliefsim.report.runs import build_runs
+from beliefsim.report.sweep import build_sweep, is_sweep
 
 
 def _is_mc(path: Path) -> bool:
@@ -31,6 +32,10 @@ def build(paths: Sequence[str | Path], quiet: bool = True) -> tuple[str, list[Se
     for p in ps:
         if not p.is_dir():
             raise RecordError(f"{p}: expected a run record directory, got no such directory")
+    if any(is_sweep(p) for p in ps):
+        if len(ps) != 1:
+            raise RecordError(f"{ps[0]}: a sweep is reported alone")
+        return build_sweep(ps[0])
     if any(_is_mc(p) for p in ps):
         if len(ps) != 1:
             raise RecordError(f"{ps[0]}: a Monte Carlo record is reported alone")
@@ -40,6 +45,8 @@ def build(paths: Sequence[str | Path], quiet: bool = True) -> tuple[str, list[Se
 
 def figure_names(paths: Sequence[str | Path]) -> list[str]:
     """The files the report of ``paths`` puts in its figure folder (checked before work)."""
+    if len(paths) == 1 and is_sweep(Path(paths[0])):
+        return ["anees.png", "rmse.png"]
     if len(paths) == 1 and _is_mc(Path(paths[0])):
         return [f"{n}.png" for n in ("anees", "anis", "rmse")]
     from beliefsim.viz.plots import FIGURES
