@@ -218,18 +218,9 @@ def _as_completed(futures: Any) -> Any:
 
 
 def _on_dask(address: str, todo: list[Cell], jobs: list[Any], take: Any) -> None:
-    import importlib
+    from beliefsim.engine.driver import dask_client
 
-    try:
-        dd: Any = importlib.import_module("dask.distributed")
-    except ImportError:
-        raise MonteCarloError(
-            "--dask: needs dask.distributed: pip install 'beliefsim[distributed]'"
-        ) from None
-    try:
-        client = dd.Client(address, timeout="5s")
-    except (OSError, TimeoutError) as e:
-        raise MonteCarloError(f"--dask {address}: cannot reach the scheduler: {e}") from None
+    dd, client = dask_client(address)
     try:
         futures = {
             client.submit(_run_cell, j, pure=False): c for c, j in zip(todo, jobs, strict=True)

@@ -273,11 +273,9 @@ def _require_finite_runs(scenario: Scenario, arrays: dict[str, Array]) -> None:
         )
 
 
-def _run_dask(
-    address: str,
-    jobs: list[tuple[Scenario, NDArray[np.uint64], int, bool, str]],
-    take: Callable[[ChunkStats], None],
-) -> None:
+def dask_client(address: str) -> tuple[Any, Any]:
+    """(dask.distributed, a Client of the scheduler at ``address``); MonteCarloError,
+    one line, when dask is not installed or the scheduler cannot be reached."""
     import importlib
 
     try:
@@ -287,9 +285,17 @@ def _run_dask(
             "--dask: needs dask.distributed: pip install 'beliefsim[distributed]'"
         ) from None
     try:
-        client = dd.Client(address, timeout="5s")
+        return dd, dd.Client(address, timeout="5s")
     except (OSError, TimeoutError) as e:
         raise MonteCarloError(f"--dask {address}: cannot reach the scheduler: {e}") from None
+
+
+def _run_dask(
+    address: str,
+    jobs: list[tuple[Scenario, NDArray[np.uint64], int, bool, str]],
+    take: Callable[[ChunkStats], None],
+) -> None:
+    dd, client = dask_client(address)
     try:
         futures = [client.submit(_chunk_job, j, pure=False) for j in jobs]
         for f in dd.as_completed(futures):

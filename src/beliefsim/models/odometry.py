@@ -30,8 +30,22 @@ from beliefsim.models.base import MotionModel
 Array = NDArray[np.float64]
 
 
+class NotBatched:
+    """The batch forms of a motion model the batched engines do not run (Scenario.simple
+    keeps them off that path), and the generic EKF prior from f, F_x and Q."""
+
+    def f_entries(self, x: Any, u: Any, w: Any) -> Any:
+        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
+
+    def moments_entries(self, mean: Any, P: Any, u: Any) -> Any:
+        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
+
+    def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
+        return generic_moments(self, mean, cov, u)
+
+
 @dataclass(frozen=True, eq=False)
-class Odometry:
+class Odometry(NotBatched):
     """State [x, y, theta]; input [distance, turn] of the interval; noise as above."""
 
     dt: float
@@ -115,16 +129,6 @@ class Odometry:
         out[..., 2] = wrap(np.asarray(out[..., 2]))
         return out
 
-    def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
-        return generic_moments(self, mean, cov, u)
-
-    # the batched engines run diff-drive and linear models only (Scenario.simple)
-    def f_entries(self, x: Any, u: Any, w: Any) -> Any:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
-
-    def moments_entries(self, mean: Any, P: Any, u: Any) -> Any:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
-
 
 def generic_moments(model: Any, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
     """The EKF prior from the model's f, F_x and Q: (f(mu, u, 0), F P F^T + Q)."""
@@ -135,7 +139,7 @@ def generic_moments(model: Any, mean: Array, cov: Array, u: Array) -> tuple[Arra
 
 
 @dataclass(frozen=True, eq=False)
-class Augmented:
+class Augmented(NotBatched):
     """``base``'s state followed by ``extra`` states, each a random walk of variance
     ``walk[i]`` per second; the noise input is base's w then one per extra state."""
 
@@ -212,13 +216,3 @@ class Augmented:
         nb = self.base.n
         head = self.base.residual(a[..., :nb].copy(), b[..., :nb].copy())
         return np.concatenate([head, a[..., nb:] - b[..., nb:]], axis=-1)
-
-    def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
-        return generic_moments(self, mean, cov, u)
-
-    # the batched engines run diff-drive and linear models only (Scenario.simple)
-    def f_entries(self, x: Any, u: Any, w: Any) -> Any:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
-
-    def moments_entries(self, mean: Any, P: Any, u: Any) -> Any:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")

@@ -33,6 +33,8 @@ from numpy.typing import NDArray
 
 from beliefsim.angles import wrap
 from beliefsim.errors import ModelError
+from beliefsim.models.odometry import NotBatched as NotBatchedMotion
+from beliefsim.models.sensors import NotBatched as NotBatchedSensor
 
 Array = NDArray[np.float64]
 
@@ -58,7 +60,7 @@ def _unavailable(name: str) -> ModelError:
 
 
 @dataclass(frozen=True, eq=False)
-class PyMotion:
+class PyMotion(NotBatchedMotion):
     """A user's motion model as the library's MotionModel (``user`` None: read from a
     record, which names the model but cannot run it)."""
 
@@ -100,20 +102,9 @@ class PyMotion:
     def residual(self, a: Array, b: Array) -> Array:
         return _wrap_flags(a - b, self.angular)
 
-    def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
-        F = self.F_x(mean, u)
-        P = F @ cov @ F.T + self.Q(mean, u)
-        return self.f(mean, u), 0.5 * (P + P.T)
-
-    def f_entries(self, x: Any, u: Any, w: Any) -> Any:
-        raise ModelError(f"{self.label}: not run by the batched engines")
-
-    def moments_entries(self, mean: Any, P: Any, u: Any) -> Any:
-        raise ModelError(f"{self.label}: not run by the batched engines")
-
 
 @dataclass(frozen=True, eq=False)
-class PySensor:
+class PySensor(NotBatchedSensor):
     """A user's measurement model as the library's MeasurementModel."""
 
     user: Any
@@ -146,15 +137,6 @@ class PySensor:
     def singularity(self, x: Array) -> str | None:
         check = getattr(self._model(), "singularity", None)
         return None if check is None else check(x)
-
-    def h_entries(self, x: Any) -> Any:
-        raise ModelError(f"{self.label}: not run by the batched engines")
-
-    def H_entries(self, x: Any) -> Any:
-        raise ModelError(f"{self.label}: not run by the batched engines")
-
-    def singular_entries(self, x: Any) -> Any:
-        raise ModelError(f"{self.label}: not run by the batched engines")
 
 
 def _per_state(fn: Any, x: Array) -> Array:

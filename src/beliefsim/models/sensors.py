@@ -210,8 +210,22 @@ def _one_component(obj: object, landmark: Array, noise_cov: Array) -> None:
     object.__setattr__(obj, "noise_cov", R)
 
 
+class NotBatched:
+    """The batch forms of a sensor the batched engines do not run (Scenario.simple keeps
+    them off that path): each says so."""
+
+    def h_entries(self, x: en.Vec) -> en.Vec:
+        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
+
+    def H_entries(self, x: en.Vec) -> en.Mat:
+        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
+
+    def singular_entries(self, x: en.Vec) -> en.Mask:
+        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
+
+
 @dataclass(frozen=True, eq=False)
-class RangeOnly:
+class RangeOnly(NotBatched):
     """Range (m) to a landmark M: z = sqrt(dx^2 + dy^2) + bias + n, H = [-dx/r, -dy/r, 0...].
 
     ``bias`` is a known offset of every reading (a radio's range that reads long);
@@ -255,19 +269,9 @@ class RangeOnly:
     def singularity(self, x: Array) -> str | None:
         return _near(self.landmark, x, "range gradient undefined")
 
-    # the batched engines run linear and range/bearing sensors only (Scenario.simple)
-    def h_entries(self, x: en.Vec) -> en.Vec:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
-
-    def H_entries(self, x: en.Vec) -> en.Mat:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
-
-    def singular_entries(self, x: en.Vec) -> en.Mask:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
-
 
 @dataclass(frozen=True, eq=False)
-class BearingOnly:
+class BearingOnly(NotBatched):
     """Bearing (rad, relative to the heading x[2]) to a landmark M: z = wrap(atan2(dy, dx)
     - theta) + n, H = [dy/q, -dx/q, -1, 0...]."""
 
@@ -304,13 +308,3 @@ class BearingOnly:
 
     def singularity(self, x: Array) -> str | None:
         return _near(self.landmark, x, "bearing undefined")
-
-    # the batched engines run linear and range/bearing sensors only (Scenario.simple)
-    def h_entries(self, x: en.Vec) -> en.Vec:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
-
-    def H_entries(self, x: en.Vec) -> en.Mat:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
-
-    def singular_entries(self, x: en.Vec) -> en.Mask:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
