@@ -323,3 +323,23 @@ def test_a_long_schedule_from_a_csv_equals_the_same_segments_inline(tmp_path: Pa
     (tmp_path / "schedule.csv").write_text("\n".join(lines) + "\n")
     with pytest.raises(Exception, match=r"schedule.csv: line 3, column 1 \(t\)"):
         load(str(tmp_path / "s.toml"))
+
+
+@pytest.mark.parametrize("filt", ["ekf", "ukf"])
+def test_a_schedule_runs_batched_on_numpy_equal_to_run_by_run(filt: str) -> None:
+    from beliefsim.engine.driver import resolve_engine
+
+    raw = figure_eight()
+    raw["sensors"] = read_preset("q2b")["sensors"]  # one landmark: the batch's layout
+    raw["filter"] = {"type": filt}
+    sc = from_dict(raw)
+    assert resolve_engine("auto", sc, runs=64) == "numpy"
+    batched = monte_carlo(sc, runs=64, seed=3, engine="numpy").arrays
+    from beliefsim.engine.chunks import run_chunk_onerun
+    from beliefsim.engine.driver import run_seeds
+
+    ref = run_chunk_onerun(sc, run_seeds(3, 64))
+    np.testing.assert_allclose(batched["run_mean_nees"], ref.run_mean_nees, rtol=1e-9)
+    np.testing.assert_allclose(batched["run_rmse_position"], ref.run_rmse_position, rtol=1e-9)
+    with pytest.raises(Exception, match="--engine numba"):
+        resolve_engine("numba", sc)

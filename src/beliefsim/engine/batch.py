@@ -72,7 +72,7 @@ def simulate_chunk(scenario: Scenario, draws: Draws, work: Workspace | None = No
     N = draws.e0.shape[1]
     L0 = en.const_mat(noise_factor(np.array(scenario.initial_cov)))
     Lw = en.const_mat(noise_factor(motion.noise_cov))
-    u = (float(scenario.control[0]), float(scenario.control[1]))
+    us = [(float(a), float(b)) for a, b in scenario.controls().tolist()]  # a schedule's inputs
     X = work.get("x", (K + 1, n, N)) if work is not None else np.empty((K + 1, n, N))
     # x_0 = state + L0 e (one-run: state + L0 @ e)
     x: en.Vec = [
@@ -83,7 +83,7 @@ def simulate_chunk(scenario: Scenario, draws: Draws, work: Workspace | None = No
         X[0, i] = x[i]
     for k in range(1, K + 1):
         w = en.matvec(Lw, [draws.w[k - 1, c] for c in range(nw)])
-        x = motion.f_entries(x, u, w)
+        x = motion.f_entries(x, us[k - 1], w)
         for i in range(n):
             X[k, i] = x[i]
     zs: list[Array] = []
@@ -131,7 +131,7 @@ def filter_chunk(
     Rf = [en.const_mat(s.noise_cov) for s in sensors]
     mean: en.Vec = [float(v) for v in scenario.initial_state]
     P: en.Mat = en.const_mat(scenario.initial_cov)
-    u = (float(scenario.control[0]), float(scenario.control[1]))
+    us = [(float(a), float(b)) for a, b in scenario.controls().tolist()]  # a schedule's inputs
     steps_of = truth.steps
     due: dict[int, list[tuple[int, int]]] = {}
     for j, ks in enumerate(steps_of):
@@ -204,7 +204,7 @@ def filter_chunk(
     u_idx = 0
     with np.errstate(divide="ignore", invalid="ignore"):
         for k in range(1, K + 1):
-            mean, P = motion.moments_entries(mean, P, u)
+            mean, P = motion.moments_entries(mean, P, us[k - 1])
             for j, i in due.get(k, ()):
                 z = list(truth.z[j][i])
                 mean, P, nis, ok = _update(mean, P, z, sensors[j], Rf[j], angular)

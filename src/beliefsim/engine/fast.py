@@ -47,6 +47,8 @@ def supports(scenario: Scenario) -> bool:
     """The kernel runs KF/EKF with linear or diff-drive motion and one sensor."""
     return (
         scenario.filter.type in ("kf", "ekf")
+        and scenario.simple()
+        and not scenario.segments  # the kernels hold the inputs
         and len(scenario.sensors) == 1
         and scenario.motion.type in ("linear", "diff_drive")
         and scenario.sensors[0].type in ("linear", "range_bearing")

@@ -167,12 +167,12 @@ def run_chunk_ukf(
         if keep:
             kept["mean"][:, k], kept["cov"][:, k], kept["truth"][:, k] = flt.mean, flt.cov, x
 
-    u = np.asarray(scenario.control, dtype=np.float64)
+    us = scenario.controls()  # (K, 2): a schedule's inputs, or the held ones
     step_end(0)
     col = 0
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         for k in range(1, K + 1):
-            flt.predict(u)
+            flt.predict(us[k - 1])
             for j, i in due.get(k, ()):
                 nis[:, col] = flt.update(truth.z[j][i].T, sensors[j])
                 col += 1

@@ -242,14 +242,13 @@ class Scenario:
         return len(self.sensors) > 1 or any(s.listed for s in self.sensors)
 
     def simple(self) -> bool:
-        """Every sensor one model when it reports, the inputs held, a simulated run of a
-        linear or diff-drive model: what the batched engines run (anything else runs run
-        by run)."""
+        """Every sensor one model when it reports, a simulated run of a linear or
+        diff-drive model (a schedule allowed): what the numpy batch runs (anything else
+        runs run by run; the compiled path also needs the inputs held)."""
         m = self.motion
         plain_linear = len(m.inputs) == 2 and not m.per_step
         return (
-            not self.segments
-            and self.data is None
+            self.data is None
             and (m.type == "diff_drive" or (m.type == "linear" and plain_linear))
             and all(s.simple() for s in self.sensors)
         )
