@@ -151,6 +151,10 @@ def test_plaza2_import_reproduces_the_committed_conversion(tmp_path: Path, cli) 
     assert r.code == 0, r.err
     for name in ("scenario.toml", "controls.csv", "measurements.csv", "truth.csv"):
         assert (tmp_path / "p" / name).read_bytes() == (PLAZA / "data" / name).read_bytes(), name
+    (tmp_path / "bad.mat").write_bytes(b"not a MATLAB file")
+    r = cli("import", "plaza", str(tmp_path / "bad.mat"), "--out", str(tmp_path / "q"))
+    assert r.code == 2 and "cannot read a MATLAB file" in r.err and len(r.err.splitlines()) == 1
+    assert not (tmp_path / "q").exists()
     # the import never writes over a folder that is not its own
     other = tmp_path / "mine"
     other.mkdir()

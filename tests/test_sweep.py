@@ -116,6 +116,7 @@ def test_a_failed_cell_is_reported_and_the_others_written(tmp_path: Path, cli) -
         (["--grid", "sensors[0].every=4,0"], "cell 1 (sensors[0].every=0"),
         (["--grid", "filter.process_noise_scale=1", "--runs", "0"], "--runs: expected a positive"),
         ([], "--grid: expected at least one"),
+        (["--grid", "filter.type=kf,ekf"], "expected the filters in --filters"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(tmp_path: Path, cli, args: list[str], message: str) -> None:  # type: ignore[no-untyped-def]

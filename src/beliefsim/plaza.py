@@ -58,7 +58,7 @@ def read_mat(path: Path) -> dict[str, np.ndarray]:
 
     try:
         mat = scipy.io.loadmat(str(path))
-    except (OSError, ValueError) as e:
+    except Exception as e:  # scipy's MatReadError and friends: not a .mat we can read
         raise ImportError_(f"{path}: cannot read a MATLAB file: {e}") from None
     shapes = {"GT": 4, "DR": 3, "DRp": 4, "TD": 4, "TL": 3}
     out = {}

@@ -71,6 +71,8 @@ def parse_grid(options: Sequence[str]) -> list[tuple[str, list[Any]]]:
             raise BeliefsimError(f"--grid {key}: expected at least one value, got none")
         if key in [k for k, _ in grid]:
             raise BeliefsimError(f"--grid {key}: expected each key once, got it twice")
+        if key == "filter.type":
+            raise BeliefsimError("--grid filter.type: expected the filters in --filters instead")
         grid.append((key, [_parse_value(p) for p in parts]))
     if not grid:
         raise BeliefsimError("--grid: expected at least one KEY=V1,V2,...")
