@@ -121,3 +121,13 @@ def test_run_with_another_filter_keeps_the_noise_model() -> None:
     rec = bs.run(sc, filter="pf")
     assert rec.scenario.filter.type == "pf"
     assert rec.scenario.filter.process_noise_scale == 2.0
+
+
+def test_report_and_presets_from_python(tmp_path: Path) -> None:
+    assert bs.presets() == ("q1", "q2a", "q2b")
+    rec = bs.run("q2b", seed=2)
+    other = bs.run("q2b", seed=2, filter="ukf")
+    written = bs.report([rec, other], tmp_path / "r.html")
+    assert tmp_path / "r.html" in written and (tmp_path / "r.md").is_file()
+    assert "ukf" in (tmp_path / "r.md").read_text()
+    assert (tmp_path / "r_records" / "0" / "steps.csv").is_file()

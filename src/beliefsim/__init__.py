@@ -34,6 +34,8 @@ if TYPE_CHECKING:
         load_record,
         load_scenario,
         monte_carlo,
+        presets,
+        report,
         run,
         sweep,
     )
@@ -50,6 +52,8 @@ __all__ = [
     "load_record",
     "load_scenario",
     "monte_carlo",
+    "presets",
+    "report",
     "run",
     "sweep",
 ]

@@ -44,6 +44,8 @@ __all__ = [
     "load_record",
     "load_scenario",
     "monte_carlo",
+    "presets",
+    "report",
     "run",
     "sweep",
 ]
@@ -597,3 +599,29 @@ def sweep(
             workers=workers, dask=dask, resume=resume, engine=engine, on_cell=on_cell,
         )  # fmt: skip
     return Sweep(Path(out), summary)
+
+
+def presets() -> tuple[str, ...]:
+    """The shipped scenarios' names (``beliefsim presets``)."""
+    from beliefsim.scenarios import preset_names
+
+    return preset_names()
+
+
+def report(
+    records: Sequence[str | Path | RunRecord | MonteCarlo], out: str | Path, progress: bool = False
+) -> list[Path]:
+    """``beliefsim report``: an HTML file (figures embedded) and Markdown beside it, of run
+    records (several over one truth side by side), a Monte Carlo record or a sweep. Records
+    held in memory are saved first beside ``out`` (``<out stem>_records/<i>``), since a
+    report is made from records on disk; returns the files written."""
+    from beliefsim.report import write_report
+
+    out = Path(out)
+    paths: list[Path] = []
+    for i, r in enumerate(records):
+        if isinstance(r, RunRecord | MonteCarlo):
+            paths.append(r.save(out.parent / f"{out.stem}_records" / str(i)))
+        else:
+            paths.append(Path(r))
+    return write_report(paths, out, quiet=not progress)
