@@ -236,10 +236,10 @@ def test_a_schedule_and_a_map_round_trip_through_the_resolved_toml() -> None:
     assert again == sc
 
 
-def test_monte_carlo_over_a_map_runs_run_by_run_and_counts_unseen_slots_as_none() -> None:
+def test_monte_carlo_over_a_map_batches_and_counts_unseen_slots_as_none() -> None:
     sc = from_dict(figure_eight())
     res = monte_carlo(sc, runs=4, seed=1)
-    assert res.engine == "one-run"
+    assert res.engine == "numpy"  # a range/bearing map runs in the EKF batch
     a = res.arrays
     rec = run(sc.with_seed(int(a["seeds"][0])))
     # every slot is a (k, landmark) pair; a landmark out of view in every run has none
@@ -343,3 +343,24 @@ def test_a_schedule_runs_batched_on_numpy_equal_to_run_by_run(filt: str) -> None
     np.testing.assert_allclose(batched["run_rmse_position"], ref.run_rmse_position, rtol=1e-9)
     with pytest.raises(Exception, match="--engine numba"):
         resolve_engine("numba", sc)
+
+
+@pytest.mark.parametrize("max_range", [None, 4.0])
+def test_a_map_runs_batched_on_numpy_equal_to_run_by_run(max_range: float | None) -> None:
+    from beliefsim.engine.chunks import run_chunk_onerun
+    from beliefsim.engine.driver import resolve_engine, run_seeds
+
+    raw = figure_eight()
+    if max_range is None:
+        raw["sensors"][0].pop("max_range")  # type: ignore[index]
+    sc = from_dict(raw)
+    assert resolve_engine("auto", sc, runs=64) == "numpy"
+    got = monte_carlo(sc, runs=64, seed=3, engine="numpy").arrays
+    ref = run_chunk_onerun(sc, run_seeds(3, 64))
+    for key in ("run_mean_nees", "run_mean_nis", "run_rmse_position", "run_rmse_heading"):
+        np.testing.assert_allclose(got[key], getattr(ref, key), rtol=1e-9, err_msg=key)
+    np.testing.assert_array_equal(got["run_skipped"], ref.run_skipped)
+    np.testing.assert_array_equal(got["anis_runs"], ref.nis_count.sum(axis=0))
+    np.testing.assert_allclose(got["anis"][got["anis_runs"] > 0],
+                               (ref.nis_sum.sum(axis=0) / np.maximum(ref.nis_count.sum(axis=0), 1))
+                               [got["anis_runs"] > 0], rtol=1e-9)  # fmt: skip

@@ -57,11 +57,14 @@ def check_batchable(scenario: Scenario) -> None:
 
 @dataclass(frozen=True, eq=False)
 class TruthChunk:
-    """Truth x (K + 1, n, N) and measurements z[j] (M_j, m, N) of a chunk; the schedule."""
+    """Truth x (K + 1, n, N) and measurements z[j] (M_j, m, N) of a chunk; the schedule
+    (a step per row: a landmark sensor has a row per report and landmark, in landmark
+    order), and for a sensor with max_range which runs saw each row (None: all)."""
 
     x: Array
     z: tuple[Array, ...]
     steps: tuple[NDArray[np.int64], ...]
+    seen: tuple[NDArray[np.bool_] | None, ...] = ()
 
 
 def simulate_chunk(scenario: Scenario, draws: Draws, work: Workspace | None = None) -> TruthChunk:
@@ -88,19 +91,28 @@ def simulate_chunk(scenario: Scenario, draws: Draws, work: Workspace | None = No
             X[k, i] = x[i]
     zs: list[Array] = []
     steps = []
-    for spec, model, e in zip(scenario.sensors, scenario.truth_sensors(), draws.z, strict=True):
+    seen: list[NDArray[np.bool_] | None] = []
+    for spec, models, e in zip(scenario.sensors, scenario.truth_models(), draws.z, strict=True):
         ks = schedule(K, spec.every)
-        Lz = en.const_mat(noise_factor(model.noise_cov))
-        shape = (len(ks), model.m, N)
+        L = len(models)
+        Lz = en.const_mat(noise_factor(models[0].noise_cov))
+        shape = (len(ks) * L, models[0].m, N)
         Z = work.get(f"zt{len(zs)}", shape) if work is not None else np.empty(shape)
+        vis = None if spec.max_range is None else np.empty((len(ks) * L, N), dtype=bool)
         for i, k in enumerate(ks.tolist()):
-            noise = en.matvec(Lz, list(e[i]))
-            z = [en.add(h, v) for h, v in zip(model.h_entries(list(X[k])), noise, strict=True)]
-            for c, a in enumerate(model.angular):
-                Z[i, c] = wrap(np.asarray(z[c])) if a else z[c]
+            for li, model in enumerate(models):
+                row = i * L + li
+                noise = en.matvec(Lz, list(e[row]))
+                z = [en.add(h, v) for h, v in zip(model.h_entries(list(X[k])), noise, strict=True)]
+                for c, a in enumerate(model.angular):
+                    Z[row, c] = wrap(np.asarray(z[c])) if a else z[c]
+                if vis is not None:
+                    mx, my = spec.landmarks[li]
+                    vis[row] = np.hypot(mx - X[k, 0], my - X[k, 1]) <= spec.max_range
         zs.append(Z)
-        steps.append(ks)
-    return TruthChunk(x=X, z=tuple(zs), steps=tuple(steps))
+        steps.append(np.repeat(ks, L))
+        seen.append(vis)
+    return TruthChunk(x=X, z=tuple(zs), steps=tuple(steps), seen=tuple(seen))
 
 
 def run_chunk(
@@ -123,12 +135,12 @@ def filter_chunk(
     check_batchable(scenario)
     K = scenario.steps
     motion = scenario.filter_motion()
-    sensors = scenario.filter_sensors()
+    models = scenario.filter_models()
     n = motion.n
     N = truth.x.shape[2]
     heading = "theta" in scenario.state_names
     angular = motion.angular
-    Rf = [en.const_mat(s.noise_cov) for s in sensors]
+    Rf = [en.const_mat(m[0].noise_cov) for m in models]
     mean: en.Vec = [float(v) for v in scenario.initial_state]
     P: en.Mat = en.const_mat(scenario.initial_cov)
     us = [(float(a), float(b)) for a, b in scenario.controls().tolist()]  # a schedule's inputs
@@ -207,7 +219,16 @@ def filter_chunk(
             mean, P = motion.moments_entries(mean, P, us[k - 1])
             for j, i in due.get(k, ()):
                 z = list(truth.z[j][i])
-                mean, P, nis, ok = _update(mean, P, z, sensors[j], Rf[j], angular)
+                L = len(models[j])
+                prior = (mean, P)
+                mean, P, nis, ok = _update(mean, P, z, models[j][i % L], Rf[j], angular)
+                vis = truth.seen[j] if truth.seen else None
+                if vis is not None:  # a landmark out of range: no update in that run
+                    seen_i = vis[i]
+                    mean = [en.select(seen_i, a, b) for a, b in zip(mean, prior[0], strict=True)]
+                    P = [[en.select(seen_i, a, b) for a, b in zip(ra, rb, strict=True)]
+                         for ra, rb in zip(P, prior[1], strict=True)]  # fmt: skip
+                    ok = np.logical_and(ok, seen_i)
                 nis_full = np.array(_full(en.select(ok, nis, math.nan), N))
                 good = ~np.isnan(nis_full)
                 nis_z = np.where(good, nis_full, 0.0)

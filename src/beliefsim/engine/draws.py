@@ -89,7 +89,8 @@ def draw_chunk(
     n, nw = motion.n, motion.nw
     sensors = scenario.truth_sensors()
     S = len(sensors)
-    counts = [len(schedule(K, s.every)) for s in scenario.sensors]
+    # a sensor's draws per report: one measurement's worth per landmark (one-run's order)
+    counts = [len(schedule(K, s.every)) * max(1, len(s.landmarks)) for s in scenario.sensors]
     new = work.get if work is not None else (lambda _name, shape: np.empty(shape))
     if layout == "run":  # run-major (N, T, c): what a per-run compiled loop reads best
         return _draw_run_major(scenario, seeds, new, counts)

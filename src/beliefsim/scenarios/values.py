@@ -253,6 +253,23 @@ class Scenario:
             and all(s.simple() for s in self.sensors)
         )
 
+    def mapped(self) -> bool:
+        """What the numpy EKF/KF batch runs: simple() layouts, and landmark maps of
+        range/bearing sensors (several landmarks, max_range)."""
+        m = self.motion
+        plain_linear = len(m.inputs) == 2 and not m.per_step
+        return (
+            self.data is None
+            and (m.type == "diff_drive" or (m.type == "linear" and plain_linear))
+            and all(
+                s.type in ("linear", "range_bearing")
+                and s.gate is None
+                and s.bias == 0.0
+                and s.bias_prior is None
+                for s in self.sensors
+            )
+        )
+
     def with_controls(self, u: NDArray[np.float64]) -> Scenario:
         """This scenario over len(u) steps with the inputs u (K, 2) as a schedule: the
         first as ``[control]``, a segment at t_(k-1) wherever step k's input changes
