@@ -1,15 +1,28 @@
-"""The tutorials run (nbclient, a fresh kernel each), and they are kept in git without
+"""The tutorials run (nbclient, a fresh kernel each, in a process of its own so that no
+event loop or thread a test left behind reaches it), and they are kept in git without
 their outputs."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import nbformat
 import pytest
-from nbclient import NotebookClient
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+
+RUN = """
+import sys
+import nbformat
+from nbclient import NotebookClient
+src, out = sys.argv[1], sys.argv[2]
+nb = nbformat.read(src, as_version=4)
+NotebookClient(nb, timeout=240, kernel_name="python3",
+               resources={"metadata": {"path": sys.argv[3]}}).execute()
+nbformat.write(nb, out)
+"""
 
 
 def test_there_are_tutorials() -> None:
@@ -25,11 +38,14 @@ def test_the_notebook_is_stored_without_outputs(path: Path) -> None:
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_the_notebook_runs(path: Path) -> None:
-    nb = nbformat.read(path, as_version=4)
-    client = NotebookClient(nb, timeout=600, kernel_name="python3",
-                            resources={"metadata": {"path": str(path.parent)}})  # fmt: skip
-    client.execute()
+def test_the_notebook_runs(path: Path, tmp_path: Path) -> None:
+    out = tmp_path / path.name
+    r = subprocess.run(
+        [sys.executable, "-c", RUN, str(path), str(out), str(path.parent)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-3000:]
+    nb = nbformat.read(out, as_version=4)
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
               if o.output_type == "error"]  # fmt: skip
     assert not errors
