@@ -4,6 +4,11 @@ restructuring (issue 12: "keep every number the same").
 tests/golden/records-330c277.json holds the SHA-256 of every file these commands
 wrote at commit 330c277, before the floors, the file splits and the batched
 UKF. The same commands must write the same bytes now.
+
+numpy picks its sin, cos, arctan2 and BLAS kernels by what the CPU offers (SVML
+on AVX-512), so some files end in other last bits on a CPU without AVX-512: the
+file also holds those files' digests from such a machine, written by code whose
+bytes on AVX-512 were the recorded ones (decision 0015). A file must match one.
 """
 
 from __future__ import annotations
@@ -14,9 +19,12 @@ from pathlib import Path
 
 import pytest
 
-GOLDEN = json.loads(
+_FILE = json.loads(
     (Path(__file__).parent / "golden" / "records-330c277.json").read_text(encoding="utf-8")
-)["sha256"]
+)
+GOLDEN = _FILE["sha256"]
+#: The digests of the files whose bytes differ on a CPU without AVX-512.
+WITHOUT_AVX512 = _FILE["sha256_without_avx512"]
 
 COMMANDS = {
     "q1": ["run", "q1", "--seed", "7"],
@@ -39,4 +47,4 @@ def test_the_same_commands_write_the_same_bytes_as_before(cli, tmp_path: Path, n
     assert files, name
     for rel, digest in files.items():
         got = hashlib.sha256((tmp_path / rel).read_bytes()).hexdigest()
-        assert got == digest, f"{rel} changed"
+        assert got in (digest, WITHOUT_AVX512.get(rel)), f"{rel} changed"

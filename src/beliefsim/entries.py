@@ -187,6 +187,58 @@ def backward(L: Mat, y: Sequence[Entry]) -> Vec:
     return x
 
 
+def kalman_update(
+    mean: Sequence[Entry],
+    P: Mat,
+    nu: Sequence[Entry],
+    H: Mat,
+    R: Mat,
+    usable: Mask,
+    angular: Sequence[bool],
+    wrap: Any,
+) -> tuple[Vec, Mat, Entry, Mask]:
+    """The Kalman update of the SPEC, entry-wise: S = H P H^T + R, its Cholesky factor,
+    the gain K = P H^T S^-1 by forward and backward solves, NIS = |L^-1 nu|^2,
+    mu+ = mu + K nu (``wrap`` applied to the ``angular`` components) and the Joseph
+    form P+ = (I - K H) P (I - K H)^T + K R K^T.
+
+    ``nu`` is the innovation (already wrapped), ``usable`` where the model could be
+    linearised. Returns the posterior (the prior kept where the update is skipped: not
+    usable, or S not positive definite), the NIS and that mask ``ok``. This is the one
+    home of the batched update: the numpy batch runs it on arrays, and the compiled
+    kernels inline its straight-line form, generated from it (``engine._trace``).
+    """
+    n = len(mean)
+    m = len(nu)
+    PHt = matmul(P, transpose(H))  # (n, m)
+    Sm: Mat = [[0.0] * m for _ in range(m)]
+    for a in range(m):
+        for b in range(a, m):
+            Sm[a][b] = Sm[b][a] = add(dot(H[a], [PHt[r][b] for r in range(n)]), R[a][b])
+    L, ok = cholesky(Sm)
+    ok = both(ok, usable)
+    K = [backward(L, forward(L, PHt[r])) for r in range(n)]  # K[r][j]
+    y = forward(L, nu)
+    nis = dot(y, y)
+    new_mean = [add(mean[r], dot(K[r], nu)) for r in range(n)]
+    new_mean = [wrap(v) if a else v for v, a in zip(new_mean, angular, strict=True)]
+    A: Mat = [
+        [sub(1.0 if r == c else 0.0, dot(K[r], [H[j][c] for j in range(m)])) for c in range(n)]
+        for r in range(n)
+    ]
+    P_new = madd(congruence(A, P), congruence(K, R))
+    if isinstance(ok, bool | np.bool_):
+        if not ok:
+            return list(mean), P, nis, ok
+        return new_mean, P_new, nis, ok
+    out_mean = [select(ok, a, b) for a, b in zip(new_mean, mean, strict=True)]
+    out_P: Mat = [[0.0] * n for _ in range(n)]
+    for a in range(n):
+        for b in range(a, n):
+            out_P[a][b] = out_P[b][a] = select(ok, P_new[a][b], P[a][b])
+    return out_mean, out_P, nis, ok
+
+
 def ldl3_form(pick: Any, biggest: Any) -> Any:
     """The n = 3 NEES e^T P^-1 e by P = L D L^T, written once, straight-line.
 

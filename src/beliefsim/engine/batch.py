@@ -269,46 +269,21 @@ def _update(
     R: en.Mat,
     angular: tuple[bool, ...],
 ) -> tuple[en.Vec, en.Mat, en.Entry, en.Mask]:
-    """The EKF update of a batch (SPEC): Joseph form, gain from a Cholesky solve.
-
-    Returns the posterior (the prior kept where the update is skipped: the
-    estimate on the landmark, S not positive definite), the NIS and the mask of
-    runs where the update was applied.
-    """
-    n = len(mean)
+    """The EKF update of a batch (SPEC): the sensor linearised at the prior mean, then
+    ``entries.kalman_update`` (the prior kept where the estimate is on a landmark or S
+    is not positive definite). Returns the posterior, the NIS and the mask of runs
+    where the update was applied."""
     sing = sensor.singular_entries(mean)
     z_hat = sensor.h_entries(mean)
     H = sensor.H_entries(mean)
-    m = len(z_hat)
     nu = [en.sub(zi, hi) for zi, hi in zip(z, z_hat, strict=True)]
-    nu = [wrap(np.asarray(v)) if a else v for v, a in zip(nu, sensor.angular, strict=True)]
-    PHt = en.matmul(P, en.transpose(H))  # (n, m)
-    Sm: en.Mat = [[0.0] * m for _ in range(m)]
-    for a in range(m):
-        for b in range(a, m):
-            Sm[a][b] = Sm[b][a] = en.add(en.dot(H[a], [PHt[r][b] for r in range(n)]), R[a][b])
-    L, ok = en.cholesky(Sm)
-    ok = en.both(ok, np.logical_not(sing))
-    K = [en.backward(L, en.forward(L, PHt[r])) for r in range(n)]  # K[r][j]
-    y = en.forward(L, nu)
-    nis = en.dot(y, y)
-    new_mean = [en.add(mean[r], en.dot(K[r], nu)) for r in range(n)]
-    new_mean = [wrap(np.asarray(v)) if a else v for v, a in zip(new_mean, angular, strict=True)]
-    A: en.Mat = [
-        [
-            en.sub(1.0 if r == c else 0.0, en.dot(K[r], [H[j][c] for j in range(m)]))
-            for c in range(n)
-        ]
-        for r in range(n)
-    ]
-    P_new = en.madd(en.congruence(A, P), en.congruence(K, R))
-    if isinstance(ok, bool | np.bool_):
-        if not ok:
-            return mean, P, nis, ok
-        return new_mean, P_new, nis, ok
-    out_mean = [en.select(ok, a, b) for a, b in zip(new_mean, mean, strict=True)]
-    out_P: en.Mat = [[0.0] * n for _ in range(n)]
-    for a in range(n):
-        for b in range(a, n):
-            out_P[a][b] = out_P[b][a] = en.select(ok, P_new[a][b], P[a][b])
-    return out_mean, out_P, nis, ok
+    nu = [_wrap(v) if a else v for v, a in zip(nu, sensor.angular, strict=True)]
+    return en.kalman_update(mean, P, nu, H, R, _not(sing), angular, _wrap)
+
+
+def _wrap(v: en.Entry) -> en.Entry:
+    return wrap(np.asarray(v))
+
+
+def _not(mask: en.Mask) -> en.Mask:
+    return not mask if isinstance(mask, bool | np.bool_) else np.logical_not(mask)
