@@ -50,7 +50,7 @@ def filtering_rate_numba(name: str, runs: int, chunk: int, own: bool = False) ->
         return None
     sc = load(name)
     seeds = np.arange(chunk, dtype=np.uint64)
-    d = None if own else draw_chunk(sc, seeds, layout="time" if fast.lanes(sc) else "run")
+    d = None if own else draw_chunk(sc, seeds, layout="time")
     fast.filter_chunk_fast(sc, d, seeds)  # compile / load the cache
     reps = max(1, runs // chunk)
     t0 = time.perf_counter()

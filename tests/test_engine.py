@@ -208,3 +208,72 @@ def test_a_wrong_ziggurat_table_is_caught_before_use() -> None:
     bad[77] = np.nextafter(bad[77], 1.0)  # one ulp in one strip
     with pytest.raises(_rng.GeneratorMismatch, match="standard_normal differs"):
         _rng._check((ki, bad, fi, r_tail, inv_r))
+
+
+def test_the_generated_forms_are_what_the_generator_writes() -> None:
+    """engine/_forms.py is generated from entries (python -m beliefsim.engine._trace):
+    the committed file must be what the generator writes from today's formulas."""
+    from beliefsim.engine import _trace
+
+    assert _trace.FORMS_FILE.read_text(encoding="utf-8") == _trace.generate(), (
+        "engine/_forms.py is stale: run python -m beliefsim.engine._trace"
+    )
+
+
+def test_the_compiled_update_is_the_batchs_own_formula() -> None:
+    """The lanes' Kalman update (engine/_vmath.kalman_update_3x2, generated from
+    entries.kalman_update) gives the numpy batch's bits: mean, covariance, NIS and the
+    mask, with S not positive definite and unusable lanes keeping their prior. The wrap
+    of the heading is a parameter of the form: the lanes pass their select form, which
+    this test passes to the batch too (it is within an ulp of pi of angles.wrap)."""
+    numba = pytest.importorskip("numba")
+    from beliefsim.engine._vmath import kalman_update_3x2
+
+    def wrap_near(x: np.ndarray) -> np.ndarray:  # _vmath.wrap_v on arrays
+        two_pi = 2.0 * np.pi
+        y = np.where(x >= np.pi, x - two_pi, x)
+        y = np.where(y < -np.pi, y + two_pi, y)
+        g = x - two_pi * np.floor((x + np.pi) / two_pi)
+        g = np.where(g >= np.pi, g - two_pi, g)
+        g = np.where(g < -np.pi, g + two_pi, g)
+        return np.where(np.abs(x) < 3.0 * np.pi, y, g)
+
+    @numba.njit(error_model="numpy")
+    def lanes(M, P, nu, H, R, usable):  # type: ignore[no-untyped-def]
+        out = np.empty((M.shape[0], 10))
+        ok = np.empty(M.shape[0], dtype=np.bool_)
+        for i in range(M.shape[0]):
+            r = kalman_update_3x2(
+                M[i, 0], M[i, 1], M[i, 2], P[i, 0, 0], P[i, 0, 1], P[i, 0, 2], P[i, 1, 1],
+                P[i, 1, 2], P[i, 2, 2], nu[i, 0], nu[i, 1], H[i, 0, 0], H[i, 0, 1], H[i, 0, 2],
+                H[i, 1, 0], H[i, 1, 1], H[i, 1, 2], R[0, 0], R[0, 1], R[1, 0], R[1, 1], usable[i],
+            )  # fmt: skip
+            out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4] = r[0], r[1], r[2], r[3], r[4]
+            out[i, 5], out[i, 6], out[i, 7], out[i, 8], out[i, 9] = r[5], r[6], r[7], r[8], r[9]
+            ok[i] = r[10]
+        return out, ok
+
+    g = np.random.default_rng(11)
+    N = 3000
+    A = g.standard_normal((N, 3, 3))
+    P = A @ A.transpose(0, 2, 1) + 0.01 * np.eye(3)
+    H = g.standard_normal((N, 2, 3))
+    H[:1000, :, 2] = [0.0, -1.0]  # a range/bearing Jacobian's structure
+    H[2000:2300] = 0.0  # S = R: fine; with R negative below, not positive definite
+    M = g.uniform(-1.0, 1.0, (N, 3))
+    nu = 0.1 * g.standard_normal((N, 2))
+    usable = g.random(N) > 0.1
+    for R in (np.array([[0.2, 0.01], [0.01, 0.05]]), np.array([[-0.2, 0.0], [0.0, 0.05]])):
+        out, ok = lanes(M, P, nu, H, R, usable)
+        col = lambda a: [a[:, i].copy() for i in range(a.shape[1])]  # noqa: E731
+        mean, Pn, nis, ok_a = en.kalman_update(
+            col(M), [col(P[:, i]) for i in range(3)], col(nu),
+            [col(H[:, i]) for i in range(2)], en.const_mat(R), usable, (False, False, True),
+            wrap_near,
+        )  # fmt: skip
+        np.testing.assert_array_equal(ok, ok_a)
+        assert ok.any() and not ok.all()
+        want = np.stack([*mean, Pn[0][0], Pn[0][1], Pn[0][2], Pn[1][1], Pn[1][2], Pn[2][2],
+                         np.where(ok_a, nis, 0.0)], axis=1)  # fmt: skip
+        out[:, 9] = np.where(ok, out[:, 9], 0.0)
+        np.testing.assert_array_equal(out, want)  # bit for bit

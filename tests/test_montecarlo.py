@@ -373,3 +373,20 @@ def test_the_batched_ukf_skips_a_singular_innovation_per_run() -> None:
         np.testing.assert_allclose(flt.mean[r], b.mean, rtol=1e-12)
         np.testing.assert_allclose(flt.cov[r], b.cov, rtol=1e-12, atol=1e-15)
         assert nis[r] == pytest.approx(info.nis, rel=1e-12)
+
+
+def test_layouts_the_lane_kernels_do_not_take_run_on_the_numpy_batch() -> None:
+    """The compiled path is the lane kernels only (linear models; the differential drive
+    with a 2-component sensor); the rule reads the inputs: a 1-component linear sensor on
+    the differential drive runs on the numpy batch under auto, and numba refuses it."""
+    pytest.importorskip("numba")
+    from beliefsim.engine.driver import resolve_engine
+    from beliefsim.errors import MonteCarloError
+
+    q2a = load("q2a")
+    assert resolve_engine("auto", q2a) == "numba"
+    one = load("q2a", ['sensors[0].C=[[1.0, 0.0, 0.0]]', "sensors[0].noise_cov=[[0.25]]",
+                       'sensors[0].names=["x"]'])  # fmt: skip
+    assert resolve_engine("auto", one) == "numpy"
+    with pytest.raises(MonteCarloError, match="engine numba"):
+        resolve_engine("numba", one)

@@ -10,7 +10,16 @@ import numba as nb
 import numpy as np
 
 from beliefsim.engine._noise import noise_start, noise_step, noise_update
-from beliefsim.engine._vmath import atan2v, dd_prior, ldl3, sincos, sum8, wrap_near, wrap_v
+from beliefsim.engine._vmath import (
+    atan2v,
+    dd_prior,
+    kalman_update_3x2,
+    ldl3,
+    sincos,
+    sum8,
+    wrap_near,
+    wrap_v,
+)
 from beliefsim.models.sensors import LANDMARK_EPSILON
 
 
@@ -18,87 +27,21 @@ from beliefsim.models.sensors import LANDMARK_EPSILON
 def _update_lane(  # type: ignore[no-untyped-def]
     M, P, Q, G, RUN, b, ok, nu0, nu1, h00, h01, h02, h10, h11, h12, r00, r01, r10, r11
 ):  # fmt: skip
-    """The EKF update of lane b (n = 3, m = 2) in straight-line arithmetic: Cholesky of
-    S, gain, NIS, Joseph form; a lane with ok false (or S not positive) keeps its prior."""
-    m0 = M[0, b]
-    m1 = M[1, b]
-    m2 = M[2, b]
-    p00 = P[0, b]
-    p01 = P[1, b]
-    p02 = P[2, b]
-    p11 = P[3, b]
-    p12 = P[4, b]
-    p22 = P[5, b]
-    hp00 = h00 * p00 + h01 * p01 + h02 * p02  # H P
-    hp01 = h00 * p01 + h01 * p11 + h02 * p12
-    hp02 = h00 * p02 + h01 * p12 + h02 * p22
-    hp10 = h10 * p00 + h11 * p01 + h12 * p02
-    hp11 = h10 * p01 + h11 * p11 + h12 * p12
-    hp12 = h10 * p02 + h11 * p12 + h12 * p22
-    s00 = hp00 * h00 + hp01 * h01 + hp02 * h02 + r00
-    s01 = hp00 * h10 + hp01 * h11 + hp02 * h12 + r01
-    s11 = hp10 * h10 + hp11 * h11 + hp12 * h12 + r11
-    ok = ok & (s00 > 0.0)
-    l00 = math.sqrt(s00 if ok else 1.0)
-    l10 = s01 / l00
-    dd = s11 - l10 * l10
-    ok = ok & (dd > 0.0)
-    l11 = math.sqrt(dd if ok else 1.0)
-    y0 = hp00 / l00  # the gain, column by column: K^T = S^-1 H P
-    k01 = ((hp10 - l10 * y0) / l11) / l11
-    k00 = (y0 - l10 * k01) / l00
-    y0 = hp01 / l00
-    k11 = ((hp11 - l10 * y0) / l11) / l11
-    k10 = (y0 - l10 * k11) / l00
-    y0 = hp02 / l00
-    k21 = ((hp12 - l10 * y0) / l11) / l11
-    k20 = (y0 - l10 * k21) / l00
-    y0 = nu0 / l00
-    y1 = (nu1 - l10 * y0) / l11
-    nis = y0 * y0 + y1 * y1
-    # Joseph: (I - K H) P (I - K H)^T + K R K^T, the upper triangle
-    i00 = 1.0 - (k00 * h00 + k01 * h10)
-    i01 = -(k00 * h01 + k01 * h11)
-    i02 = -(k00 * h02 + k01 * h12)
-    i10 = -(k10 * h00 + k11 * h10)
-    i11 = 1.0 - (k10 * h01 + k11 * h11)
-    i12 = -(k10 * h02 + k11 * h12)
-    i20 = -(k20 * h00 + k21 * h10)
-    i21 = -(k20 * h01 + k21 * h11)
-    i22 = 1.0 - (k20 * h02 + k21 * h12)
-    t00 = i00 * p00 + i01 * p01 + i02 * p02  # T = (I - K H) P
-    t01 = i00 * p01 + i01 * p11 + i02 * p12
-    t02 = i00 * p02 + i01 * p12 + i02 * p22
-    t10 = i10 * p00 + i11 * p01 + i12 * p02
-    t11 = i10 * p01 + i11 * p11 + i12 * p12
-    t12 = i10 * p02 + i11 * p12 + i12 * p22
-    t20 = i20 * p00 + i21 * p01 + i22 * p02
-    t21 = i20 * p01 + i21 * p11 + i22 * p12
-    t22 = i20 * p02 + i21 * p12 + i22 * p22
-    kr00 = k00 * r00 + k01 * r10  # K R
-    kr01 = k00 * r01 + k01 * r11
-    kr10 = k10 * r00 + k11 * r10
-    kr11 = k10 * r01 + k11 * r11
-    kr20 = k20 * r00 + k21 * r10
-    kr21 = k20 * r01 + k21 * r11
-    q00 = (t00 * i00 + t01 * i01 + t02 * i02) + (kr00 * k00 + kr01 * k01)
-    q01 = (t00 * i10 + t01 * i11 + t02 * i12) + (kr00 * k10 + kr01 * k11)
-    q02 = (t00 * i20 + t01 * i21 + t02 * i22) + (kr00 * k20 + kr01 * k21)
-    q11 = (t10 * i10 + t11 * i11 + t12 * i12) + (kr10 * k10 + kr11 * k11)
-    q12 = (t10 * i20 + t11 * i21 + t12 * i22) + (kr10 * k20 + kr11 * k21)
-    q22 = (t20 * i20 + t21 * i21 + t22 * i22) + (kr20 * k20 + kr21 * k21)
-    nm0 = m0 + (k00 * nu0 + k01 * nu1)
-    nm1 = m1 + (k10 * nu0 + k11 * nu1)
-    nm2 = wrap_v(m2 + (k20 * nu0 + k21 * nu1))
-    M[0, b] = nm0 if ok else m0
-    M[1, b] = nm1 if ok else m1
-    M[2, b] = nm2 if ok else m2
-    P[0, b] = q00 if ok else p00
-    P[1, b] = q01 if ok else p01
-    P[2, b] = q02 if ok else p02
-    P[3, b] = q11 if ok else p11
-    P[4, b] = q12 if ok else p12
-    P[5, b] = q22 if ok else p22
+    """The EKF update of lane b (n = 3, m = 2): ``kalman_update_3x2`` on the lane's
+    belief; a lane with ok false (or S not positive) keeps its prior."""
+    m0, m1, m2, q00, q01, q02, q11, q12, q22, nis, ok = kalman_update_3x2(
+        M[0, b], M[1, b], M[2, b], P[0, b], P[1, b], P[2, b], P[3, b], P[4, b], P[5, b],
+        nu0, nu1, h00, h01, h02, h10, h11, h12, r00, r01, r10, r11, ok,
+    )  # fmt: skip
+    M[0, b] = m0
+    M[1, b] = m1
+    M[2, b] = m2
+    P[0, b] = q00
+    P[1, b] = q01
+    P[2, b] = q02
+    P[3, b] = q11
+    P[4, b] = q12
+    P[5, b] = q22
     g = 1.0 if ok else 0.0
     Q[b] = nis if ok else 0.0
     G[b] = g
@@ -108,7 +51,7 @@ def _update_lane(  # type: ignore[no-untyped-def]
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
 def kernel_dd_lanes(  # type: ignore[no-untyped-def]
-    N, sensor_kind, K, every, dt, wheel, Lw, Sw, C, landmark, Lz, R, x0, L0, P0, src,
+    N, range_bearing, K, every, dt, wheel, Lw, Sw, C, landmark, Lz, R, x0, L0, P0, src,
     bsum, bcnt, bnis, bnis_cnt, runs, block, rtol,
 ):  # fmt: skip
     """Differential drive + one 2-component sensor, the runs of a block as lanes
@@ -188,7 +131,7 @@ def kernel_dd_lanes(  # type: ignore[no-untyped-def]
                     M[2, b] = wrap_near(m2)
                 if k % every == 0:
                     Za, tz, cz = noise_update(src, u_idx, r0, B, Z, STZ)
-                    if sensor_kind == 1:
+                    if range_bearing:
                         for b in range(B):  # vector: the update of every lane
                             n0 = Za[tz, 0, cz + b]
                             n1 = Za[tz, 1, cz + b]

@@ -92,8 +92,8 @@ def draw_chunk(
     # a sensor's draws per report: one measurement's worth per landmark (one-run's order)
     counts = [len(schedule(K, s.every)) * max(1, len(s.landmarks)) for s in scenario.sensors]
     new = work.get if work is not None else (lambda _name, shape: np.empty(shape))
-    if layout == "run":  # run-major (N, T, c): what a per-run compiled loop reads best
-        return _draw_run_major(scenario, seeds, new, counts)
+    if layout != "time":
+        raise ValueError(f"draw_chunk: layout is 'time' (time-major), got {layout!r}")
     e0 = new("e0", (n, N))
     w = new("w", (K, nw, N))
     z = [new(f"z{j}", (c, s.m, N)) for j, (c, s) in enumerate(zip(counts, sensors, strict=True))]
@@ -132,29 +132,4 @@ def draw_chunk(
 
         with ThreadPoolExecutor(max_workers=threads) as pool:
             list(pool.map(draw_blocks, [starts[i::threads] for i in range(threads)]))
-    return Draws(e0=e0, w=w, z=tuple(z))
-
-
-def _draw_run_major(
-    scenario: Scenario, seeds: NDArray[np.uint64], new: Any, counts: list[int]
-) -> Draws:
-    """Draws with each run's block contiguous: e0 (N, n), w (N, K, nw), z[j] (N, M_j, m)."""
-    N = len(seeds)
-    motion = scenario.truth_motion()
-    sensors = scenario.truth_sensors()
-    S = len(sensors)
-    e0 = new("r_e0", (N, motion.n))
-    w = new("r_w", (N, scenario.steps, motion.nw))
-    z = [new(f"r_z{j}", (N, c, s.m)) for j, (c, s) in enumerate(zip(counts, sensors, strict=True))]
-    factory = StreamFactory()
-    for r0 in range(0, N, BLOCK):
-        block = seeds[r0 : r0 + BLOCK]
-        process = pcg64_states(block, 0)
-        initial = pcg64_states(block, 2)
-        sensor_states = [pcg64_states(block, 3 + j) for j in range(S)]
-        for i in range(len(block)):
-            factory.use(initial[i]).standard_normal(out=e0[r0 + i])
-            factory.use(process[i]).standard_normal(out=w[r0 + i])
-            for j in range(S):
-                factory.use(sensor_states[j][i]).standard_normal(out=z[j][r0 + i])
     return Draws(e0=e0, w=w, z=tuple(z))

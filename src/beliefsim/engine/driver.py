@@ -142,21 +142,17 @@ def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> Chu
             draw_chunk_fast,
             filter_chunk_fast,
             fuses,
-            lanes,
             run_chunk_fused,
         )
 
         if fuses(scenario):  # the kernel draws each lane's noise itself
             fused: ChunkStats = run_chunk_fused(scenario, seeds, first)
             return fused
-        if lanes(scenario):  # runs as vector lanes, time-major draws
-            draws = (
-                draw_chunk_fast(scenario, seeds, _WORKSPACE)
-                if compiled_draws_ok()
-                else draw_chunk(scenario, seeds, _WORKSPACE, layout="time")
-            )
-        else:  # one loop per run
-            draws = draw_chunk(scenario, seeds, _WORKSPACE, layout="run")
+        draws = (  # the runs of a block are vector lanes: time-major draws
+            draw_chunk_fast(scenario, seeds, _WORKSPACE)
+            if compiled_draws_ok()
+            else draw_chunk(scenario, seeds, _WORKSPACE, layout="time")
+        )
         stats: ChunkStats = filter_chunk_fast(scenario, draws, seeds, first, _WORKSPACE)
         return stats
     if engine == "numpy":

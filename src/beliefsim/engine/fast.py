@@ -7,8 +7,10 @@ squared errors run in machine code, blocks of runs in parallel over the cores
 (``prange``). Where the lane kernels apply (q1's shape; differential drive with
 a 2-component sensor) the runs of a 1024-run block are vector lanes and each lane
 draws its own noise from its own streams with numpy's generator compiled
-(engine._rng; ``fuses``), or reads draws made beforehand; elsewhere one loop per
-run reads the engine's numpy draws. The draws are the one-run path's to the bit.
+(engine._rng; ``fuses``), or reads draws made beforehand; other layouts run on the
+numpy batch (``supports``). The draws are the one-run path's to the bit. The EKF
+update is the numpy batch's own formula (``entries.kalman_update``), inlined as the
+straight-line form ``engine._trace`` generates from it.
 The kernels write per-block and per-run sums that become the same ChunkStats as
 the numpy path's, which is the reference: tests hold this path to it (1e-10)
 and to itself across chunkings (to the byte). Compiled once and cached on disk.
@@ -31,8 +33,6 @@ from beliefsim.sim.truth import schedule
 
 Array = NDArray[np.float64]
 
-_KERNEL: Any = None
-
 
 def available() -> bool:
     """True when numba imports (the ``fast`` extra is installed)."""
@@ -44,7 +44,9 @@ def available() -> bool:
 
 
 def supports(scenario: Scenario) -> bool:
-    """The kernel runs KF/EKF with linear or diff-drive motion and one sensor."""
+    """The kernels run the KF/EKF with held inputs and one sensor, in two layouts
+    (``lanes``): linear motion with a linear sensor, or the differential drive with a
+    2-component linear or range/bearing sensor. Everything else the numpy batch runs."""
     return (
         scenario.filter.type in ("kf", "ekf")
         and scenario.simple()
@@ -54,16 +56,8 @@ def supports(scenario: Scenario) -> bool:
         and scenario.sensors[0].type in ("linear", "range_bearing")
         and len(scenario.sensors[0].measurement_names) <= 3
         and len(scenario.state_names) <= 3
+        and lanes(scenario)
     )
-
-
-def _compile() -> Any:
-    global _KERNEL
-    if _KERNEL is None:
-        from beliefsim.engine._kernel import kernel
-
-        _KERNEL = kernel
-    return _KERNEL
 
 
 def is_lti(scenario: Scenario) -> bool:
@@ -218,7 +212,7 @@ def filter_chunk_lti(
     work: Workspace | None = None,
 ) -> ChunkStats:
     """ChunkStats of an LTI chunk: only the means move per run; the rest computed once."""
-    from beliefsim.engine._kernel_lti import kernel_lti, kernel_lti2_lanes, kernel_lti_lanes
+    from beliefsim.engine._kernel_lti import kernel_lti2_lanes, kernel_lti_lanes
 
     sc = scenario
     K = sc.steps
@@ -252,9 +246,8 @@ def filter_chunk_lti(
         draws.w.shape[0] == K and Kg.shape[1:] == (2, 2) and np.shape(tm.noise_cov) == (2, 2)
     ):  # q1's shape, runs of a block as vector lanes
         kernel_lti2_lanes(N, *head, *consts, _source(draws, seeds), *tail)
-    else:  # time-major draws: lanes; run-major: one loop per run
-        kern = kernel_lti_lanes if draws.w.shape[0] == K else kernel_lti
-        kern(*head, *consts, draws.e0, draws.w, draws.z[0], *tail)
+    else:  # time-major draws, any n and m: lanes
+        kernel_lti_lanes(*head, *consts, draws.e0, draws.w, draws.z[0], *tail)
     return acc.stats(seeds, first_run, K, False)
 
 
@@ -272,8 +265,9 @@ def filter_chunk_fast(
     ``draws`` None: the kernel draws the noise itself (only where ``fuses``)."""
     if is_lti(scenario):
         return filter_chunk_lti(scenario, draws, seeds, first_run, work)
-    kernel = _compile()
     sc = scenario
+    if not (supports(sc) and sc.motion.type == "diff_drive"):
+        raise ValueError("fast path: the kernels run linear models or the differential drive")
     K = sc.steps
     N = len(seeds)
     tm = sc.truth_motion()
@@ -281,59 +275,28 @@ def filter_chunk_fast(
     ts = sc.truth_sensors()[0]
     fs = sc.filter_sensors()[0]
     spec = sc.sensors[0]
-    n = len(sc.state_names)
-    m = len(spec.measurement_names)
     U = len(schedule(K, spec.every))
-    motion_kind = 1 if sc.motion.type == "diff_drive" else 0
-    sensor_kind = 1 if spec.type == "range_bearing" else 0
-    if motion_kind == 1:
-        wheel = np.array(tm.speeds(np.array(sc.control)), dtype=np.float64)  # type: ignore[attr-defined]
-        A = np.eye(n)
-        B = np.zeros((n, 2))
-    else:
-        wheel = np.zeros(2)
-        A = np.asarray(tm.A, dtype=np.float64)  # type: ignore[attr-defined]
-        B = np.asarray(tm.B, dtype=np.float64)  # type: ignore[attr-defined]
-    if motion_kind == 0 and (
-        not np.array_equal(tm.A, fm.A) or not np.array_equal(tm.B, fm.B)  # type: ignore[attr-defined]
-    ):
-        raise ValueError("fast path: the filter's A and B must be the truth's")
-    Q = (
-        np.asarray(fm.Q(np.zeros(n), np.zeros(2)), dtype=np.float64)
-        if motion_kind == 0
-        else np.zeros((n, n))
-    )
-    C = np.asarray(getattr(ts, "C", np.zeros((m, n))), dtype=np.float64)
+    wheel = np.array(tm.speeds(np.array(sc.control)), dtype=np.float64)  # type: ignore[attr-defined]
+    C = np.asarray(getattr(ts, "C", np.zeros((2, 3))), dtype=np.float64)
     landmark = np.asarray(getattr(ts, "landmark", np.zeros(2)), dtype=np.float64)
     acc = _Acc(N, K, U)
 
     def f64(a: Any) -> Array:  # one signature: fresh, writable, C-contiguous float64
         return np.array(a, dtype=np.float64, order="C")
 
-    if motion_kind == 1 and m == 2 and (draws is None or draws.w.shape[0] == K):  # lanes
-        from beliefsim.engine import _kernel_dd
+    if draws is not None and draws.w.shape[0] != K:
+        raise ValueError("fast path: the kernels read time-major draws (layout='time')")
+    from beliefsim.engine import _kernel_dd
 
-        dd_lanes: Any = _kernel_dd.kernel_dd_lanes
-        dd_lanes(
-            N, sensor_kind, K, spec.every, float(sc.dt), f64(wheel),
-            f64(noise_factor(tm.noise_cov)), f64(fm.noise_cov), f64(C), f64(landmark),
-            f64(noise_factor(ts.noise_cov)), f64(fs.noise_cov),
-            f64(sc.initial_state), f64(noise_factor(np.array(sc.initial_cov))),
-            f64(sc.initial_cov), _source(draws, seeds), *acc.args(), PIVOT_RTOL,
-        )  # fmt: skip
-        return acc.stats(seeds, first_run, K, True)
-    if draws is None:
-        raise ValueError("fast path: this scenario's kernel reads drawn noise (see fuses)")
-
-    kernel(
-        motion_kind, sensor_kind, n, m, K, spec.every, float(sc.dt), f64(A), f64(B),
-        f64(sc.control), f64(wheel),
-        f64(noise_factor(tm.noise_cov)), f64(fm.noise_cov), f64(Q), f64(C), f64(landmark),
+    dd_lanes: Any = _kernel_dd.kernel_dd_lanes
+    dd_lanes(
+        N, spec.type == "range_bearing", K, spec.every, float(sc.dt), f64(wheel),
+        f64(noise_factor(tm.noise_cov)), f64(fm.noise_cov), f64(C), f64(landmark),
         f64(noise_factor(ts.noise_cov)), f64(fs.noise_cov),
         f64(sc.initial_state), f64(noise_factor(np.array(sc.initial_cov))),
-        f64(sc.initial_cov), draws.e0, draws.w, draws.z[0], *acc.args(), PIVOT_RTOL,
+        f64(sc.initial_cov), _source(draws, seeds), *acc.args(), PIVOT_RTOL,
     )  # fmt: skip
-    return acc.stats(seeds, first_run, K, motion_kind == 1)
+    return acc.stats(seeds, first_run, K, True)
 
 
 class _Acc:
