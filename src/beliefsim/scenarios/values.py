@@ -13,18 +13,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from beliefsim.filters import registry
-from beliefsim.models import (
-    BearingOnly,
-    DiffDrive,
-    LinearMotion,
-    LinearSensor,
-    RangeBearing,
-    RangeOnly,
-)
 from beliefsim.models.base import MeasurementModel, MotionModel
-from beliefsim.models.odometry import Augmented, Odometry
-from beliefsim.models.python import PyMotion, PySensor
+from beliefsim.models.odometry import Augmented
+from beliefsim.scenarios.build import motion_model, sensor_models
 from beliefsim.scenarios.checks import Matrix, Vector, seed_value
 
 MOTION_TYPES = ("linear", "diff_drive", "odometry", "python")
@@ -297,7 +288,7 @@ class Scenario:
     def truth_motion(self, dt: float | None = None) -> MotionModel:
         """The motion model the truth follows (over a step of dt, default the scenario's)."""
         return self._augment(
-            _motion_model(self.motion, dt or self.dt, np.array(self.motion.noise_cov))
+            motion_model(self.motion, dt or self.dt, np.array(self.motion.noise_cov))
         )
 
     def _augment(self, base: MotionModel) -> MotionModel:
@@ -315,7 +306,7 @@ class Scenario:
     def truth_models(self) -> tuple[tuple[MeasurementModel, ...], ...]:
         """Per sensor, one measurement model per landmark (a linear sensor: one)."""
         return tuple(
-            _sensor_models(s, np.array(s.noise_cov), self._bias_index(j))
+            sensor_models(s, np.array(s.noise_cov), self._bias_index(j))
             for j, s in enumerate(self.sensors)
         )
 
@@ -327,7 +318,7 @@ class Scenario:
         """The motion model the filter assumes (its own, possibly mistuned, Sigma_w)."""
         f = self.filter
         return self._augment(
-            _motion_model(
+            motion_model(
                 self.motion, dt or self.dt, f.process_noise_scale * np.array(f.process_noise_cov)
             )
         )
@@ -346,132 +337,12 @@ class Scenario:
         """Per sensor, the filter's model of each landmark (its own R)."""
         f = self.filter
         return tuple(
-            _sensor_models(s, f.measurement_noise_scale * np.array(R), self._bias_index(j))
+            sensor_models(s, f.measurement_noise_scale * np.array(R), self._bias_index(j))
             for j, (s, R) in enumerate(zip(self.sensors, f.measurement_noise_cov, strict=True))
         )
 
-    # -- serialisation -----------------------------------------------------------
-
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as a TOML-ready dict; ``from_dict`` of it gives it back."""
-        m = self.motion
-        motion: dict[str, Any] = {"type": m.type}
-        if m.type == "linear":
-            if m.names:
-                motion["names"] = list(m.names)
-            if m.B:
-                motion["B"] = m.B
-            p = len(m.B[0]) if m.B else 0
-            if m.B and m.input_names != (
-                ("u_r", "u_l") if p == 2 else tuple(f"u{i}" for i in range(p))
-            ):
-                motion["inputs"] = list(m.input_names or ())
-            motion = {"type": m.type, "A": m.A} | {k: v for k, v in motion.items() if k != "type"}
-        elif m.type == "python":
-            motion |= {
-                "model": m.label,
-                "names": list(m.names),
-                "inputs": list(m.inputs),
-                "angular": list(m.angular),
-            }
-        elif m.type == "odometry":
-            motion |= {
-                "distance_noise": m.distance_noise,
-                "turn_noise": m.turn_noise,
-                "turn_per_metre": m.turn_per_metre,
-                "floor": m.floor,
-            }
-        else:
-            motion |= {"wheel_radius": m.wheel_radius, "wheelbase": m.wheelbase}
-        motion["process_cov" if m.per_step else "noise_cov"] = m.noise_cov
-        sensors = []
-        for s in self.sensors:
-            d: dict[str, Any] = {"type": s.type, "every": s.every}
-            if s.type == "linear":
-                d |= {"C": s.C, "names": list(s.names)}
-            elif s.type == "python":
-                d |= {"model": s.label, "names": list(s.names), "angular": list(s.angular)}
-            elif s.listed:
-                d["landmarks"] = [list(p) for p in s.landmarks]
-            else:
-                d["landmark"] = s.landmark
-            if s.max_range is not None:
-                d["max_range"] = s.max_range
-            if s.bias:
-                d["bias"] = s.bias
-            if s.bias_prior is not None:
-                d |= {"estimate_bias": True, "bias_prior": s.bias_prior, "bias_walk": s.bias_walk}
-            if s.gate is not None:
-                d["gate"] = s.gate
-            if self.data is not None:
-                del d["every"]
-            d["noise_cov"] = s.noise_cov
-            sensors.append(d)
-        control: dict[str, Any] = dict(zip(m.inputs, self.control, strict=True))
-        if self.segments:
-            control["segments"] = [
-                {"t": t0, **dict(zip(m.inputs, v, strict=True))} for t0, v in self.segments
-            ]
-        f = self.filter
-        head: dict[str, Any] = {
-            "name": self.name,
-            "description": self.description,
-            "seed": self.seed,
-            "steps": self.steps,
-            "dt": self.dt,
-        }
-        if self.data is not None:  # steps come from the controls file
-            del head["steps"]
-            head["data"] = self.data.to_dict()
-        return head | {
-            "motion": motion,
-            "control": control,
-            "initial": {"state": self.initial_state, "cov": self.initial_cov}
-            | ({"t": self.initial_t} if self.initial_t else {}),
-            "filter": {
-                "type": f.type,
-                "process_noise_scale": f.process_noise_scale,
-                "measurement_noise_scale": f.measurement_noise_scale,
-                "process_noise_cov": f.process_noise_cov,
-                "measurement_noise_cov": list(f.measurement_noise_cov),
-                "smooth": f.smooth,
-                **{
-                    k: (int(v) if registry.options(f.type)[k].kind == "int" else v)
-                    for k, v in f.params
-                },
-            },
-            "sensors": sensors,
-        }
+        from beliefsim.scenarios.document import to_dict
 
-
-def _motion_model(m: MotionSpec, dt: float, noise_cov: np.ndarray) -> MotionModel:
-    if m.type == "python":
-        return PyMotion(m.model, dt, noise_cov, m.names, m.angular, m.label)
-    if m.type == "odometry":
-        return Odometry(
-            dt, noise_cov, m.distance_noise, m.turn_noise, m.turn_per_metre,
-            (m.floor[0], m.floor[1]),
-        )  # fmt: skip
-    if m.type == "linear":
-        n = len(m.A)
-        B = np.array(m.B, dtype=np.float64).reshape(n, -1) if m.B else np.zeros((n, 0))
-        return LinearMotion(
-            np.array(m.A), B, dt, noise_cov, state_names=m.state_names, per_step=m.per_step
-        )
-    return DiffDrive(m.wheel_radius, m.wheelbase, dt, noise_cov)
-
-
-def _sensor_models(
-    s: SensorSpec, noise_cov: np.ndarray, bias_state: int | None
-) -> tuple[MeasurementModel, ...]:
-    if s.type == "linear":
-        return (LinearSensor(np.array(s.C), noise_cov, names=s.names),)
-    if s.type == "python":
-        return (PySensor(s.model, noise_cov, s.names, s.angular, s.label),)
-    if s.type == "range":
-        return tuple(
-            RangeOnly(np.array(p), noise_cov, bias=s.bias, bias_state=bias_state)
-            for p in s.landmarks
-        )
-    cls = RangeBearing if s.type == "range_bearing" else BearingOnly
-    return tuple(cls(np.array(p), noise_cov) for p in s.landmarks)
+        return to_dict(self)

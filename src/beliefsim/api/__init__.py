@@ -14,24 +14,24 @@ implementation and may move. The command line is a layer over these functions.
 
 from __future__ import annotations
 
-import base64
-import html
-import math
-import tempfile
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, fields
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
+from beliefsim.api.results import MC_FIGURES as MC_FIGURES
+from beliefsim.api.results import RUN_FIGURES as RUN_FIGURES
+from beliefsim.api.results import (
+    Animation,
+    Comparison,
+    MonteCarlo,
+    RunRecord,
+    Sweep,
+)
 from beliefsim.errors import BeliefsimError
-from beliefsim.record import model as _model
 from beliefsim.record.mc import MonteCarloResult
 from beliefsim.scenarios.values import Scenario
-
-if TYPE_CHECKING:
-    from matplotlib.figure import Figure
 
 __all__ = [
     "Animation",
@@ -49,11 +49,6 @@ __all__ = [
     "run",
     "sweep",
 ]
-
-#: The one-run figures, as ``beliefsim plot`` writes them (``RunRecord.plot(kind)``).
-RUN_FIGURES = ("trajectory", "prior", "covariance", "errors", "uncertainty", "consistency")
-#: The Monte Carlo figures (``MonteCarlo.plot(kind)``).
-MC_FIGURES = ("anees", "anis", "rmse")
 
 
 def load_scenario(
@@ -190,181 +185,6 @@ def _with_models(new: Scenario, old: Scenario) -> Scenario:
     )
 
 
-class RunRecord(_model.RunRecord):
-    """One run: its arrays, and what the commands make of them.
-
-    ``rec.summary`` is summary.json's document; ``rec["est_x"]`` (any steps.csv column)
-    an array with one entry per row; ``rec.columns`` all of them; ``rec.to_dataframe()``
-    the table as pandas; ``rec.save(dir)`` the run record; ``rec.plot(kind)`` a figure;
-    ``rec.animate()`` the animation inline.
-    """
-
-    @classmethod
-    def of(cls, record: _model.RunRecord) -> RunRecord:
-        """The API's view of a record the library made."""
-        if isinstance(record, cls):
-            return record
-        return cls(**{f.name: getattr(record, f.name) for f in fields(record)})
-
-    @property
-    def summary(self) -> dict[str, Any]:
-        """summary.json's document (RMSE, mean NEES and NIS, covariance change, ...)."""
-        from beliefsim.record.summary import summarize
-
-        return summarize(self)
-
-    @property
-    def columns(self) -> dict[str, np.ndarray]:
-        """Every steps.csv column as an array (NaN where the file has an empty cell)."""
-        from beliefsim.record.schema import columns as names
-        from beliefsim.record.schema import cov_pairs
-
-        sc = self.scenario
-        out: dict[str, np.ndarray] = {
-            "k": self.k,
-            "t": self.t,
-            "event": np.array([_model.EVENTS[e] for e in self.event.tolist()]),
-        }
-        if sc.labelled:
-            out["sensor"], out["landmark"] = self.sensor, self.landmark
-        for i, u in enumerate(sc.input_names):
-            out[u] = self.u[:, i]
-        s = self.state_names
-        for i, x in enumerate(s):
-            out[f"true_{x}"] = self.truth[:, i]
-        for i, x in enumerate(s):
-            out[f"est_{x}"] = self.mean[:, i]
-        for a, b in cov_pairs(len(s)):
-            out[f"P_{s[a]}_{s[b]}"] = self.cov[:, a, b]
-        for i, m in enumerate(self.measurement_names):
-            out[f"z_{m}"] = self.z[:, i]
-        for i, m in enumerate(self.measurement_names):
-            out[f"nu_{m}"] = self.nu[:, i]
-        out["nis"], out["nees"] = self.nis, self.nees
-        assert list(out) == names(s, self.measurement_names, sc.labelled, sc.input_names)
-        return out
-
-    def __getitem__(self, column: str) -> np.ndarray:
-        cols = self.columns
-        if column not in cols:
-            raise KeyError(f"{column!r}: expected a steps.csv column ({', '.join(cols)})")
-        return cols[column]
-
-    def to_dataframe(self) -> Any:
-        """The steps as a pandas DataFrame, one row per event (needs pandas)."""
-        try:
-            import pandas as pd
-        except ImportError:
-            raise BeliefsimError("to_dataframe: needs pandas: pip install pandas") from None
-        return pd.DataFrame(self.columns)
-
-    def save(self, out: str | Path) -> Path:
-        """Write the run record to ``out``: the same bytes as ``beliefsim run --out``."""
-        from beliefsim.record.writer import write_run
-
-        return write_run(self, out)
-
-    def plot(
-        self, kind: str = "trajectory", *others: RunRecord, labels: Sequence[str] = ()
-    ) -> Figure:
-        """A figure of ``beliefsim plot``: one of RUN_FIGURES, this record (and ``others``
-        over the same truth) drawn together."""
-        from beliefsim.viz import plots
-
-        if kind not in plots.FIGURES:
-            raise BeliefsimError(f"plot: expected one of {', '.join(plots.FIGURES)}, got {kind!r}")
-        recs = [self, *others]
-        names = list(labels) or [plots.label_of(r) for r in recs]
-        labelled = list(zip(names, recs, strict=True))
-        plots.same_truth(labelled)
-        return _shown_inline(plots.FIGURES[kind](labelled))
-
-    def animate(
-        self, fps: float = 10.0, speed: float | None = None, size: tuple[int, int] = (800, 600)
-    ) -> Animation:
-        """The animation as a GIF a notebook shows inline (needs pygame: the viz extra)."""
-        return _animation([(self.scenario.filter.type, self)], fps, speed, size)
-
-    def _repr_html_(self) -> str:
-        s = self.summary
-        rows = [
-            ("scenario", s["scenario"]), ("filter", s["filter"]), ("seed", s["seed"]),
-            ("steps", s["steps"]), ("updates applied", f"{s['updates_applied']}/{s['updates']}"),
-            ("RMSE position (m)", s["rmse_position_m"]),
-            ("RMSE heading (rad)", s["rmse_heading_rad"]),
-            ("mean NEES", s["mean_nees"]), ("mean NIS", s["mean_nis"]),
-        ]  # fmt: skip
-        return _table(rows) + _figure_html(self.plot("trajectory"))
-
-
-class Animation:
-    """A GIF of the animation: ``_repr_html_`` shows it inline; ``data`` its bytes."""
-
-    def __init__(self, data: bytes) -> None:
-        self.data = data
-
-    def save(self, path: str | Path) -> Path:
-        """Write the GIF to ``path`` (never over a file beliefsim did not write)."""
-        from beliefsim.record.outputs import write_file
-
-        return write_file(Path(path), self.data)
-
-    def _repr_html_(self) -> str:
-        b64 = base64.b64encode(self.data).decode("ascii")
-        return f'<img src="data:image/gif;base64,{b64}" alt="beliefsim animation"/>'
-
-
-def _animation(
-    records: list[tuple[str, _model.RunRecord]], fps: float, speed: float | None,
-    size: tuple[int, int],
-) -> Animation:  # fmt: skip
-    from beliefsim.viz.export import export
-    from beliefsim.viz.scene import Scene
-
-    scene = Scene(records, size=size)
-    with tempfile.TemporaryDirectory() as tmp:
-        path = export(scene, Path(tmp) / "animation.gif", fps=fps, speed=speed, quiet=True)
-        return Animation(path.read_bytes())
-
-
-def _shown_inline(fig: Figure) -> Figure:
-    """``fig``, with IPython (when it is running) told to show figures as PNG: ours are
-    made without pyplot, which is what would otherwise register that."""
-    import sys
-
-    if "IPython" in sys.modules:
-        from IPython import get_ipython
-
-        ip = get_ipython()
-        if ip is not None:
-            from matplotlib.figure import Figure as _Figure
-
-            from beliefsim.viz._mpl import figure_bytes
-
-            png = ip.display_formatter.formatters["image/png"]
-            png.for_type(_Figure, lambda f: figure_bytes(f, "png"))
-    return fig
-
-
-def _figure_html(fig: Figure) -> str:
-    from beliefsim.viz._mpl import figure_bytes
-
-    b64 = base64.b64encode(figure_bytes(fig, "png")).decode("ascii")
-    return f'<img src="data:image/png;base64,{b64}" style="max-width:640px"/>'
-
-
-def _cell(v: Any) -> str:
-    if isinstance(v, float):
-        return "—" if not math.isfinite(v) else f"{v:.4g}"
-    return "—" if v is None else html.escape(str(v))
-
-
-def _table(rows: Iterable[tuple[str, Any]]) -> str:
-    body = "".join(f"<tr><th style='text-align:left'>{html.escape(k)}</th><td>{_cell(v)}</td></tr>"
-                   for k, v in rows)  # fmt: skip
-    return f"<table>{body}</table>"
-
-
 def run(
     scenario: Scenario | str | Path, seed: int | None = None, filter: str | None = None
 ) -> RunRecord:
@@ -404,56 +224,6 @@ def load_record(path: str | Path) -> RunRecord | MonteCarlo:
     return RunRecord.of(load_run(root))
 
 
-@dataclass(frozen=True, eq=False)
-class MonteCarlo:
-    """The statistics of a batch of runs: ``summary`` (summary.json, the verdict
-    included), ``arrays`` (results.npz), ``plot(kind)``, ``save(dir)``."""
-
-    result: MonteCarloResult
-
-    @property
-    def summary(self) -> dict[str, Any]:
-        return self.result.summary()
-
-    @property
-    def arrays(self) -> dict[str, np.ndarray]:
-        return self.result.arrays
-
-    @property
-    def verdict(self) -> dict[str, Any]:
-        return self.result.verdict
-
-    @property
-    def scenario(self) -> Scenario:
-        return self.result.scenario
-
-    def plot(self, kind: str = "anees") -> Figure:
-        """One of MC_FIGURES: ANEES with its band, ANIS, RMSE over time."""
-        from beliefsim.viz.mc_figures import mc_figure
-
-        r = self.result
-        return _shown_inline(mc_figure(kind, r.scenario, r.arrays, r.verdict))
-
-    def save(self, out: str | Path) -> Path:
-        """Write the Monte Carlo record: the same bytes as ``beliefsim mc --out``."""
-        from beliefsim.record.mc import write_mc
-        from beliefsim.viz.mc_figures import mc_figures
-
-        r = self.result
-        return write_mc(r, out, mc_figures(r.scenario, r.arrays, r.verdict))
-
-    def _repr_html_(self) -> str:
-        s = self.summary
-        v = s["verdict"]
-        rows = [
-            ("scenario", s["scenario"]), ("filter", s["filter"]), ("runs", s["runs"]),
-            ("seed", s["seed"]), ("engine", s["engine"]), ("verdict", v.get("verdict")),
-            ("time-averaged NEES", v.get("value")), ("95% interval", v.get("ci95")),
-            ("mean ANIS", s["mean_anis"]), ("RMSE position (m)", s["rmse_position_m"]),
-        ]  # fmt: skip
-        return _table(rows) + _figure_html(self.plot("anees"))
-
-
 def monte_carlo(
     scenario: Scenario | str | Path,
     runs: int,
@@ -486,27 +256,6 @@ def monte_carlo(
     return MonteCarlo(result)
 
 
-@dataclass(frozen=True, eq=False)
-class Comparison:
-    """Filters over one truth: ``records`` by filter name, and ``table`` (one dict per
-    filter: RMSE, mean NEES and NIS, microseconds per step)."""
-
-    records: dict[str, RunRecord]
-    table: list[dict[str, Any]]
-
-    def plot(self, kind: str = "trajectory") -> Figure:
-        recs = list(self.records.values())
-        return recs[0].plot(kind, *recs[1:], labels=list(self.records))
-
-    def _repr_html_(self) -> str:
-        keys = ["filter", "rmse_position_m", "rmse_heading_rad", "mean_nees", "mean_nis",
-                "us_per_step"]  # fmt: skip
-        head = "".join(f"<th>{k}</th>" for k in keys)
-        body = "".join("<tr>" + "".join(f"<td>{_cell(r[k])}</td>" for k in keys) + "</tr>"
-                       for r in self.table)  # fmt: skip
-        return f"<table><tr>{head}</tr>{body}</table>" + _figure_html(self.plot())
-
-
 def compare(
     scenario: Scenario | str | Path, filters: Sequence[str], seed: int | None = None
 ) -> Comparison:
@@ -519,40 +268,6 @@ def compare(
     scenarios = [with_filter(sc, f) for f in filters]
     results, rows = table_rows(scenarios)
     return Comparison({n: RunRecord.of(r) for n, r, _ in results}, rows)
-
-
-@dataclass(frozen=True, eq=False)
-class Sweep:
-    """A grid of Monte Carlo batches: ``summary`` (summary.json: the grid, a row per
-    cell), ``rows``, ``cell(i)`` (cell i's Monte Carlo record, read back)."""
-
-    out: Path
-    summary: dict[str, Any]
-
-    @property
-    def rows(self) -> list[dict[str, Any]]:
-        return list(self.summary["rows"])
-
-    def cell(self, i: int) -> MonteCarlo:
-        from beliefsim.sweeps import CELLS
-
-        name = f"{i:03d}-{self.summary['rows'][i]['filter']}"
-        got = load_record(self.out / CELLS / name)
-        assert isinstance(got, MonteCarlo)
-        return got
-
-    def _repr_html_(self) -> str:
-        keys = [g["key"] for g in self.summary["grid"]]
-        cols = [*keys, "filter", "anees", "anees_lo", "anees_hi", "verdict", "rmse_position_m"]
-        head = "".join(f"<th>{html.escape(k)}</th>" for k in cols)
-        body = "".join("<tr>" + "".join(f"<td>{_cell(r[k])}</td>" for k in cols) + "</tr>"
-                       for r in self.rows)  # fmt: skip
-        figure = self.out / "anees.png"
-        img = ""
-        if figure.is_file():
-            b64 = base64.b64encode(figure.read_bytes()).decode("ascii")
-            img = f'<img src="data:image/png;base64,{b64}" style="max-width:720px"/>'
-        return f"<table><tr>{head}</tr>{body}</table>" + img
 
 
 def sweep(
