@@ -221,7 +221,7 @@ def test_auto_falls_back_to_numpy_without_numba(monkeypatch) -> None:
     with pytest.raises(MonteCarloError, match=r"beliefsim\[fast\]"):
         monte_carlo(load("q1", ["steps=40"]), 10, 0, engine="numba")
     assert monte_carlo(load("q2a", ["steps=40", "filter.type=ukf"]), 3, 0).engine == "numpy"
-    assert monte_carlo(load("q2a", ["steps=40", "filter.type=pf"]), 2, 0).engine == "one-run"
+    assert monte_carlo(load("q2a", ["steps=40", "filter.type=pf"]), 2, 0).engine == "numpy"
 
 
 def test_the_kernels_sincos_and_wrap_match_libm() -> None:
@@ -311,7 +311,13 @@ def test_auto_compiles_only_for_a_batch_that_repays_it() -> None:
     assert resolve_engine("auto", sc, runs=small + 1) == "numba"
     assert resolve_engine("numba", sc, runs=10) == "numba"  # forced
     assert resolve_engine("auto", load("q2b", ["filter.type=ukf"]), runs=10**6) == "numpy"
-    assert resolve_engine("auto", load("q2b", ["filter.type=pf"]), runs=10**6) == "one-run"
+    assert resolve_engine("auto", load("q2b", ["filter.type=pf"]), runs=10**6) == "numpy"
+    from beliefsim.scenarios import from_dict, read_preset
+
+    raw = read_preset("q2b")
+    raw["filter"]["type"] = "pf"
+    raw["sensors"][0]["landmarks"] = [raw["sensors"][0].pop("landmark"), [0.0, 5.0]]
+    assert resolve_engine("auto", from_dict(raw), runs=10) == "one-run"  # a map, the PF
     assert monte_carlo(load("q2b", ["steps=40"]), 50, 0).engine == "numpy"
 
 
@@ -390,3 +396,38 @@ def test_layouts_the_lane_kernels_do_not_take_run_on_the_numpy_batch() -> None:
     assert resolve_engine("auto", one) == "numpy"
     with pytest.raises(MonteCarloError, match="engine numba"):
         resolve_engine("numba", one)
+
+
+@pytest.mark.parametrize(
+    ("name", "overrides"),
+    [
+        ("q1", []),
+        ("q2b", []),
+        # the estimate sits on the landmark: every update skipped, by every run
+        ("q2b", ["initial.state=[10.0, 10.0, 0.0]", "control.u_r=0.0", "control.u_l=0.0"]),
+        # resampling at every update; a tiny R: the weight on a few particles
+        ("q2b", ["filter.resample_threshold=1.0",
+                 "sensors[0].noise_cov=[[1e-8, 0.0], [0.0, 1e-8]]"]),
+    ],
+)  # fmt: skip
+def test_the_batched_pf_equals_the_one_run_pf(monkeypatch, name: str, overrides: list[str]) -> None:
+    """Every run's particles stacked (engine/pf_batch.py), fed from each run's own filter
+    stream, against `beliefsim run` run by run: the same particles and weights, so every
+    mean, covariance, NEES and NIS equal to rounding (1e-10), skips in the same places;
+    with sub-batches smaller than the chunk (two here)."""
+    from beliefsim.engine import pf_batch
+    from beliefsim.engine.chunks import run_chunk_onerun
+
+    sc = load(name, ["filter.type=pf", "filter.particles=200", "steps=120", *overrides])
+    monkeypatch.setattr(pf_batch, "PARTICLES_AT_ONCE", 200 * 7)
+    seeds = run_seeds(3, 12)
+    ref = run_chunk_onerun(sc, seeds, 0, keep=True)
+    got = pf_batch.run_chunk_pf(sc, seeds, 0, keep=True)
+    for key in ("mean", "cov", "truth", "nees", "nis"):
+        a, b = ref.kept[key], got.kept[key]
+        assert np.array_equal(np.isnan(a), np.isnan(b)), key
+        ok = ~np.isnan(a)
+        np.testing.assert_allclose(b[ok], a[ok], rtol=1e-10, atol=1e-12, err_msg=key)
+    np.testing.assert_array_equal(got.run_skipped, ref.run_skipped)
+    for key in ("run_mean_nees", "run_mean_nis", "run_rmse_position"):
+        np.testing.assert_allclose(getattr(got, key), getattr(ref, key), rtol=1e-10)

@@ -78,8 +78,9 @@ def _chunks(runs: int, chunk: int) -> Iterator[tuple[int, int]]:
 
 ENGINES = ("auto", "numba", "numpy")
 
-#: Filters the numpy engine runs a chunk at a time (the UKF by engine/ukf_batch.py).
-NUMPY_FILTERS = (*BATCH_FILTERS, "ukf")
+#: Filters the numpy engine runs a chunk at a time (the UKF by engine/ukf_batch.py, the
+#: PF by engine/pf_batch.py).
+NUMPY_FILTERS = (*BATCH_FILTERS, "ukf", "pf")
 
 #: ``auto`` compiles only for a batch of at least this many run-steps (runs x steps):
 #: the numpy path does 2 x 10^7 q2b run-steps in about 2 s here, while the first
@@ -92,8 +93,9 @@ AUTO_COMPILE_RUN_STEPS = 20_000_000
 def resolve_engine(
     engine: str, scenario: Scenario, keep_runs: bool = False, runs: int | None = None
 ) -> str:
-    """Which path runs: "numba" (compiled), "numpy" (batched: KF, EKF, UKF) or "one-run"
-    (the PF, and layouts the batches do not cover: landmark maps, schedules; run by run).
+    """Which path runs: "numba" (compiled), "numpy" (batched: KF, EKF, UKF, PF) or
+    "one-run" (layouts the batches do not cover, run by run: maps for the UKF and PF,
+    range-only and bearing-only sensors, odometry, biases, gates, models in Python).
 
     ``auto``: the compiled path when numba is installed, it covers the scenario and
     the batch is big enough to repay a compile (AUTO_COMPILE_RUN_STEPS; ``runs`` None:
@@ -162,8 +164,13 @@ def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> Chu
                 from beliefsim.engine.ukf_batch import run_chunk_ukf
 
                 return run_chunk_ukf(scenario, seeds, first, keep, _WORKSPACE)
+            if scenario.filter.type == "pf":
+                from beliefsim.engine.draws import _WORKSPACE
+                from beliefsim.engine.pf_batch import run_chunk_pf
+
+                return run_chunk_pf(scenario, seeds, first, keep, _WORKSPACE)
             return run_chunk(scenario, seeds, first, keep)
-    return run_chunk_onerun(scenario, seeds, first, keep)  # the PF: run by run
+    return run_chunk_onerun(scenario, seeds, first, keep)  # maps, own models: run by run
 
 
 def monte_carlo(

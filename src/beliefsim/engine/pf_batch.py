@@ -1,0 +1,197 @@
+"""The particle filter over a chunk of runs at once: every run's particles stacked,
+(runs, particles, n).
+
+The same filter as ``filters/pf.py`` (the bootstrap filter: prior draws, process
+noise from the filter's own stream, log-space weights normalised by the
+log-sum-exp, systematic resampling below the effective-sample-size threshold,
+uniform weights where none is finite), fed from each run's own filter stream in
+the one-run order: the particles and weights of every run are the one-run
+path's, bit for bit. What the batch changes is the reported moments (weighted
+means and covariances summed by einsum, not by a matrix-vector product per run),
+which agree with ``beliefsim run`` to rounding (tested), and that numpy loops over
+runs in compiled code: the motion model, the sensor, the weights and the moments
+are whole-batch operations. Each run draws its own normals (one call per run and
+step, as the one-run filter does) and resamples by itself when its ESS is low.
+
+Monte Carlo treats the PF like the UKF: truth and measurements from the engine's
+draws, statistics from ``stats_from_runs``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from beliefsim.angles import wrap
+from beliefsim.engine.batch import simulate_chunk
+from beliefsim.engine.chunks import ChunkStats, PerRun
+from beliefsim.engine.draws import Workspace, draw_chunk
+from beliefsim.filters.pf import systematic_resample
+from beliefsim.gaussian import noise_factor, psd_sqrt
+from beliefsim.metrics import nees as nees_metric
+from beliefsim.models.base import MeasurementModel
+from beliefsim.scenarios.values import Scenario
+from beliefsim.sim.streams import make_streams
+
+Array = NDArray[np.float64]
+
+#: Particles held at once (runs x particles): a sub-batch's arrays stay near 100 MB.
+PARTICLES_AT_ONCE = 1 << 18
+
+
+def moments(X: Array, w: Array, angular: tuple[bool, ...]) -> tuple[Array, Array]:
+    """``filters.pf.weighted_moments`` of every run: X (N, P, n), w (N, P)."""
+    wr = w[:, None, :]  # (N, 1, P): the sums over particles are batched matrix products
+    mean: Array = np.matmul(wr, X)[:, 0, :]
+    d = X - mean[:, None, :]
+    for i, a in enumerate(angular):
+        if a:
+            th = X[..., i]
+            s = np.matmul(wr, np.sin(th)[..., None])[:, 0, 0]
+            c = np.matmul(wr, np.cos(th)[..., None])[:, 0, 0]
+            mean[:, i] = np.arctan2(s, c)
+            d[..., i] = (th - mean[:, None, i] + math.pi) % (2 * math.pi) - math.pi
+    cov = np.matmul((d * w[..., None]).swapaxes(1, 2), d)
+    return mean, 0.5 * (cov + cov.swapaxes(-1, -2))
+
+
+class BatchPF:
+    """One sub-batch's particle filters: particles (N, P, n) and log-weights (N, P)."""
+
+    def __init__(self, scenario: Scenario, seeds: NDArray[np.uint64]) -> None:
+        self.motion = scenario.filter_motion()
+        p = scenario.filter_params
+        self.P = int(p["particles"])
+        self.threshold = float(p["resample_threshold"])
+        S = len(scenario.sensors)
+        self.rngs = [make_streams(int(s), S).filter for s in seeds]
+        self.angular = self.motion.angular
+        n, N, P = self.motion.n, len(seeds), self.P
+        m0 = np.asarray(scenario.initial_state, dtype=np.float64)
+        P0 = np.asarray(scenario.initial_cov, dtype=np.float64)
+        L0 = psd_sqrt(P0).T
+        self.X = np.empty((N, P, n))
+        for r, g in enumerate(self.rngs):  # PF.initialize: the prior's particles
+            self.X[r] = m0 + g.standard_normal((P, n)) @ L0
+        self.logw = np.full((N, P), -math.log(P))
+        self.mean: Array = np.tile(m0, (N, 1))
+        self.cov: Array = np.tile(P0, (N, 1, 1))
+        self.Lw = noise_factor(self.motion.noise_cov).T
+
+    def _report(self) -> None:
+        mean, cov = moments(self.X, np.exp(self.logw), self.angular)
+        for i, a in enumerate(self.angular):
+            if a:
+                mean[:, i] = wrap(mean[:, i])
+        self.mean, self.cov = mean, cov
+
+    def predict(self, u: Array) -> None:
+        N, P, nw = len(self.X), self.P, self.motion.nw
+        W = np.empty((N, P, nw))
+        for r, g in enumerate(self.rngs):
+            W[r] = g.standard_normal((P, nw)) @ self.Lw
+        self.X = np.asarray(self.motion.f(self.X, u, W), dtype=np.float64)
+        self._report()
+
+    def update(self, z: Array, sensor: MeasurementModel) -> Array:
+        """Each run's measurement z (N, m); returns each run's NIS (NaN: skipped or S
+        not positive definite, as the one-run PF records it)."""
+        N, P = self.X.shape[:2]
+        mu = self.mean
+        skip = np.broadcast_to(
+            np.asarray(sensor.singular_entries([mu[:, i] for i in range(mu.shape[1])])), (N,)
+        )
+        w = np.exp(self.logw)
+        Z = sensor.h(self.X)  # (N, P, m)
+        R = sensor.noise_cov
+        z_hat, Sz = moments(Z, w, sensor.angular)
+        S = Sz + R
+        nu = sensor.residual(z, z_hat)
+        nis = np.full(N, math.nan)
+        for r in range(N):
+            try:
+                y = np.linalg.solve(np.linalg.cholesky(0.5 * (S[r] + S[r].T)), nu[r])
+                nis[r] = float(y @ y)
+            except np.linalg.LinAlgError:
+                pass
+        d = sensor.residual(np.broadcast_to(z[:, None, :], Z.shape).copy(), Z)
+        Lr = np.linalg.cholesky(R)
+        m = Z.shape[-1]
+        with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+            rr = np.linalg.solve(Lr, d.reshape(N * P, m).T).T.reshape(N, P, m)
+            new = self.logw + -0.5 * np.sum(rr * rr, axis=2)
+            top = np.max(new, axis=1)
+            for r in range(N):  # the log-sum-exp per run, by the one-run PF's own calls
+                t = float(top[r])
+                if math.isfinite(t):
+                    new[r] = new[r] - (t + math.log(float(np.sum(np.exp(new[r] - t)))))
+                    new[r] = np.where(np.isfinite(new[r]), new[r], -np.inf)
+                else:  # no particle explains z: uniform weights (the one-run note)
+                    new[r] = -math.log(P)
+        w = np.exp(new)
+        ess = 1.0 / np.sum(w * w, axis=1)
+        X = self.X
+        for r in np.flatnonzero(~skip & (ess < self.threshold * P)).tolist():
+            idx = systematic_resample(w[r], float(self.rngs[r].random()))
+            X[r] = X[r][idx]
+            new[r] = -math.log(P)
+        keep = skip[:, None]
+        self.logw = np.where(keep, self.logw, new)
+        self._report_where(~skip)
+        return np.where(skip, math.nan, nis)
+
+    def _report_where(self, moved: NDArray[np.bool_]) -> None:
+        mean, cov = self.mean, self.cov
+        self._report()
+        self.mean = np.where(moved[:, None], self.mean, mean)
+        self.cov = np.where(moved[:, None, None], self.cov, cov)
+
+
+def run_chunk_pf(
+    scenario: Scenario,
+    seeds: NDArray[np.uint64],
+    first_run: int = 0,
+    keep: bool = False,
+    work: Workspace | None = None,
+) -> ChunkStats:
+    """The statistics of a chunk of PF runs, filtered together a sub-batch at a time."""
+    truth = simulate_chunk(scenario, draw_chunk(scenario, seeds, work), work)
+    sensors = scenario.filter_sensors()
+    K, N = scenario.steps, len(seeds)
+    n = len(scenario.state_names)
+    heading = "theta" in scenario.state_names
+    due: dict[int, list[tuple[int, int]]] = {}
+    for j, ks in enumerate(truth.steps):
+        for i, k in enumerate(ks.tolist()):
+            due.setdefault(k, []).append((j, i))
+    per = PerRun.empty(N, K, sum(len(ks) for ks in truth.steps), n, keep)
+    nees, nis, sq_pos, sq_head, kept = per.nees, per.nis, per.sq_pos, per.sq_head, per.kept
+    us = scenario.controls()
+    step = max(1, PARTICLES_AT_ONCE // int(scenario.filter_params["particles"]))
+    for a in range(0, N, step):
+        b = min(N, a + step)
+        flt = BatchPF(scenario, seeds[a:b])
+
+        def step_end(k: int, flt: BatchPF = flt, a: int = a, b: int = b) -> None:
+            x = truth.x[k][:, a:b].T  # (runs, n)
+            e = flt.motion.residual(x, flt.mean)
+            nees[a:b, k] = nees_metric(e, flt.cov)
+            sq_pos[a:b, k] = e[:, 0] ** 2 + e[:, 1] ** 2
+            if heading:
+                sq_head[a:b, k] = e[:, 2] ** 2
+            if keep:
+                kept["mean"][a:b, k], kept["cov"][a:b, k] = flt.mean, flt.cov
+                kept["truth"][a:b, k] = x
+
+        step_end(0)
+        col = 0
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            for k in range(1, K + 1):
+                flt.predict(us[k - 1])
+                for j, i in due.get(k, ()):
+                    nis[a:b, col] = flt.update(truth.z[j][i][:, a:b].T, sensors[j])
+                    col += 1
+                step_end(k)
+    return per.stats(seeds, first_run, heading)
