@@ -17,6 +17,7 @@ from beliefsim.record.mc import load_mc
 from beliefsim.record.npz import npz_bytes
 from beliefsim.record.summary import summarize
 from beliefsim.scenarios import load
+from beliefsim.scenarios.values import Scenario
 from beliefsim.sim import run
 
 
@@ -312,12 +313,8 @@ def test_auto_compiles_only_for_a_batch_that_repays_it() -> None:
     assert resolve_engine("numba", sc, runs=10) == "numba"  # forced
     assert resolve_engine("auto", load("q2b", ["filter.type=ukf"]), runs=10**6) == "numpy"
     assert resolve_engine("auto", load("q2b", ["filter.type=pf"]), runs=10**6) == "numpy"
-    from beliefsim.scenarios import from_dict, read_preset
-
-    raw = read_preset("q2b")
-    raw["filter"]["type"] = "pf"
-    raw["sensors"][0]["landmarks"] = [raw["sensors"][0].pop("landmark"), [0.0, 5.0]]
-    assert resolve_engine("auto", from_dict(raw), runs=10) == "one-run"  # a map, the PF
+    gated = load("q2b", ["filter.type=pf", "sensors[0].gate=0.999"])
+    assert resolve_engine("auto", gated, runs=10) == "one-run"  # a gate: run by run
     assert monte_carlo(load("q2b", ["steps=40"]), 50, 0).engine == "numpy"
 
 
@@ -431,3 +428,59 @@ def test_the_batched_pf_equals_the_one_run_pf(monkeypatch, name: str, overrides:
     np.testing.assert_array_equal(got.run_skipped, ref.run_skipped)
     for key in ("run_mean_nees", "run_mean_nis", "run_rmse_position"):
         np.testing.assert_allclose(getattr(got, key), getattr(ref, key), rtol=1e-10)
+
+
+def _mapped(kind: str, flt: str, **extra: object) -> Scenario:
+    """q2b over 150 steps with a map of three landmarks (two in view at a time, by
+    max_range) seen by a range, bearing or range/bearing sensor, for filter ``flt``."""
+    from beliefsim.scenarios import from_dict, read_preset
+
+    raw = read_preset("q2b")
+    raw["steps"] = 150
+    raw["filter"] = {"type": flt} | ({"particles": 200} if flt == "pf" else {})
+    s = raw["sensors"][0]
+    s.pop("landmark")
+    s |= {"type": kind, "every": 4, "landmarks": [[10.0, 10.0], [18.0, 2.0], [2.0, 2.0]],
+          "max_range": 13.0, **extra}  # fmt: skip
+    if kind != "range_bearing":
+        s["noise_cov"] = [[0.1]] if kind == "range" else [[0.01]]
+    return from_dict(raw)
+
+
+@pytest.mark.parametrize(
+    ("kind", "flt", "extra"),
+    [
+        ("range", "ekf", {"bias": 0.4}),
+        ("bearing", "ekf", {}),
+        ("range_bearing", "ukf", {}),
+        ("bearing", "ukf", {}),
+        ("range", "pf", {}),
+        ("range_bearing", "pf", {}),
+    ],
+)
+def test_maps_and_one_component_sensors_run_in_the_numpy_engine(
+    kind: str, flt: str, extra: dict[str, object]
+) -> None:
+    """Landmark maps with max_range, range-only (a known bias) and bearing-only sensors
+    run in the numpy engine for every filter, equal to `beliefsim run` run by run:
+    every mean, covariance, NEES and NIS to 1e-9, the unseen landmarks' slots skipped in
+    the same places."""
+    from beliefsim.engine.batch import run_chunk
+    from beliefsim.engine.chunks import run_chunk_onerun
+    from beliefsim.engine.driver import resolve_engine
+    from beliefsim.engine.pf_batch import run_chunk_pf
+    from beliefsim.engine.ukf_batch import run_chunk_ukf
+
+    sc = _mapped(kind, flt, **extra)
+    assert resolve_engine("auto", sc, runs=10) == "numpy"
+    seeds = run_seeds(9, 10)
+    ref = run_chunk_onerun(sc, seeds, 0, keep=True)
+    batch = {"ekf": run_chunk, "ukf": run_chunk_ukf, "pf": run_chunk_pf}[flt]
+    got = batch(sc, seeds, 0, keep=True)
+    assert ref.run_skipped.min() > 0  # some landmarks out of view in every run
+    for key in ("mean", "cov", "truth", "nees", "nis"):
+        a, b = ref.kept[key], got.kept[key]
+        assert np.array_equal(np.isnan(a), np.isnan(b)), key
+        ok = ~np.isnan(a)
+        np.testing.assert_allclose(b[ok], a[ok], rtol=1e-9, atol=1e-11, err_msg=key)
+    np.testing.assert_array_equal(got.run_skipped, ref.run_skipped)

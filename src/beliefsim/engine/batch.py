@@ -66,6 +66,14 @@ class TruthChunk:
     steps: tuple[NDArray[np.int64], ...]
     seen: tuple[NDArray[np.bool_] | None, ...] = ()
 
+    def row(
+        self, models: tuple[tuple[MeasurementModel, ...], ...], j: int, i: int
+    ) -> tuple[MeasurementModel, NDArray[np.bool_] | None]:
+        """Row i of sensor j: the filter's model of its landmark, and which runs saw it
+        (None: every run)."""
+        vis = self.seen[j] if self.seen else None
+        return models[j][i % len(models[j])], None if vis is None else vis[i]
+
 
 def simulate_chunk(scenario: Scenario, draws: Draws, work: Workspace | None = None) -> TruthChunk:
     """Truth and measurements of a chunk (sim.truth for many runs at once)."""
@@ -219,12 +227,10 @@ def filter_chunk(
             mean, P = motion.moments_entries(mean, P, us[k - 1])
             for j, i in due.get(k, ()):
                 z = list(truth.z[j][i])
-                L = len(models[j])
+                sensor, seen_i = truth.row(models, j, i)
                 prior = (mean, P)
-                mean, P, nis, ok = _update(mean, P, z, models[j][i % L], Rf[j], angular)
-                vis = truth.seen[j] if truth.seen else None
-                if vis is not None:  # a landmark out of range: no update in that run
-                    seen_i = vis[i]
+                mean, P, nis, ok = _update(mean, P, z, sensor, Rf[j], angular)
+                if seen_i is not None:  # a landmark out of range: no update in that run
                     mean = [en.select(seen_i, a, b) for a, b in zip(mean, prior[0], strict=True)]
                     P = [[en.select(seen_i, a, b) for a, b in zip(ra, rb, strict=True)]
                          for ra, rb in zip(P, prior[1], strict=True)]  # fmt: skip

@@ -106,8 +106,7 @@ def resolve_engine(
     if engine not in ENGINES:
         raise MonteCarloError(f"--engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
     kind = scenario.filter.type
-    batched = scenario.mapped() if kind in BATCH_FILTERS else scenario.simple()
-    if kind not in NUMPY_FILTERS or not batched:
+    if kind not in NUMPY_FILTERS or not scenario.mapped():
         if engine == "numba":
             raise MonteCarloError(
                 "--engine numba: runs KF/EKF with one linear or range/bearing sensor of one "

@@ -95,14 +95,19 @@ class BatchPF:
         self.X = np.asarray(self.motion.f(self.X, u, W), dtype=np.float64)
         self._report()
 
-    def update(self, z: Array, sensor: MeasurementModel) -> Array:
+    def update(
+        self, z: Array, sensor: MeasurementModel, seen: NDArray[np.bool_] | None = None
+    ) -> Array:
         """Each run's measurement z (N, m); returns each run's NIS (NaN: skipped or S
-        not positive definite, as the one-run PF records it)."""
+        not positive definite, as the one-run PF records it). ``seen``: which runs saw
+        the landmark (a sensor with max_range); the others skip."""
         N, P = self.X.shape[:2]
         mu = self.mean
         skip = np.broadcast_to(
             np.asarray(sensor.singular_entries([mu[:, i] for i in range(mu.shape[1])])), (N,)
         )
+        if seen is not None:
+            skip = skip | ~seen
         w = np.exp(self.logw)
         Z = sensor.h(self.X)  # (N, P, m)
         R = sensor.noise_cov
@@ -158,7 +163,7 @@ def run_chunk_pf(
 ) -> ChunkStats:
     """The statistics of a chunk of PF runs, filtered together a sub-batch at a time."""
     truth = simulate_chunk(scenario, draw_chunk(scenario, seeds, work), work)
-    sensors = scenario.filter_sensors()
+    models = scenario.filter_models()
     K, N = scenario.steps, len(seeds)
     n = len(scenario.state_names)
     heading = "theta" in scenario.state_names
@@ -191,7 +196,9 @@ def run_chunk_pf(
             for k in range(1, K + 1):
                 flt.predict(us[k - 1])
                 for j, i in due.get(k, ()):
-                    nis[a:b, col] = flt.update(truth.z[j][i][:, a:b].T, sensors[j])
+                    sensor, seen = truth.row(models, j, i)
+                    z = truth.z[j][i][:, a:b].T
+                    nis[a:b, col] = flt.update(z, sensor, None if seen is None else seen[a:b])
                     col += 1
                 step_end(k)
     return per.stats(seeds, first_run, heading)

@@ -94,8 +94,11 @@ class BatchUKF:
         _wrap_means(mean, self.angular)
         self.mean, self.cov = mean, 0.5 * (cov + cov.swapaxes(-1, -2))
 
-    def update(self, z: Array, sensor: MeasurementModel) -> Array:
-        """Apply each run's measurement z (N, m); returns each run's NIS (NaN: skipped)."""
+    def update(
+        self, z: Array, sensor: MeasurementModel, seen: NDArray[np.bool_] | None = None
+    ) -> Array:
+        """Apply each run's measurement z (N, m); returns each run's NIS (NaN: skipped).
+        ``seen``: which runs saw the landmark (a sensor with max_range); the others skip."""
         mu, P = self.mean, self.cov
         N = len(mu)
         Wm, Wc, gamma = self.w_update
@@ -111,6 +114,8 @@ class BatchUKF:
         skip = np.broadcast_to(
             np.asarray(sensor.singular_entries([mu[:, i] for i in range(self.n)])), (N,)
         ).copy()
+        if seen is not None:
+            skip |= ~seen
         Lc = np.zeros_like(Sm)
         try:
             Lc[:] = np.linalg.cholesky(Sm)
@@ -145,7 +150,7 @@ def run_chunk_ukf(
 ) -> ChunkStats:
     """The statistics of a chunk of UKF runs, filtered together (equal to run by run)."""
     truth = simulate_chunk(scenario, draw_chunk(scenario, seeds, work), work)
-    sensors = scenario.filter_sensors()
+    models = scenario.filter_models()
     K, N = scenario.steps, len(seeds)
     flt = BatchUKF(scenario, N)
     n = flt.n
@@ -174,7 +179,8 @@ def run_chunk_ukf(
         for k in range(1, K + 1):
             flt.predict(us[k - 1])
             for j, i in due.get(k, ()):
-                nis[:, col] = flt.update(truth.z[j][i].T, sensors[j])
+                sensor, seen = truth.row(models, j, i)
+                nis[:, col] = flt.update(truth.z[j][i].T, sensor, seen)
                 col += 1
             step_end(k)
     return per.stats(seeds, first_run, heading)

@@ -225,7 +225,7 @@ class NotBatched:
 
 
 @dataclass(frozen=True, eq=False)
-class RangeOnly(NotBatched):
+class RangeOnly:
     """Range (m) to a landmark M: z = sqrt(dx^2 + dy^2) + bias + n, H = [-dx/r, -dy/r, 0...].
 
     ``bias`` is a known offset of every reading (a radio's range that reads long);
@@ -269,9 +269,33 @@ class RangeOnly(NotBatched):
     def singularity(self, x: Array) -> str | None:
         return _near(self.landmark, x, "range gradient undefined")
 
+    # -- batch forms (one array per entry): the numpy engine; a known bias only
+    def _batchable(self) -> None:
+        if self.bias_state is not None:
+            raise ModelError("RangeOnly: an estimated bias is not run by the batched engines")
+
+    def h_entries(self, x: en.Vec) -> en.Vec:
+        self._batchable()
+        mx, my = self.landmark.tolist()
+        return [en.add(np.hypot(mx - x[0], my - x[1]), self.bias)]
+
+    def H_entries(self, x: en.Vec) -> en.Mat:
+        self._batchable()
+        mx, my = self.landmark.tolist()
+        dx = mx - x[0]
+        dy = my - x[1]
+        with np.errstate(divide="ignore", invalid="ignore"):  # masked by singular_entries
+            r = np.hypot(dx, dy)
+            return [[-dx / r, -dy / r, *([0.0] * (len(x) - 2))]]
+
+    def singular_entries(self, x: en.Vec) -> en.Mask:
+        """Where the estimate is within LANDMARK_EPSILON of the landmark."""
+        mx, my = self.landmark.tolist()
+        return np.asarray(np.hypot(mx - x[0], my - x[1]) < LANDMARK_EPSILON)
+
 
 @dataclass(frozen=True, eq=False)
-class BearingOnly(NotBatched):
+class BearingOnly:
     """Bearing (rad, relative to the heading x[2]) to a landmark M: z = wrap(atan2(dy, dx)
     - theta) + n, H = [dy/q, -dx/q, -1, 0...]."""
 
@@ -308,3 +332,21 @@ class BearingOnly(NotBatched):
 
     def singularity(self, x: Array) -> str | None:
         return _near(self.landmark, x, "bearing undefined")
+
+    # -- batch forms (one array per entry): the numpy engine
+    def h_entries(self, x: en.Vec) -> en.Vec:
+        mx, my = self.landmark.tolist()
+        return [wrap(np.asarray(np.arctan2(my - x[1], mx - x[0]) - x[2]))]
+
+    def H_entries(self, x: en.Vec) -> en.Mat:
+        mx, my = self.landmark.tolist()
+        dx = mx - x[0]
+        dy = my - x[1]
+        q = dx * dx + dy * dy
+        with np.errstate(divide="ignore", invalid="ignore"):  # masked by singular_entries
+            return [[dy / q, -dx / q, -1.0, *([0.0] * (len(x) - 3))]]
+
+    def singular_entries(self, x: en.Vec) -> en.Mask:
+        """Where the estimate is within LANDMARK_EPSILON of the landmark."""
+        mx, my = self.landmark.tolist()
+        return np.asarray(np.hypot(mx - x[0], my - x[1]) < LANDMARK_EPSILON)

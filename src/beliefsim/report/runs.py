@@ -114,7 +114,7 @@ def state_check_runs(rec: RunRecord) -> int:
     steered = not np.array_equal(rec.u[rec.event == PREDICT], sc.controls())
     runs = STATE_CHECK_RUNS.get(sc.filter.type, 100)
     # a layout the batched engines do not run goes run by run (as the PF does)
-    return 0 if steered else runs if sc.simple() else min(runs, STATE_CHECK_RUNS["pf"])
+    return 0 if steered else runs if sc.mapped() else min(runs, STATE_CHECK_RUNS["pf"])
 
 
 def _state_verdict(rec: RunRecord, path: Path, runs: int, quiet: bool) -> tuple[Table, str]:

@@ -134,10 +134,15 @@ class SensorSpec:
 
     def simple(self) -> bool:
         """One measurement model whenever it reports: a linear sensor, or one landmark
-        always in view, with no gate and no bias (the layouts the batched engines run)."""
+        always in view, with no gate and no bias (the layouts the compiled path runs)."""
         plain = self.gate is None and self.bias == 0.0 and self.bias_prior is None
         one = not self.is_landmark or (len(self.landmarks) == 1 and self.max_range is None)
         return plain and one and self.type in ("linear", "range_bearing")
+
+    def batched(self) -> bool:
+        """What the numpy engine runs for every filter: any sensor type but a model in
+        Python, any map (max_range too), a known range bias; no gate, no estimated bias."""
+        return self.type != "python" and self.gate is None and self.bias_prior is None
 
 
 @dataclass(frozen=True)
@@ -233,32 +238,22 @@ class Scenario:
         return len(self.sensors) > 1 or any(s.listed for s in self.sensors)
 
     def simple(self) -> bool:
-        """Every sensor one model when it reports, a simulated run of a linear or
-        diff-drive model (a schedule allowed): what the numpy batch runs (anything else
-        runs run by run; the compiled path also needs the inputs held)."""
-        m = self.motion
-        plain_linear = len(m.inputs) == 2 and not m.per_step
-        return (
-            self.data is None
-            and (m.type == "diff_drive" or (m.type == "linear" and plain_linear))
-            and all(s.simple() for s in self.sensors)
-        )
+        """Every sensor one model when it reports (SensorSpec.simple), a simulated run of
+        a linear or diff-drive model (a schedule allowed): what the compiled path takes
+        (with the inputs held and one sensor, ``engine.fast.supports``)."""
+        return self.mapped() and all(s.simple() for s in self.sensors)
 
     def mapped(self) -> bool:
-        """What the numpy EKF/KF batch runs: simple() layouts, and landmark maps of
-        range/bearing sensors (several landmarks, max_range)."""
+        """What the numpy engine runs, for the KF, EKF, UKF and PF alike: a simulated run
+        of a linear or diff-drive model (a schedule allowed) whose sensors are batched
+        (SensorSpec.batched: landmark maps with max_range, range-only, bearing-only);
+        anything else runs run by run."""
         m = self.motion
         plain_linear = len(m.inputs) == 2 and not m.per_step
         return (
             self.data is None
             and (m.type == "diff_drive" or (m.type == "linear" and plain_linear))
-            and all(
-                s.type in ("linear", "range_bearing")
-                and s.gate is None
-                and s.bias == 0.0
-                and s.bias_prior is None
-                for s in self.sensors
-            )
+            and all(s.batched() for s in self.sensors)
         )
 
     def with_controls(self, u: NDArray[np.float64]) -> Scenario:
