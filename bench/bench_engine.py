@@ -327,6 +327,26 @@ def whole_process_mc(runs: int = 1000) -> None:
                   f"{AUTO_COMPILE_RUN_STEPS // 1_000_000} M run-steps)")  # fmt: skip
 
 
+def pf_batch_vs_run_by_run(runs: int = 100) -> None:
+    """The particle filter's Monte Carlo (q2b, 1000 particles): its numpy batch
+    (engine/pf_batch.py, particles of every run stacked) against the one-run path run by
+    run, in one process, the same runs (their statistics agree to rounding)."""
+    from beliefsim.engine.chunks import run_chunk_onerun
+    from beliefsim.engine.pf_batch import run_chunk_pf
+
+    sc = load("q2b", ["filter.type=pf"])
+    seeds = np.arange(runs, dtype=np.uint64)
+    t0 = time.perf_counter()
+    a = run_chunk_pf(sc, seeds)
+    t1 = time.perf_counter()
+    b = run_chunk_onerun(sc, seeds, 0, False)
+    t2 = time.perf_counter()
+    d = float(np.nanmax(np.abs(a.run_mean_nees - b.run_mean_nees)))
+    print(f"PF q2b, {runs} runs of 1000 particles: batch {t1 - t0:.2f} s, run by run "
+          f"{t2 - t1:.2f} s -> {(t2 - t1) / (t1 - t0):.2f}x faster (mean NEES per run "
+          f"equal to {d:.1e})")  # fmt: skip
+
+
 def cold_start() -> tuple[float, float]:
     """Best of 5 of `beliefsim run q1` and of `python -c "import numpy"`, each a fresh process.
 
@@ -414,6 +434,7 @@ def main() -> None:
     rss = peak_rss_mib("q2b", N)
     print(f"q2b: peak memory of `beliefsim mc q2b --runs {N}`: {rss:.0f} MiB (target < 1024)")
     whole_process_mc()
+    pf_batch_vs_run_by_run()
     ours, numpy_t = cold_start()
     print(f"cold start: beliefsim run q1 {ours:.3f} s, import numpy {numpy_t:.3f} s -> "
           f"{ours / numpy_t:.2f}x (target <= 2x)")  # fmt: skip
