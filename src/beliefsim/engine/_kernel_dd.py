@@ -50,14 +50,18 @@ def _update_lane(  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
-def kernel_dd_lanes(  # type: ignore[no-untyped-def]
-    N, range_bearing, K, every, dt, wheel, Lw, Sw, C, landmark, Lz, R, x0, L0, P0, src,
-    bsum, bcnt, bnis, bnis_cnt, runs, block, rtol,
-):  # fmt: skip
-    """Differential drive + one 2-component sensor, the runs of a block as lanes
-    (time-major draws): truth, predict, update (a lane whose update is skipped, at
-    the landmark or with S not positive, keeps its prior by selects) and NEES are
-    loops the compiler vectorises; the per-step block sums by sum8."""
+def kernel_dd_lanes(N, K, model, src, acc):  # type: ignore[no-untyped-def]
+    """Differential drive + one 2-component sensor (``_structs.DiffDrive2``), N runs of
+    K steps, noise from ``src`` (``_structs.Noise``), sums into ``acc``
+    (``_structs.Sums``); the runs of a block are lanes: truth, predict, update (a lane
+    whose update is skipped, at the landmark or with S not positive, keeps its prior by
+    selects) and NEES are loops the compiler vectorises; the per-step block sums by
+    sum8."""
+    range_bearing, every, dt = model.range_bearing, model.every, model.dt
+    wheel, Lw, Sw, C, landmark = model.wheel, model.Lw, model.Sw, model.C, model.landmark
+    Lz, R, x0, L0, P0, rtol = model.Lz, model.R, model.x0, model.L0, model.P0, model.rtol
+    bsum, bcnt, bnis, bnis_cnt, runs = acc.bsum, acc.bcnt, acc.bnis, acc.bnis_cnt, acc.runs
+    block = acc.block
     v = wheel[0]
     om = wheel[1]
     sv = Sw[0, 0]

@@ -12,13 +12,31 @@ from beliefsim.engine._vmath import sum8
 
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
-def kernel_lti_lanes(  # type: ignore[no-untyped-def]
-    K, every, dt, A, Bu, Lw, C, Lz, x0, L0, e0, w, ez, Kg, Sinv, Pinv, nees_ok,
-    bsum, bcnt, bnis, bnis_cnt, runs, block,
-):  # fmt: skip
-    """kernel_lti with the runs of a block as vector lanes (time-major draws:
-    e0 (n, N), w (K, nw, N), ez (U, m, N)): every inner loop runs over the runs of a
-    block, which the compiler vectorises; block sums are added in run order."""
+def kernel_lti_lanes(K, model, src, acc):  # type: ignore[no-untyped-def]
+    """A linear time-invariant model of any n, m (``_structs.LTI``) over K steps, its
+    runs' normals drawn beforehand (``src``: e0 (n, N), w (K, nw, N), z (U, m, N)),
+    sums into ``acc``: every inner loop runs over the runs of a block (vector lanes,
+    which the compiler vectorises); block sums are added in run order."""
+    every, dt, A, Bu, Lw, C, Lz = (
+        model.every,
+        model.dt,
+        model.A,
+        model.Bu,
+        model.Lw,
+        model.C,
+        model.Lz,
+    )
+    x0, L0, Kg, Sinv, Pinv, nees_ok = (
+        model.x0,
+        model.L0,
+        model.Kg,
+        model.Sinv,
+        model.Pinv,
+        model.nees_ok,
+    )
+    e0, w, ez = src.e0, src.w, src.z
+    bsum, bcnt, bnis, bnis_cnt, runs = acc.bsum, acc.bcnt, acc.bnis, acc.bnis_cnt, acc.runs
+    block = acc.block
     N = e0.shape[1]
     n = A.shape[0]
     m = C.shape[0]
@@ -132,14 +150,31 @@ def kernel_lti_lanes(  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True, parallel=True, error_model="numpy")
-def kernel_lti2_lanes(  # type: ignore[no-untyped-def]
-    N, K, every, dt, A, Bu, Lw, C, Lz, x0, L0, src, Kg, Sinv, Pinv, nees_ok,
-    bsum, bcnt, bnis, bnis_cnt, runs, block,
-):  # fmt: skip
-    """kernel_lti_lanes written out for n = m = nw = 2 (q1): one pass over the lanes of
+def kernel_lti2_lanes(N, K, model, src, acc):  # type: ignore[no-untyped-def]
+    """kernel_lti_lanes written out for n = m = nw = 2 (q1), its noise drawn beforehand or
+    by the lanes (``src``, ``_structs.Noise``): one pass over the lanes of
     a block per step, the state of a lane in registers, the constant matrices in
     scalars; the per-step block sums by sum8. NEES/NIS counts are the same for every
     run of an LTI model (the covariance is), so they are added once per block."""
+    every, dt, A, Bu, Lw, C, Lz = (
+        model.every,
+        model.dt,
+        model.A,
+        model.Bu,
+        model.Lw,
+        model.C,
+        model.Lz,
+    )
+    x0, L0, Kg, Sinv, Pinv, nees_ok = (
+        model.x0,
+        model.L0,
+        model.Kg,
+        model.Sinv,
+        model.Pinv,
+        model.nees_ok,
+    )
+    bsum, bcnt, bnis, bnis_cnt, runs = acc.bsum, acc.bcnt, acc.bnis, acc.bnis_cnt, acc.runs
+    block = acc.block
     a00, a01, a10, a11 = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
     c00, c01, c10, c11 = dt * Lw[0, 0], dt * Lw[0, 1], dt * Lw[1, 0], dt * Lw[1, 1]
     h00, h01, h10, h11 = C[0, 0], C[0, 1], C[1, 0], C[1, 1]

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from beliefsim.engine._structs import LTI, DiffDrive2, Noise, Sums
 from beliefsim.engine.chunks import BLOCK, ChunkStats
 from beliefsim.engine.draws import Draws, Workspace
 from beliefsim.gaussian import noise_factor
@@ -152,18 +153,20 @@ def fuses(scenario: Scenario) -> bool:
     return True
 
 
-def _source(draws: Draws | None, seeds: NDArray[np.uint64]) -> tuple[Any, ...]:
-    """The lane kernels' noise source: draws already made (mode 0), or each run's
-    stream words for the kernel to draw from (mode 1); see engine._noise."""
+def _source(draws: Draws | None, seeds: NDArray[np.uint64]) -> Noise:
+    """The lane kernels' noise source: draws already made, or each run's stream words
+    for the lanes to draw from (``own``); see engine._noise."""
     d2, d3 = np.zeros((1, 1)), np.zeros((1, 1, 1))
     if draws is not None:
         nw = np.zeros((1, 4), dtype=np.uint64)
         ki, wi, fi = np.zeros(1, dtype=np.uint64), np.zeros(1), np.zeros(1)
-        return (0, draws.e0, draws.w, draws.z[0], nw, nw, nw, ki, wi, fi, 0.0, 0.0)
+        return Noise(False, draws.e0, draws.w, draws.z[0], nw, nw, nw, ki, wi, fi, 0.0, 0.0)
     from beliefsim.engine import _rng
 
     # the streams of make_streams(seed, S): children 2 initial, 0 process, 3 the sensor
-    return (1, d2, d3, d3, *_stream_words(seeds, (2, 0, 3)), *_rng.ziggurat_tables())
+    initial, process, sensor = _stream_words(seeds, (2, 0, 3))
+    ki, wi, fi, r_tail, inv_r = _rng.ziggurat_tables()
+    return Noise(True, d2, d3, d3, initial, process, sensor, ki, wi, fi, r_tail, inv_r)
 
 
 def _stream_words(seeds: NDArray[np.uint64], children: tuple[int, ...]) -> list[Any]:
@@ -233,21 +236,22 @@ def filter_chunk_lti(
     def f64(a: Any) -> Array:
         return np.array(a, dtype=np.float64, order="C")
 
-    Bu = f64(np.asarray(tm.B) @ np.asarray(sc.control, dtype=np.float64))  # type: ignore[attr-defined]
-    consts = (
-        f64(noise_factor(tm.noise_cov)), f64(ts.C), f64(noise_factor(ts.noise_cov)),  # type: ignore[attr-defined]
-        f64(sc.initial_state), f64(noise_factor(np.array(sc.initial_cov))),
+    model = LTI(
+        every=sc.sensors[0].every, dt=float(sc.dt), A=f64(tm.A),  # type: ignore[attr-defined]
+        Bu=f64(np.asarray(tm.B) @ np.asarray(sc.control, dtype=np.float64)),  # type: ignore[attr-defined]
+        Lw=f64(noise_factor(tm.noise_cov)), C=f64(ts.C),  # type: ignore[attr-defined]
+        Lz=f64(noise_factor(ts.noise_cov)), x0=f64(sc.initial_state),
+        L0=f64(noise_factor(np.array(sc.initial_cov))),
+        Kg=f64(Kg), Sinv=f64(Sinv), Pinv=f64(Pinv), nees_ok=np.array(ok),
     )  # fmt: skip
-    tail = (f64(Kg), f64(Sinv), f64(Pinv), np.array(ok), *acc.args())
-    head = (K, sc.sensors[0].every, float(sc.dt), f64(tm.A), Bu)  # type: ignore[attr-defined]
     if draws is None and not fuses(sc):
         raise ValueError("fast path: this scenario's kernel reads drawn noise (see fuses)")
     if draws is None or (
         draws.w.shape[0] == K and Kg.shape[1:] == (2, 2) and np.shape(tm.noise_cov) == (2, 2)
     ):  # q1's shape, runs of a block as vector lanes
-        kernel_lti2_lanes(N, *head, *consts, _source(draws, seeds), *tail)
+        kernel_lti2_lanes(N, K, model, _source(draws, seeds), acc.sums())
     else:  # time-major draws, any n and m: lanes
-        kernel_lti_lanes(*head, *consts, draws.e0, draws.w, draws.z[0], *tail)
+        kernel_lti_lanes(K, model, _source(draws, seeds), acc.sums())
     return acc.stats(seeds, first_run, K, False)
 
 
@@ -289,13 +293,14 @@ def filter_chunk_fast(
     from beliefsim.engine import _kernel_dd
 
     dd_lanes: Any = _kernel_dd.kernel_dd_lanes
-    dd_lanes(
-        N, spec.type == "range_bearing", K, spec.every, float(sc.dt), f64(wheel),
-        f64(noise_factor(tm.noise_cov)), f64(fm.noise_cov), f64(C), f64(landmark),
-        f64(noise_factor(ts.noise_cov)), f64(fs.noise_cov),
-        f64(sc.initial_state), f64(noise_factor(np.array(sc.initial_cov))),
-        f64(sc.initial_cov), _source(draws, seeds), *acc.args(), PIVOT_RTOL,
+    model = DiffDrive2(
+        range_bearing=spec.type == "range_bearing", every=spec.every, dt=float(sc.dt),
+        wheel=f64(wheel), Lw=f64(noise_factor(tm.noise_cov)), Sw=f64(fm.noise_cov), C=f64(C),
+        landmark=f64(landmark), Lz=f64(noise_factor(ts.noise_cov)), R=f64(fs.noise_cov),
+        x0=f64(sc.initial_state), L0=f64(noise_factor(np.array(sc.initial_cov))),
+        P0=f64(sc.initial_cov), rtol=PIVOT_RTOL,
     )  # fmt: skip
+    dd_lanes(N, K, model, _source(draws, seeds), acc.sums())
     return acc.stats(seeds, first_run, K, True)
 
 
@@ -311,8 +316,8 @@ class _Acc:
         self.runs = np.zeros((6, N))  # NEES sum, count, NIS sum, count, sq pos, sq heading
         self.U = U
 
-    def args(self) -> tuple[Any, ...]:
-        return (self.bsum, self.bcnt, self.bnis, self.bnis_cnt, self.runs, BLOCK)
+    def sums(self) -> Sums:
+        return Sums(self.bsum, self.bcnt, self.bnis, self.bnis_cnt, self.runs, BLOCK)
 
     def stats(self, seeds: NDArray[np.uint64], first_run: int, K: int, heading: bool) -> ChunkStats:
         r = self.runs
