@@ -313,8 +313,8 @@ def test_auto_compiles_only_for_a_batch_that_repays_it() -> None:
     assert resolve_engine("numba", sc, runs=10) == "numba"  # forced
     assert resolve_engine("auto", load("q2b", ["filter.type=ukf"]), runs=10**6) == "numpy"
     assert resolve_engine("auto", load("q2b", ["filter.type=pf"]), runs=10**6) == "numpy"
-    gated = load("q2b", ["filter.type=pf", "sensors[0].gate=0.999"])
-    assert resolve_engine("auto", gated, runs=10) == "one-run"  # a gate: run by run
+    online = _mapped("range", "pf", estimate_bias=True, bias_prior=[0.0, 1.0])
+    assert resolve_engine("auto", online, runs=10) == "one-run"  # a bias state: run by run
     assert monte_carlo(load("q2b", ["steps=40"]), 50, 0).engine == "numpy"
 
 
@@ -456,15 +456,19 @@ def _mapped(kind: str, flt: str, **extra: object) -> Scenario:
         ("bearing", "ukf", {}),
         ("range", "pf", {}),
         ("range_bearing", "pf", {}),
+        # a chi-square gate that rejects some updates in every filter
+        ("range_bearing", "ekf", {"gate": 0.8}),
+        ("range", "ukf", {"gate": 0.8}),
+        ("bearing", "pf", {"gate": 0.8}),
     ],
 )
 def test_maps_and_one_component_sensors_run_in_the_numpy_engine(
     kind: str, flt: str, extra: dict[str, object]
 ) -> None:
-    """Landmark maps with max_range, range-only (a known bias) and bearing-only sensors
-    run in the numpy engine for every filter, equal to `beliefsim run` run by run:
-    every mean, covariance, NEES and NIS to 1e-9, the unseen landmarks' slots skipped in
-    the same places."""
+    """Landmark maps with max_range, range-only (a known bias) and bearing-only sensors,
+    with or without a gate, run in the numpy engine for every filter, equal to
+    `beliefsim run` run by run: every mean, covariance, NEES and NIS to 1e-9, the unseen
+    landmarks' and the rejected updates' slots skipped in the same places."""
     from beliefsim.engine.batch import run_chunk
     from beliefsim.engine.chunks import run_chunk_onerun
     from beliefsim.engine.driver import resolve_engine
@@ -478,6 +482,9 @@ def test_maps_and_one_component_sensors_run_in_the_numpy_engine(
     batch = {"ekf": run_chunk, "ukf": run_chunk_ukf, "pf": run_chunk_pf}[flt]
     got = batch(sc, seeds, 0, keep=True)
     assert ref.run_skipped.min() > 0  # some landmarks out of view in every run
+    if "gate" in extra:  # and the gate rejected some updates (more skips than without)
+        plain = run_chunk_onerun(_mapped(kind, flt), seeds, 0)
+        assert (ref.run_skipped > plain.run_skipped).any()
     for key in ("mean", "cov", "truth", "nees", "nis"):
         a, b = ref.kept[key], got.kept[key]
         assert np.array_equal(np.isnan(a), np.isnan(b)), key

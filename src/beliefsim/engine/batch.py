@@ -27,7 +27,7 @@ from beliefsim.engine.chunks import BLOCK, ChunkStats, block_sums
 from beliefsim.engine.draws import _WORKSPACE, Draws, Workspace, draw_chunk
 from beliefsim.errors import ModelError
 from beliefsim.gaussian import noise_factor
-from beliefsim.metrics import PIVOT_RTOL
+from beliefsim.metrics import PIVOT_RTOL, chi2_quantile
 from beliefsim.models.base import MeasurementModel
 from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.truth import schedule
@@ -73,6 +73,26 @@ class TruthChunk:
         (None: every run)."""
         vis = self.seen[j] if self.seen else None
         return models[j][i % len(models[j])], None if vis is None else vis[i]
+
+    @staticmethod
+    def kept(
+        seen: NDArray[np.bool_] | None, nis: en.Entry, bound: float
+    ) -> NDArray[np.bool_] | None:
+        """Which runs keep a row's update: those that saw its landmark and whose NIS is
+        not above the sensor's gate (as the runner rejects: NaN is not above); None:
+        every run."""
+        if bound == math.inf:
+            return seen
+        within = np.logical_not(np.asarray(nis) > bound)
+        return within if seen is None else np.logical_and(seen, within)
+
+
+def gate_bounds(scenario: Scenario) -> list[float]:
+    """Each sensor's chi-square gate on the NIS (inf: no gate), as the runner's."""
+    return [
+        math.inf if s.gate is None else chi2_quantile(s.gate, len(s.measurement_names))
+        for s in scenario.sensors
+    ]
 
 
 def simulate_chunk(scenario: Scenario, draws: Draws, work: Workspace | None = None) -> TruthChunk:
@@ -152,6 +172,7 @@ def filter_chunk(
     mean: en.Vec = [float(v) for v in scenario.initial_state]
     P: en.Mat = en.const_mat(scenario.initial_cov)
     us = [(float(a), float(b)) for a, b in scenario.controls().tolist()]  # a schedule's inputs
+    gates = gate_bounds(scenario)
     steps_of = truth.steps
     due: dict[int, list[tuple[int, int]]] = {}
     for j, ks in enumerate(steps_of):
@@ -230,11 +251,12 @@ def filter_chunk(
                 sensor, seen_i = truth.row(models, j, i)
                 prior = (mean, P)
                 mean, P, nis, ok = _update(mean, P, z, sensor, Rf[j], angular)
-                if seen_i is not None:  # a landmark out of range: no update in that run
-                    mean = [en.select(seen_i, a, b) for a, b in zip(mean, prior[0], strict=True)]
-                    P = [[en.select(seen_i, a, b) for a, b in zip(ra, rb, strict=True)]
+                use = truth.kept(seen_i, nis, gates[j])
+                if use is not None:  # out of range, or rejected by the gate: the prior
+                    mean = [en.select(use, a, b) for a, b in zip(mean, prior[0], strict=True)]
+                    P = [[en.select(use, a, b) for a, b in zip(ra, rb, strict=True)]
                          for ra, rb in zip(P, prior[1], strict=True)]  # fmt: skip
-                    ok = np.logical_and(ok, seen_i)
+                    ok = np.logical_and(ok, use)
                 nis_full = np.array(_full(en.select(ok, nis, math.nan), N))
                 good = ~np.isnan(nis_full)
                 nis_z = np.where(good, nis_full, 0.0)

@@ -93,9 +93,9 @@ AUTO_COMPILE_RUN_STEPS = 20_000_000
 def resolve_engine(
     engine: str, scenario: Scenario, keep_runs: bool = False, runs: int | None = None
 ) -> str:
-    """Which path runs: "numba" (compiled), "numpy" (batched: KF, EKF, UKF, PF) or
-    "one-run" (layouts the batches do not cover, run by run: maps for the UKF and PF,
-    range-only and bearing-only sensors, odometry, biases, gates, models in Python).
+    """Which path runs: "numba" (compiled), "numpy" (batched: KF, EKF, UKF, PF, with
+    landmark maps, range-only and bearing-only sensors and gates: ``Scenario.mapped``)
+    or "one-run" (run by run: odometry, biases estimated online, models in Python).
 
     ``auto``: the compiled path when numba is installed, it covers the scenario and
     the batch is big enough to repay a compile (AUTO_COMPILE_RUN_STEPS; ``runs`` None:

@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.angles import wrap
-from beliefsim.engine.batch import simulate_chunk
+from beliefsim.engine.batch import gate_bounds, simulate_chunk
 from beliefsim.engine.chunks import ChunkStats, PerRun
 from beliefsim.engine.draws import Workspace, draw_chunk
 from beliefsim.filters.pf import systematic_resample
@@ -96,11 +96,29 @@ class BatchPF:
         self._report()
 
     def update(
-        self, z: Array, sensor: MeasurementModel, seen: NDArray[np.bool_] | None = None
+        self,
+        z: Array,
+        sensor: MeasurementModel,
+        seen: NDArray[np.bool_] | None = None,
+        gate: float = math.inf,
     ) -> Array:
         """Each run's measurement z (N, m); returns each run's NIS (NaN: skipped or S
         not positive definite, as the one-run PF records it). ``seen``: which runs saw
-        the landmark (a sensor with max_range); the others skip."""
+        the landmark (a sensor with max_range); the others skip. A run whose NIS is
+        above ``gate`` goes back to its prior particles after the update (its filter
+        stream has moved on, as the runner's PF has): rejected, NaN."""
+        before = (self.X.copy(), self.logw, self.mean, self.cov) if gate < math.inf else None
+        nis = self._update(z, sensor, seen)
+        if before is not None:
+            rej = nis > gate
+            self.X[rej] = before[0][rej]
+            self.logw = np.where(rej[:, None], before[1], self.logw)
+            self.mean = np.where(rej[:, None], before[2], self.mean)
+            self.cov = np.where(rej[:, None, None], before[3], self.cov)
+            nis = np.where(rej, math.nan, nis)
+        return nis
+
+    def _update(self, z: Array, sensor: MeasurementModel, seen: NDArray[np.bool_] | None) -> Array:
         N, P = self.X.shape[:2]
         mu = self.mean
         skip = np.broadcast_to(
@@ -164,6 +182,7 @@ def run_chunk_pf(
     """The statistics of a chunk of PF runs, filtered together a sub-batch at a time."""
     truth = simulate_chunk(scenario, draw_chunk(scenario, seeds, work), work)
     models = scenario.filter_models()
+    gates = gate_bounds(scenario)
     K, N = scenario.steps, len(seeds)
     n = len(scenario.state_names)
     heading = "theta" in scenario.state_names
@@ -198,7 +217,8 @@ def run_chunk_pf(
                 for j, i in due.get(k, ()):
                     sensor, seen = truth.row(models, j, i)
                     z = truth.z[j][i][:, a:b].T
-                    nis[a:b, col] = flt.update(z, sensor, None if seen is None else seen[a:b])
+                    vis = None if seen is None else seen[a:b]
+                    nis[a:b, col] = flt.update(z, sensor, vis, gates[j])
                     col += 1
                 step_end(k)
     return per.stats(seeds, first_run, heading)

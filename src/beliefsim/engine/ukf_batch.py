@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.angles import wrap
-from beliefsim.engine.batch import simulate_chunk
+from beliefsim.engine.batch import gate_bounds, simulate_chunk
 from beliefsim.engine.chunks import ChunkStats, PerRun
 from beliefsim.engine.draws import Workspace, draw_chunk
 from beliefsim.filters.ukf import sigma_weights
@@ -95,10 +95,15 @@ class BatchUKF:
         self.mean, self.cov = mean, 0.5 * (cov + cov.swapaxes(-1, -2))
 
     def update(
-        self, z: Array, sensor: MeasurementModel, seen: NDArray[np.bool_] | None = None
+        self,
+        z: Array,
+        sensor: MeasurementModel,
+        seen: NDArray[np.bool_] | None = None,
+        gate: float = math.inf,
     ) -> Array:
         """Apply each run's measurement z (N, m); returns each run's NIS (NaN: skipped).
-        ``seen``: which runs saw the landmark (a sensor with max_range); the others skip."""
+        ``seen``: which runs saw the landmark (a sensor with max_range); the others skip.
+        A run whose NIS is above ``gate`` keeps its prior (rejected: NaN too)."""
         mu, P = self.mean, self.cov
         N = len(mu)
         Wm, Wc, gamma = self.w_update
@@ -135,6 +140,7 @@ class BatchUKF:
         cov = P - np.einsum("nij,njk,nlk->nil", K, Sm, K)
         cov = 0.5 * (cov + cov.swapaxes(-1, -2))
         _wrap_means(mean, self.angular)
+        skip |= nis > gate  # rejected by the gate: the prior, as the runner restores it
         keep = skip[:, None]
         self.mean = np.where(keep, mu, mean)
         self.cov = np.where(keep[:, :, None], P, cov)
@@ -151,6 +157,7 @@ def run_chunk_ukf(
     """The statistics of a chunk of UKF runs, filtered together (equal to run by run)."""
     truth = simulate_chunk(scenario, draw_chunk(scenario, seeds, work), work)
     models = scenario.filter_models()
+    gates = gate_bounds(scenario)
     K, N = scenario.steps, len(seeds)
     flt = BatchUKF(scenario, N)
     n = flt.n
@@ -180,7 +187,7 @@ def run_chunk_ukf(
             flt.predict(us[k - 1])
             for j, i in due.get(k, ()):
                 sensor, seen = truth.row(models, j, i)
-                nis[:, col] = flt.update(truth.z[j][i].T, sensor, seen)
+                nis[:, col] = flt.update(truth.z[j][i].T, sensor, seen, gates[j])
                 col += 1
             step_end(k)
     return per.stats(seeds, first_run, heading)

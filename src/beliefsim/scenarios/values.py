@@ -141,8 +141,8 @@ class SensorSpec:
 
     def batched(self) -> bool:
         """What the numpy engine runs for every filter: any sensor type but a model in
-        Python, any map (max_range too), a known range bias; no gate, no estimated bias."""
-        return self.type != "python" and self.gate is None and self.bias_prior is None
+        Python, any map (max_range too), a known range bias, a gate; no estimated bias."""
+        return self.type != "python" and self.bias_prior is None
 
 
 @dataclass(frozen=True)
