@@ -355,5 +355,5 @@ def test_odometry_with_an_online_bias_and_a_gate_is_consistent_over_runs(tmp_pat
     sc = from_dict(raw)
     assert sc.state_names == ("x", "y", "theta", "bias_0")
     res = monte_carlo(sc, runs=100, seed=4)
-    assert res.engine == "one-run"
+    assert res.engine == "numpy"
     assert res.verdict["verdict"] == "consistent", res.verdict

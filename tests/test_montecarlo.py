@@ -313,8 +313,6 @@ def test_auto_compiles_only_for_a_batch_that_repays_it() -> None:
     assert resolve_engine("numba", sc, runs=10) == "numba"  # forced
     assert resolve_engine("auto", load("q2b", ["filter.type=ukf"]), runs=10**6) == "numpy"
     assert resolve_engine("auto", load("q2b", ["filter.type=pf"]), runs=10**6) == "numpy"
-    online = _mapped("range", "pf", estimate_bias=True, bias_prior=[0.0, 1.0])
-    assert resolve_engine("auto", online, runs=10) == "one-run"  # a bias state: run by run
     assert monte_carlo(load("q2b", ["steps=40"]), 50, 0).engine == "numpy"
 
 
@@ -491,3 +489,43 @@ def test_maps_and_one_component_sensors_run_in_the_numpy_engine(
         ok = ~np.isnan(a)
         np.testing.assert_allclose(b[ok], a[ok], rtol=1e-9, atol=1e-11, err_msg=key)
     np.testing.assert_array_equal(got.run_skipped, ref.run_skipped)
+
+
+@pytest.mark.parametrize("online", [False, True])
+@pytest.mark.parametrize("flt", ["ekf", "ukf", "pf"])
+def test_odometry_runs_in_the_numpy_engine(flt: str, online: bool) -> None:
+    """A simulated odometry robot (distance and turn per interval, noise growing with
+    both) among range beacons behind a gate, their bias known or a state estimated
+    online (a random walk), runs in the numpy engine for every filter, equal to
+    `beliefsim run` run by run (1e-9)."""
+    from beliefsim.engine.batch import run_chunk
+    from beliefsim.engine.chunks import run_chunk_onerun
+    from beliefsim.engine.driver import resolve_engine
+    from beliefsim.engine.pf_batch import run_chunk_pf
+    from beliefsim.engine.ukf_batch import run_chunk_ukf
+    from beliefsim.scenarios import from_dict
+
+    raw = {
+        "name": "odo", "steps": 120, "dt": 0.1,
+        "motion": {"type": "odometry", "distance_noise": 0.05, "turn_noise": 0.05,
+                   "turn_per_metre": 0.01, "floor": [0.001, 0.001]},
+        "control": {"distance": 0.05, "turn": 0.01,
+                    "segments": [{"t": 6.0, "distance": 0.08, "turn": -0.02}]},
+        "initial": {"state": [0.0, 0.0, 0.0], "cov": (0.01 * np.eye(3)).tolist()},
+        "sensors": [{"type": "range", "every": 5, "bias": 0.2, "gate": 0.99,
+                     "landmarks": [[5.0, 5.0], [-5.0, 5.0], [0.0, -6.0]], "noise_cov": [[0.25]]}],
+        "filter": {"type": flt} | ({"particles": 200} if flt == "pf" else {}),
+    }  # fmt: skip
+    if online:
+        raw["sensors"][0] |= {"estimate_bias": True, "bias_prior": [0.5, 0.5], "bias_walk": 0.01}
+    sc = from_dict(raw)
+    assert len(sc.state_names) == 3 + online
+    assert resolve_engine("auto", sc, runs=10) == "numpy"
+    seeds = run_seeds(2, 8)
+    ref = run_chunk_onerun(sc, seeds, 0, keep=True)
+    got = {"ekf": run_chunk, "ukf": run_chunk_ukf, "pf": run_chunk_pf}[flt](sc, seeds, 0, keep=True)
+    for key in ("mean", "cov", "truth", "nees", "nis"):
+        a, b = ref.kept[key], got.kept[key]
+        assert np.array_equal(np.isnan(a), np.isnan(b)), key
+        ok = ~np.isnan(a)
+        np.testing.assert_allclose(b[ok], a[ok], rtol=1e-9, atol=1e-11, err_msg=key)

@@ -101,14 +101,14 @@ def simulate_chunk(scenario: Scenario, draws: Draws, work: Workspace | None = No
     motion = scenario.truth_motion()
     n, nw = motion.n, motion.nw
     N = draws.e0.shape[1]
-    L0 = en.const_mat(noise_factor(np.array(scenario.initial_cov)))
+    L0 = en.const_mat(noise_factor(scenario.initial_covariance()))
     Lw = en.const_mat(noise_factor(motion.noise_cov))
     us = [(float(a), float(b)) for a, b in scenario.controls().tolist()]  # a schedule's inputs
     X = work.get("x", (K + 1, n, N)) if work is not None else np.empty((K + 1, n, N))
     # x_0 = state + L0 e (one-run: state + L0 @ e)
     x: en.Vec = [
         en.add(float(m0), en.dot(L0[i], list(draws.e0)))
-        for i, m0 in enumerate(scenario.initial_state)
+        for i, m0 in enumerate(scenario.initial_mean().tolist())
     ]
     for i in range(n):
         X[0, i] = x[i]
@@ -169,8 +169,8 @@ def filter_chunk(
     heading = "theta" in scenario.state_names
     angular = motion.angular
     Rf = [en.const_mat(m[0].noise_cov) for m in models]
-    mean: en.Vec = [float(v) for v in scenario.initial_state]
-    P: en.Mat = en.const_mat(scenario.initial_cov)
+    mean: en.Vec = [float(v) for v in scenario.initial_mean()]
+    P: en.Mat = en.const_mat(scenario.initial_covariance())
     us = [(float(a), float(b)) for a, b in scenario.controls().tolist()]  # a schedule's inputs
     gates = gate_bounds(scenario)
     steps_of = truth.steps

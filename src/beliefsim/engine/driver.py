@@ -95,7 +95,7 @@ def resolve_engine(
 ) -> str:
     """Which path runs: "numba" (compiled), "numpy" (batched: KF, EKF, UKF, PF, with
     landmark maps, range-only and bearing-only sensors and gates: ``Scenario.mapped``)
-    or "one-run" (run by run: odometry, biases estimated online, models in Python).
+    or "one-run" (run by run: biases estimated online, models in Python).
 
     ``auto``: the compiled path when numba is installed, it covers the scenario and
     the batch is big enough to repay a compile (AUTO_COMPILE_RUN_STEPS; ``runs`` None:

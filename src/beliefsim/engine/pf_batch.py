@@ -69,8 +69,8 @@ class BatchPF:
         self.rngs = [make_streams(int(s), S).filter for s in seeds]
         self.angular = self.motion.angular
         n, N, P = self.motion.n, len(seeds), self.P
-        m0 = np.asarray(scenario.initial_state, dtype=np.float64)
-        P0 = np.asarray(scenario.initial_cov, dtype=np.float64)
+        m0 = scenario.initial_mean()
+        P0 = scenario.initial_covariance()
         L0 = psd_sqrt(P0).T
         self.X = np.empty((N, P, n))
         for r, g in enumerate(self.rngs):  # PF.initialize: the prior's particles

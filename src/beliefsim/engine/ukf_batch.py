@@ -77,8 +77,8 @@ class BatchUKF:
         self.w_update = sigma_weights(n, self.alpha, self.beta, self.kappa)
         self.Sw = noise_factor(self.motion.noise_cov)
         self.angular = self.motion.angular
-        self.mean: Array = np.tile(np.asarray(scenario.initial_state, dtype=np.float64), (N, 1))
-        self.cov: Array = np.tile(np.asarray(scenario.initial_cov, dtype=np.float64), (N, 1, 1))
+        self.mean: Array = np.tile(scenario.initial_mean(), (N, 1))
+        self.cov: Array = np.tile(scenario.initial_covariance(), (N, 1, 1))
 
     def predict(self, u: Array) -> None:
         n, nw, N = self.n, self.nw, len(self.mean)

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from beliefsim import entries as en
 from beliefsim.angles import wrap
 from beliefsim.errors import ModelError
 from beliefsim.models.base import MotionModel
@@ -129,6 +130,35 @@ class Odometry(NotBatched):
         out[..., 2] = wrap(np.asarray(out[..., 2]))
         return out
 
+    # -- batch forms (one array per entry, beliefsim.entries): the numpy engine
+    def f_entries(self, x: en.Vec, u: tuple[float, float], w: en.Vec | None) -> en.Vec:
+        """f for a batch: x (3 entries), u the same in every run, w (2 entries) or None."""
+        d: en.Entry = float(u[0])
+        dth: en.Entry = float(u[1])
+        if w is not None:
+            s_d, s_t = (float(v) for v in self.sigmas(np.asarray(u, dtype=np.float64)))
+            d = d + s_d * w[0]
+            dth = dth + s_t * w[1]
+        th = x[2] + 0.5 * dth
+        return [x[0] + d * np.cos(th), x[1] + d * np.sin(th), wrap(np.asarray(x[2] + dth))]
+
+    def moments_entries(
+        self, mean: en.Vec, P: en.Mat, u: tuple[float, float]
+    ) -> tuple[en.Vec, en.Mat]:
+        """The EKF prior for a batch: (f(mu, u), F_x P F_x^T + F_w noise_cov F_w^T)."""
+        d = float(u[0])
+        th = np.asarray(mean[2] + 0.5 * float(u[1]))
+        c, s = np.cos(th), np.sin(th)
+        s_d, s_t = (float(v) for v in self.sigmas(np.asarray(u, dtype=np.float64)))
+        F: en.Mat = [[1.0, 0.0, -d * s], [0.0, 1.0, d * c], [0.0, 0.0, 1.0]]
+        W: en.Mat = [
+            [s_d * c, -0.5 * d * s * s_t],
+            [s_d * s, 0.5 * d * c * s_t],
+            [0.0, s_t],
+        ]
+        Q = en.congruence(W, en.const_mat(self.noise_cov))
+        return self.f_entries(mean, u, None), en.madd(en.congruence(F, P), Q)
+
 
 def generic_moments(model: Any, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
     """The EKF prior from the model's f, F_x and Q: (f(mu, u, 0), F P F^T + Q)."""
@@ -216,3 +246,29 @@ class Augmented(NotBatched):
         nb = self.base.n
         head = self.base.residual(a[..., :nb].copy(), b[..., :nb].copy())
         return np.concatenate([head, a[..., nb:] - b[..., nb:]], axis=-1)
+
+    # -- batch forms (one array per entry, beliefsim.entries): the numpy engine
+    def f_entries(self, x: en.Vec, u: tuple[float, float], w: en.Vec | None) -> en.Vec:
+        """base's f on the first states; each extra state plus its walk's noise."""
+        nb, wb = self.base.n, self.base.nw
+        head = self.base.f_entries(x[:nb], u, None if w is None else w[:wb])
+        if w is None:
+            return [*head, *x[nb:]]
+        return [*head, *(en.add(a, b) for a, b in zip(x[nb:], w[wb:], strict=True))]
+
+    def moments_entries(
+        self, mean: en.Vec, P: en.Mat, u: tuple[float, float]
+    ) -> tuple[en.Vec, en.Mat]:
+        """The EKF prior for a batch, (f(mu, u), F P F^T + Q), with F and Q from the
+        stack forms F_x and Q at every run's mean (the cross-covariance of the base's
+        states with the extra ones needs F itself, not base's closed-form prior)."""
+        X = np.stack(np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in mean)), -1)
+        uu = np.asarray(u, dtype=np.float64)
+        F, Q = self.F_x(X, uu), self.Q(X, uu)
+        n = self.n
+        Fe: en.Mat = [[F[..., i, j] for j in range(n)] for i in range(n)]
+        Qe: en.Mat = [[0.0] * n for _ in range(n)]
+        for i in range(n):
+            for j in range(i, n):
+                Qe[i][j] = Qe[j][i] = 0.5 * (Q[..., i, j] + Q[..., j, i])
+        return self.f_entries(mean, u, None), en.madd(en.congruence(Fe, P), Qe)

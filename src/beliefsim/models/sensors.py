@@ -269,24 +269,22 @@ class RangeOnly:
     def singularity(self, x: Array) -> str | None:
         return _near(self.landmark, x, "range gradient undefined")
 
-    # -- batch forms (one array per entry): the numpy engine; a known bias only
-    def _batchable(self) -> None:
-        if self.bias_state is not None:
-            raise ModelError("RangeOnly: an estimated bias is not run by the batched engines")
-
+    # -- batch forms (one array per entry): the numpy engine
     def h_entries(self, x: en.Vec) -> en.Vec:
-        self._batchable()
         mx, my = self.landmark.tolist()
-        return [en.add(np.hypot(mx - x[0], my - x[1]), self.bias)]
+        b: en.Entry = self.bias if self.bias_state is None else self.bias + x[self.bias_state]
+        return [en.add(np.hypot(mx - x[0], my - x[1]), b)]
 
     def H_entries(self, x: en.Vec) -> en.Mat:
-        self._batchable()
         mx, my = self.landmark.tolist()
         dx = mx - x[0]
         dy = my - x[1]
         with np.errstate(divide="ignore", invalid="ignore"):  # masked by singular_entries
             r = np.hypot(dx, dy)
-            return [[-dx / r, -dy / r, *([0.0] * (len(x) - 2))]]
+            row: en.Vec = [-dx / r, -dy / r, *([0.0] * (len(x) - 2))]
+        if self.bias_state is not None:
+            row[self.bias_state] = 1.0
+        return [row]
 
     def singular_entries(self, x: en.Vec) -> en.Mask:
         """Where the estimate is within LANDMARK_EPSILON of the landmark."""

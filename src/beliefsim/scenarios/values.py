@@ -141,8 +141,8 @@ class SensorSpec:
 
     def batched(self) -> bool:
         """What the numpy engine runs for every filter: any sensor type but a model in
-        Python, any map (max_range too), a known range bias, a gate; no estimated bias."""
-        return self.type != "python" and self.bias_prior is None
+        Python (any map, max_range, a range bias known or estimated, a gate)."""
+        return self.type != "python"
 
 
 @dataclass(frozen=True)
@@ -245,16 +245,13 @@ class Scenario:
 
     def mapped(self) -> bool:
         """What the numpy engine runs, for the KF, EKF, UKF and PF alike: a simulated run
-        of a linear or diff-drive model (a schedule allowed) whose sensors are batched
+        of a linear, diff-drive or odometry model (a schedule allowed) whose sensors are batched
         (SensorSpec.batched: landmark maps with max_range, range-only, bearing-only);
         anything else runs run by run."""
         m = self.motion
         plain_linear = len(m.inputs) == 2 and not m.per_step
-        return (
-            self.data is None
-            and (m.type == "diff_drive" or (m.type == "linear" and plain_linear))
-            and all(s.batched() for s in self.sensors)
-        )
+        motion = m.type in ("diff_drive", "odometry") or (m.type == "linear" and plain_linear)
+        return self.data is None and motion and all(s.batched() for s in self.sensors)
 
     def with_controls(self, u: NDArray[np.float64]) -> Scenario:
         """This scenario over len(u) steps with the inputs u (K, 2) as a schedule: the
