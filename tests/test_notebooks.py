@@ -1,6 +1,14 @@
 """The tutorials run (nbclient, a fresh kernel each, in a process of its own so that no
 event loop or thread a test left behind reaches it), and they are kept in git without
-their outputs."""
+their outputs.
+
+nbclient sometimes waits out a cell's whole timeout on the cell that shows ipywidgets
+sliders (jupyter/nbclient#312, open: the kernel's "idle" on iopub never arrives; the
+cell's outputs are complete and nbclient moves on without an error). Measured here:
+1 run in 5 of notebook 02 took 34 s instead of 5 s with a 30 s timeout, and 242 s
+with 240 s. The cells take under 15 s, so the timeout is 90 s: a stall costs at most
+that, and the child prints when each cell started and ended for a failure message.
+"""
 
 from __future__ import annotations
 
@@ -14,13 +22,20 @@ import pytest
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 
 RUN = """
-import sys
+import sys, time
 import nbformat
 from nbclient import NotebookClient
 src, out = sys.argv[1], sys.argv[2]
 nb = nbformat.read(src, as_version=4)
-NotebookClient(nb, timeout=240, kernel_name="python3",
-               resources={"metadata": {"path": sys.argv[3]}}).execute()
+t0 = time.monotonic()
+def said(what, **kw):  # where a stalled run stood, for the failure message
+    print(f"{time.monotonic() - t0:7.1f} s {what} {kw.get('cell_index', '')}", file=sys.stderr)
+NotebookClient(nb, timeout=90, kernel_name="python3",
+               resources={"metadata": {"path": sys.argv[3]}},
+               on_notebook_start=lambda **kw: said("kernel started"),
+               on_cell_start=lambda **kw: said("cell", **kw),
+               on_cell_executed=lambda **kw: said("done", **kw)).execute()
+said("shut down")
 nbformat.write(nb, out)
 """
 
