@@ -277,3 +277,40 @@ def test_the_compiled_update_is_the_batchs_own_formula() -> None:
                          np.where(ok_a, nis, 0.0)], axis=1)  # fmt: skip
         out[:, 9] = np.where(ok, out[:, 9], 0.0)
         np.testing.assert_array_equal(out, want)  # bit for bit
+
+
+def test_the_compiled_range_bearing_is_the_models_own_formula() -> None:
+    """The lanes' range/bearing (engine/_vmath.range_bearing, generated from
+    RangeBearing's batch forms) against those forms on arrays: H and the singularity
+    the same bits; range and bearing within the lanes' hypot (sqrt of the squares),
+    atan2 (2 ulp) and wrap (an ulp of pi) of numpy's: a few ulps of pi."""
+    numba = pytest.importorskip("numba")
+    from beliefsim.engine._vmath import range_bearing
+    from beliefsim.models.sensors import RangeBearing
+
+    @numba.njit(error_model="numpy")
+    def lanes(L, X):  # type: ignore[no-untyped-def]
+        out = np.empty((X.shape[0], 8))
+        sing = np.empty(X.shape[0], dtype=np.bool_)
+        for i in range(X.shape[0]):
+            r = range_bearing(L[0], L[1], X[i, 0], X[i, 1], X[i, 2])
+            out[i, 0], out[i, 1], out[i, 2], out[i, 3] = r[0], r[1], r[2], r[3]
+            out[i, 4], out[i, 5], out[i, 6], out[i, 7] = r[4], r[5], r[6], r[7]
+            sing[i] = r[8]
+        return out, sing
+
+    g = np.random.default_rng(2)
+    L = np.array([10.0, 10.0])
+    X = np.column_stack([g.uniform(-5, 25, 4000), g.uniform(-5, 25, 4000), g.uniform(-3, 3, 4000)])
+    X[:10, :2] = L + 1e-8 * g.standard_normal((10, 2))  # on the landmark: singular
+    got, sing = lanes(L, X)
+    model = RangeBearing(L, np.eye(2))
+    x = [X[:, i].copy() for i in range(3)]
+    h, H, want_sing = model.h_entries(x), model.H_entries(x), model.singular_entries(x)
+    np.testing.assert_array_equal(sing, want_sing)
+    assert sing[:10].all() and not sing[10:].any()
+    ok = ~sing
+    for c, w in enumerate([*H[0], *H[1]]):
+        np.testing.assert_array_equal(got[ok, 2 + c], np.broadcast_to(w, (4000,))[ok])
+    np.testing.assert_allclose(got[:, 0], h[0], rtol=4e-16)
+    np.testing.assert_allclose(got[ok, 1], h[1][ok], rtol=0, atol=4e-15)  # ulps of pi

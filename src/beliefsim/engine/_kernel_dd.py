@@ -4,23 +4,20 @@
 
 from __future__ import annotations
 
-import math
-
 import numba as nb
 import numpy as np
 
 from beliefsim.engine._noise import noise_start, noise_step, noise_update
 from beliefsim.engine._vmath import (
-    atan2v,
     dd_prior,
     kalman_update_3x2,
     ldl3,
+    range_bearing,
     sincos,
     sum8,
     wrap_near,
     wrap_v,
 )
-from beliefsim.models.sensors import LANDMARK_EPSILON
 
 
 @nb.njit(cache=True, inline="always", error_model="numpy")
@@ -57,7 +54,7 @@ def kernel_dd_lanes(N, K, model, src, acc):  # type: ignore[no-untyped-def]
     whose update is skipped, at the landmark or with S not positive, keeps its prior by
     selects) and NEES are loops the compiler vectorises; the per-step block sums by
     sum8."""
-    range_bearing, every, dt = model.range_bearing, model.every, model.dt
+    ranged, every, dt = model.range_bearing, model.every, model.dt
     wheel, Lw, Sw, C, landmark = model.wheel, model.Lw, model.Sw, model.C, model.landmark
     Lz, R, x0, L0, P0, rtol = model.Lz, model.R, model.x0, model.L0, model.P0, model.rtol
     bsum, bcnt, bnis, bnis_cnt, runs = acc.bsum, acc.bcnt, acc.bnis, acc.bnis_cnt, acc.runs
@@ -135,27 +132,18 @@ def kernel_dd_lanes(N, K, model, src, acc):  # type: ignore[no-untyped-def]
                     M[2, b] = wrap_near(m2)
                 if k % every == 0:
                     Za, tz, cz = noise_update(src, u_idx, r0, B, Z, STZ)
-                    if range_bearing:
+                    if ranged:
                         for b in range(B):  # vector: the update of every lane
                             n0 = Za[tz, 0, cz + b]
                             n1 = Za[tz, 1, cz + b]
-                            ddx = lx - X[0, b]
-                            ddy = ly - X[1, b]
-                            z0 = math.sqrt(ddx * ddx + ddy * ddy)
-                            z1 = wrap_v(atan2v(ddy, ddx) - X[2, b])
-                            z0 += z00 * n0 + z01 * n1
-                            z1 = wrap_v(z1 + (z10 * n0 + z11 * n1))
-                            ddx = lx - M[0, b]
-                            ddy = ly - M[1, b]
-                            qq = ddx * ddx + ddy * ddy
-                            rho = math.sqrt(qq)
-                            ok = rho >= LANDMARK_EPSILON
-                            qs = qq if ok else 1.0
-                            rs = rho if ok else 1.0
-                            nu0 = z0 - rho
-                            nu1 = wrap_v(z1 - wrap_v(atan2v(ddy, ddx) - M[2, b]))
-                            _update_lane(M, P, Q, G, RUN, b, ok, nu0, nu1, -ddx / rs,
-                                         -ddy / rs, 0.0, ddy / qs, -ddx / qs, -1.0,
+                            h0, h1, _, _, _, _, _, _, _ = range_bearing(
+                                lx, ly, X[0, b], X[1, b], X[2, b])  # fmt: skip
+                            z0 = h0 + (z00 * n0 + z01 * n1)
+                            z1 = wrap_v(h1 + (z10 * n0 + z11 * n1))
+                            g0, g1, a00, a01, a02, a10, a11, a12, sing = range_bearing(
+                                lx, ly, M[0, b], M[1, b], M[2, b])  # fmt: skip
+                            _update_lane(M, P, Q, G, RUN, b, not sing, z0 - g0,
+                                         wrap_v(z1 - g1), a00, a01, a02, a10, a11, a12,
                                          r00, r01, r10, r11)  # fmt: skip
                     else:
                         for b in range(B):

@@ -11,7 +11,7 @@ import llvmlite.binding as _llvm
 import numba as nb
 import numpy as np
 
-from beliefsim.engine._forms import kalman_update_3x2_form
+from beliefsim.engine._forms import kalman_update_3x2_form, range_bearing_form
 from beliefsim.entries import ldl3_form
 from beliefsim.models.motion import diff_drive_prior
 
@@ -255,4 +255,16 @@ def _sqrt(x):  # type: ignore[no-untyped-def]
 #: with scalar selects.
 kalman_update_3x2 = nb.njit(cache=True, inline="always", error_model="numpy")(
     kalman_update_3x2_form(_pick, _sqrt, wrap_v)
+)
+
+
+@nb.njit(cache=True, inline="always", error_model="numpy")
+def _hypot(a, b):  # type: ignore[no-untyped-def]
+    return math.sqrt(a * a + b * b)  # libm's hypot does not vectorise; no overflow here
+
+
+#: RangeBearing's h, H and singularity at one lane's state (generated from its batch
+#: forms by engine._trace), with the lanes' hypot, atan2 and wrap.
+range_bearing = nb.njit(cache=True, inline="always", error_model="numpy")(
+    range_bearing_form(_pick, _sqrt, wrap_v, _hypot, atan2v)
 )
