@@ -98,7 +98,34 @@ def test_the_particle_filter_and_monte_carlo_run_a_python_model() -> None:
     sc = q2b_by_hand("pf")
     assert bs.run(sc).summary["updates_applied"] > 0
     mc = bs.monte_carlo(q2b_by_hand("ekf"), runs=8, seed=1)
-    assert mc.summary["engine"] == "one-run" and mc.summary["mean_anees"] is not None
+    assert mc.summary["engine"] == "numpy" and mc.summary["mean_anees"] is not None
+
+
+@pytest.mark.parametrize("flt", ["ekf", "ukf", "pf"])
+def test_the_numpy_engine_runs_a_python_model_as_run_by_run(flt: str) -> None:
+    """A user's models in the numpy engine (f and h on the stack of runs, Jacobians
+    state by state): every mean, covariance, NEES and NIS equal to `beliefsim run` of
+    each seed to 1e-9, and to the built-in models' batch to 1e-9."""
+    from dataclasses import replace
+
+    from beliefsim.engine.batch import run_chunk
+    from beliefsim.engine.chunks import run_chunk_onerun
+    from beliefsim.engine.driver import run_seeds
+    from beliefsim.engine.pf_batch import run_chunk_pf
+    from beliefsim.engine.ukf_batch import run_chunk_ukf
+
+    sc = replace(q2b_by_hand(flt), steps=200)
+    seeds = run_seeds(6, 6)
+    batch = {"ekf": run_chunk, "ukf": run_chunk_ukf, "pf": run_chunk_pf}[flt]
+    got = batch(sc, seeds, 0, keep=True)
+    ref = run_chunk_onerun(sc, seeds, 0, keep=True)
+    built_in = batch(load("q2b", [f"filter.type={flt}", "steps=200"]), seeds, 0, keep=True)
+    for key in ("mean", "cov", "truth", "nees", "nis"):
+        for other in (ref, built_in):
+            a, b = other.kept[key], got.kept[key]
+            assert np.array_equal(np.isnan(a), np.isnan(b)), key
+            ok = ~np.isnan(a)
+            np.testing.assert_allclose(b[ok], a[ok], rtol=1e-9, atol=1e-11, err_msg=key)
 
 
 class WrongJacobian(MyDiffDrive):

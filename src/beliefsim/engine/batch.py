@@ -103,7 +103,7 @@ def simulate_chunk(scenario: Scenario, draws: Draws, work: Workspace | None = No
     N = draws.e0.shape[1]
     L0 = en.const_mat(noise_factor(scenario.initial_covariance()))
     Lw = en.const_mat(noise_factor(motion.noise_cov))
-    us = [(float(a), float(b)) for a, b in scenario.controls().tolist()]  # a schedule's inputs
+    us = [tuple(map(float, row)) for row in scenario.controls().tolist()]  # inputs per step
     X = work.get("x", (K + 1, n, N)) if work is not None else np.empty((K + 1, n, N))
     # x_0 = state + L0 e (one-run: state + L0 @ e)
     x: en.Vec = [
@@ -171,7 +171,7 @@ def filter_chunk(
     Rf = [en.const_mat(m[0].noise_cov) for m in models]
     mean: en.Vec = [float(v) for v in scenario.initial_mean()]
     P: en.Mat = en.const_mat(scenario.initial_covariance())
-    us = [(float(a), float(b)) for a, b in scenario.controls().tolist()]  # a schedule's inputs
+    us = [tuple(map(float, row)) for row in scenario.controls().tolist()]  # inputs per step
     gates = gate_bounds(scenario)
     steps_of = truth.steps
     due: dict[int, list[tuple[int, int]]] = {}

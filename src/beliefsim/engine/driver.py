@@ -94,8 +94,9 @@ def resolve_engine(
     engine: str, scenario: Scenario, keep_runs: bool = False, runs: int | None = None
 ) -> str:
     """Which path runs: "numba" (compiled), "numpy" (batched: KF, EKF, UKF, PF, with
-    landmark maps, range-only and bearing-only sensors and gates: ``Scenario.mapped``)
-    or "one-run" (run by run: biases estimated online, models in Python).
+    landmark maps, range-only and bearing-only sensors, gates, biases, odometry and
+    models in Python: ``Scenario.mapped``) or "one-run" (run by run: a Python model
+    read back from a record cannot run at all; kept as the reference path).
 
     ``auto``: the compiled path when numba is installed, it covers the scenario and
     the batch is big enough to repay a compile (AUTO_COMPILE_RUN_STEPS; ``runs`` None:

@@ -63,12 +63,12 @@ class MotionModel(Protocol):
         """
         ...
 
-    def f_entries(self, x: en.Vec, u: tuple[float, float], w: en.Vec | None) -> en.Vec:
+    def f_entries(self, x: en.Vec, u: tuple[float, ...], w: en.Vec | None) -> en.Vec:
         """f for a batch of runs, one array (or float) per component (beliefsim.entries)."""
         ...
 
     def moments_entries(
-        self, mean: en.Vec, P: en.Mat, u: tuple[float, float]
+        self, mean: en.Vec, P: en.Mat, u: tuple[float, ...]
     ) -> tuple[en.Vec, en.Mat]:
         """predict_moments for a batch of runs, one array (or float) per entry."""
         ...

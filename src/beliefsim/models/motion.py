@@ -114,7 +114,7 @@ class LinearMotion:
 
     # ---- batches, one array per entry (beliefsim.entries)
 
-    def f_entries(self, x: en.Vec, u: tuple[float, float], w: en.Vec | None) -> en.Vec:
+    def f_entries(self, x: en.Vec, u: tuple[float, ...], w: en.Vec | None) -> en.Vec:
         """f for a batch: x (n entries), u the same in every run, w (n entries) or None."""
         A = en.const_mat(self.A)
         Bu = (self.B @ np.asarray(u, dtype=np.float64)).tolist()
@@ -124,7 +124,7 @@ class LinearMotion:
         return out
 
     def moments_entries(
-        self, mean: en.Vec, P: en.Mat, u: tuple[float, float]
+        self, mean: en.Vec, P: en.Mat, u: tuple[float, ...]
     ) -> tuple[en.Vec, en.Mat]:
         """predict_moments for a batch: (A mu + B u, A P A^T + Q)."""
         P_new = P if self.A_is_identity else en.congruence(en.const_mat(self.A), P)
@@ -293,7 +293,7 @@ class DiffDrive:
 
     # ---- batches, one array per entry (beliefsim.entries)
 
-    def f_entries(self, x: en.Vec, u: tuple[float, float], w: en.Vec | None) -> en.Vec:
+    def f_entries(self, x: en.Vec, u: tuple[float, ...], w: en.Vec | None) -> en.Vec:
         """f for a batch: x (3 entries), u the same in every run, w (2 entries) or None."""
         u_r, u_l = float(u[0]), float(u[1])
         vs: en.Entry = self.wheel_radius * 0.5 * (u_r + u_l)
@@ -325,7 +325,7 @@ class DiffDrive:
         return (x1, y1, wrap(th1)), ((n00, n01, n02), (n01, n11, n12), (n02, n12, n22))
 
     def moments_entries(
-        self, mean: en.Vec, P: en.Mat, u: tuple[float, float]
+        self, mean: en.Vec, P: en.Mat, u: tuple[float, ...]
     ) -> tuple[en.Vec, en.Mat]:
         """predict_moments for a batch: one vector op per term of the closed form."""
         th = np.asarray(mean[2])

@@ -131,7 +131,7 @@ class Odometry(NotBatched):
         return out
 
     # -- batch forms (one array per entry, beliefsim.entries): the numpy engine
-    def f_entries(self, x: en.Vec, u: tuple[float, float], w: en.Vec | None) -> en.Vec:
+    def f_entries(self, x: en.Vec, u: tuple[float, ...], w: en.Vec | None) -> en.Vec:
         """f for a batch: x (3 entries), u the same in every run, w (2 entries) or None."""
         d: en.Entry = float(u[0])
         dth: en.Entry = float(u[1])
@@ -143,7 +143,7 @@ class Odometry(NotBatched):
         return [x[0] + d * np.cos(th), x[1] + d * np.sin(th), wrap(np.asarray(x[2] + dth))]
 
     def moments_entries(
-        self, mean: en.Vec, P: en.Mat, u: tuple[float, float]
+        self, mean: en.Vec, P: en.Mat, u: tuple[float, ...]
     ) -> tuple[en.Vec, en.Mat]:
         """The EKF prior for a batch: (f(mu, u), F_x P F_x^T + F_w noise_cov F_w^T)."""
         d = float(u[0])
@@ -158,6 +158,26 @@ class Odometry(NotBatched):
         ]
         Q = en.congruence(W, en.const_mat(self.noise_cov))
         return self.f_entries(mean, u, None), en.madd(en.congruence(F, P), Q)
+
+
+def stack(v: en.Vec) -> Array:
+    """Entries (floats or per-run arrays) as one stack of states (..., n)."""
+    return np.stack(np.broadcast_arrays(*(np.asarray(e, dtype=np.float64) for e in v)), -1)
+
+
+def stack_moments(model: Any, mean: en.Vec, P: en.Mat, u: Any) -> en.Mat:
+    """F P F^T + Q for a batch, with F = model.F_x and Q = model.Q evaluated on the
+    stack of every run's mean: the EKF covariance prior of a model that has no closed
+    form in entries (Q symmetrized entry by entry, as generic_moments does)."""
+    X, uu = stack(mean), np.asarray(u, dtype=np.float64)
+    F, Q = model.F_x(X, uu), model.Q(X, uu)
+    n = len(mean)
+    Fe: en.Mat = [[F[..., i, j] for j in range(n)] for i in range(n)]
+    Qe: en.Mat = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i, n):
+            Qe[i][j] = Qe[j][i] = 0.5 * (Q[..., i, j] + Q[..., j, i])
+    return en.madd(en.congruence(Fe, P), Qe)
 
 
 def generic_moments(model: Any, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
@@ -248,7 +268,7 @@ class Augmented(NotBatched):
         return np.concatenate([head, a[..., nb:] - b[..., nb:]], axis=-1)
 
     # -- batch forms (one array per entry, beliefsim.entries): the numpy engine
-    def f_entries(self, x: en.Vec, u: tuple[float, float], w: en.Vec | None) -> en.Vec:
+    def f_entries(self, x: en.Vec, u: tuple[float, ...], w: en.Vec | None) -> en.Vec:
         """base's f on the first states; each extra state plus its walk's noise."""
         nb, wb = self.base.n, self.base.nw
         head = self.base.f_entries(x[:nb], u, None if w is None else w[:wb])
@@ -257,18 +277,9 @@ class Augmented(NotBatched):
         return [*head, *(en.add(a, b) for a, b in zip(x[nb:], w[wb:], strict=True))]
 
     def moments_entries(
-        self, mean: en.Vec, P: en.Mat, u: tuple[float, float]
+        self, mean: en.Vec, P: en.Mat, u: tuple[float, ...]
     ) -> tuple[en.Vec, en.Mat]:
-        """The EKF prior for a batch, (f(mu, u), F P F^T + Q), with F and Q from the
-        stack forms F_x and Q at every run's mean (the cross-covariance of the base's
-        states with the extra ones needs F itself, not base's closed-form prior)."""
-        X = np.stack(np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in mean)), -1)
-        uu = np.asarray(u, dtype=np.float64)
-        F, Q = self.F_x(X, uu), self.Q(X, uu)
-        n = self.n
-        Fe: en.Mat = [[F[..., i, j] for j in range(n)] for i in range(n)]
-        Qe: en.Mat = [[0.0] * n for _ in range(n)]
-        for i in range(n):
-            for j in range(i, n):
-                Qe[i][j] = Qe[j][i] = 0.5 * (Q[..., i, j] + Q[..., j, i])
-        return self.f_entries(mean, u, None), en.madd(en.congruence(Fe, P), Qe)
+        """The EKF prior for a batch, F and Q from the stack forms (the cross-covariance
+        of the base's states with the extra ones needs F itself, not base's closed-form
+        prior): ``stack_moments``."""
+        return self.f_entries(mean, u, None), stack_moments(self, mean, P, u)

@@ -20,7 +20,9 @@ and a measurement model any object with
     H(x)         dh/dx, (m, n) for one state x (n,)
 
 ``f`` and ``h`` must accept a stack of states (the UKF's sigma points, the PF's
-particles): write them with ``x[..., i]``. Angles are wrapped by the adapters.
+particles, the runs of a Monte Carlo batch): write them with ``x[..., i]``. Angles
+are wrapped by the adapters. The numpy engine runs such models for every filter:
+f and h on the stack of runs, the Jacobians state by state.
 """
 
 from __future__ import annotations
@@ -31,10 +33,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from beliefsim import entries as en
 from beliefsim.angles import wrap
 from beliefsim.errors import ModelError
 from beliefsim.models.odometry import NotBatched as NotBatchedMotion
-from beliefsim.models.sensors import NotBatched as NotBatchedSensor
+from beliefsim.models.odometry import stack, stack_moments
 
 Array = NDArray[np.float64]
 
@@ -102,9 +105,17 @@ class PyMotion(NotBatchedMotion):
     def residual(self, a: Array, b: Array) -> Array:
         return _wrap_flags(a - b, self.angular)
 
+    # -- batch forms: f on the stack of runs, the Jacobians state by state
+    def f_entries(self, x: en.Vec, u: Any, w: en.Vec | None) -> en.Vec:
+        out = self.f(stack(x), np.asarray(u, dtype=np.float64), None if w is None else stack(w))
+        return [out[..., i] for i in range(out.shape[-1])]
+
+    def moments_entries(self, mean: en.Vec, P: en.Mat, u: Any) -> tuple[en.Vec, en.Mat]:
+        return self.f_entries(mean, u, None), stack_moments(self, mean, P, u)
+
 
 @dataclass(frozen=True, eq=False)
-class PySensor(NotBatchedSensor):
+class PySensor:
     """A user's measurement model as the library's MeasurementModel."""
 
     user: Any
@@ -137,6 +148,23 @@ class PySensor(NotBatchedSensor):
     def singularity(self, x: Array) -> str | None:
         check = getattr(self._model(), "singularity", None)
         return None if check is None else check(x)
+
+    # -- batch forms: h on the stack of runs, H and the singularity state by state
+    def h_entries(self, x: en.Vec) -> en.Vec:
+        out = self.h(stack(x))
+        return [out[..., i] for i in range(out.shape[-1])]
+
+    def H_entries(self, x: en.Vec) -> en.Mat:
+        J = self.H(stack(x))
+        return [[J[..., i, j] for j in range(J.shape[-1])] for i in range(J.shape[-2])]
+
+    def singular_entries(self, x: en.Vec) -> en.Mask:
+        if getattr(self._model(), "singularity", None) is None:
+            return False
+        X = stack(x)
+        if X.ndim == 1:
+            return self.singularity(X) is not None
+        return np.array([self.singularity(xi) is not None for xi in X])
 
 
 def _per_state(fn: Any, x: Array) -> Array:

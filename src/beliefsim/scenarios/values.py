@@ -140,9 +140,10 @@ class SensorSpec:
         return plain and one and self.type in ("linear", "range_bearing")
 
     def batched(self) -> bool:
-        """What the numpy engine runs for every filter: any sensor type but a model in
-        Python (any map, max_range, a range bias known or estimated, a gate)."""
-        return self.type != "python"
+        """What the numpy engine runs for every filter: every sensor type (any map,
+        max_range, a range bias known or estimated, a gate, a model in Python that is
+        there: not one read back from a record, which names it only)."""
+        return self.type != "python" or self.model is not None
 
 
 @dataclass(frozen=True)
@@ -249,8 +250,12 @@ class Scenario:
         (SensorSpec.batched: landmark maps with max_range, range-only, bearing-only);
         anything else runs run by run."""
         m = self.motion
-        plain_linear = len(m.inputs) == 2 and not m.per_step
-        motion = m.type in ("diff_drive", "odometry") or (m.type == "linear" and plain_linear)
+        plain_linear = not m.per_step
+        motion = (
+            m.type in ("diff_drive", "odometry")
+            or (m.type == "linear" and plain_linear)
+            or (m.type == "python" and m.model is not None)
+        )
         return self.data is None and motion and all(s.batched() for s in self.sensors)
 
     def with_controls(self, u: NDArray[np.float64]) -> Scenario:
