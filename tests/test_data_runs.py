@@ -357,3 +357,37 @@ def test_odometry_with_an_online_bias_and_a_gate_is_consistent_over_runs(tmp_pat
     res = monte_carlo(sc, runs=100, seed=4)
     assert res.engine == "numpy"
     assert res.verdict["verdict"] == "consistent", res.verdict
+
+
+@pytest.mark.parametrize("flt", ["kf", "ukf", "pf"])
+def test_a_simulated_constant_velocity_target_runs_in_the_numpy_engine(flt: str) -> None:
+    """A linear model with no inputs and a full per-step process covariance (the
+    constant-velocity target) in Monte Carlo: the numpy engine, equal to run by run;
+    not the compiled kernels, which scale the noise by dt."""
+    from beliefsim.engine import fast
+    from beliefsim.engine.batch import run_chunk
+    from beliefsim.engine.chunks import run_chunk_onerun
+    from beliefsim.engine.driver import resolve_engine, run_seeds
+    from beliefsim.engine.pf_batch import run_chunk_pf
+    from beliefsim.engine.ukf_batch import run_chunk_ukf
+    from beliefsim.scenarios import from_dict
+
+    raw = {
+        "name": "cv-sim", "steps": 80, "dt": DT,
+        "motion": {"type": "linear", "A": A_CV.tolist(), "names": ["x", "y", "vx", "vy"],
+                   "process_cov": Q_CV.tolist()},
+        "initial": {"state": M0.tolist(), "cov": P0.tolist()},
+        "sensors": [{"type": "linear", "C": C_CV.tolist(), "names": ["px", "py"],
+                     "noise_cov": R_CV.tolist(), "every": 2}],
+        "filter": {"type": flt} | ({"particles": 300} if flt == "pf" else {}),
+    }  # fmt: skip
+    sc = from_dict(raw)
+    assert resolve_engine("auto", sc, runs=10**7) == "numpy" and not fast.supports(sc)
+    seeds = run_seeds(8, 6)
+    batch = {"kf": run_chunk, "ukf": run_chunk_ukf, "pf": run_chunk_pf}[flt]
+    got, ref = batch(sc, seeds, 0, keep=True), run_chunk_onerun(sc, seeds, 0, keep=True)
+    for key in ("mean", "cov", "truth", "nees", "nis"):
+        a, b = ref.kept[key], got.kept[key]
+        assert np.array_equal(np.isnan(a), np.isnan(b)), key
+        ok = ~np.isnan(a)
+        np.testing.assert_allclose(b[ok], a[ok], rtol=1e-9, atol=1e-11, err_msg=key)

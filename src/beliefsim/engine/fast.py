@@ -54,6 +54,7 @@ def supports(scenario: Scenario) -> bool:
         and not scenario.segments  # the kernels hold the inputs
         and len(scenario.sensors) == 1
         and scenario.motion.type in ("linear", "diff_drive")
+        and not scenario.motion.per_step  # the kernels scale the noise by dt
         and scenario.sensors[0].type in ("linear", "range_bearing")
         and len(scenario.sensors[0].measurement_names) <= 3
         and len(scenario.state_names) <= 3

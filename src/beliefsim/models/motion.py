@@ -120,7 +120,8 @@ class LinearMotion:
         Bu = (self.B @ np.asarray(u, dtype=np.float64)).tolist()
         out = [en.add(a, float(b)) for a, b in zip(en.matvec(A, x), Bu, strict=True)]
         if w is not None:
-            out = [en.add(o, en.mul(self.dt, wi)) for o, wi in zip(out, w, strict=True)]
+            g = 1.0 if self.per_step else self.dt
+            out = [en.add(o, en.mul(g, wi)) for o, wi in zip(out, w, strict=True)]
         return out
 
     def moments_entries(

@@ -250,11 +250,8 @@ class Scenario:
         (SensorSpec.batched: landmark maps with max_range, range-only, bearing-only);
         anything else runs run by run."""
         m = self.motion
-        plain_linear = not m.per_step
-        motion = (
-            m.type in ("diff_drive", "odometry")
-            or (m.type == "linear" and plain_linear)
-            or (m.type == "python" and m.model is not None)
+        motion = m.type in ("diff_drive", "odometry", "linear") or (
+            m.type == "python" and m.model is not None
         )
         return self.data is None and motion and all(s.batched() for s in self.sensors)
 
