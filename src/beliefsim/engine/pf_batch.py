@@ -25,12 +25,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.angles import wrap
-from beliefsim.engine.batch import gate_bounds, simulate_chunk
-from beliefsim.engine.chunks import ChunkStats, PerRun
-from beliefsim.engine.draws import Workspace, draw_chunk
+from beliefsim.engine.chunks import ChunkStats
+from beliefsim.engine.draws import Workspace
+from beliefsim.engine.stacked import run_chunk_stacked
 from beliefsim.filters.pf import systematic_resample
 from beliefsim.gaussian import noise_factor, psd_sqrt
-from beliefsim.metrics import nees as nees_metric
 from beliefsim.models.base import MeasurementModel
 from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.streams import make_streams
@@ -180,45 +179,7 @@ def run_chunk_pf(
     work: Workspace | None = None,
 ) -> ChunkStats:
     """The statistics of a chunk of PF runs, filtered together a sub-batch at a time."""
-    truth = simulate_chunk(scenario, draw_chunk(scenario, seeds, work), work)
-    models = scenario.filter_models()
-    gates = gate_bounds(scenario)
-    K, N = scenario.steps, len(seeds)
-    n = len(scenario.state_names)
-    heading = "theta" in scenario.state_names
-    due: dict[int, list[tuple[int, int]]] = {}
-    for j, ks in enumerate(truth.steps):
-        for i, k in enumerate(ks.tolist()):
-            due.setdefault(k, []).append((j, i))
-    per = PerRun.empty(N, K, sum(len(ks) for ks in truth.steps), n, keep)
-    nees, nis, sq_pos, sq_head, kept = per.nees, per.nis, per.sq_pos, per.sq_head, per.kept
-    us = scenario.controls()
-    step = max(1, PARTICLES_AT_ONCE // int(scenario.filter_params["particles"]))
-    for a in range(0, N, step):
-        b = min(N, a + step)
-        flt = BatchPF(scenario, seeds[a:b])
-
-        def step_end(k: int, flt: BatchPF = flt, a: int = a, b: int = b) -> None:
-            x = truth.x[k][:, a:b].T  # (runs, n)
-            e = flt.motion.residual(x, flt.mean)
-            nees[a:b, k] = nees_metric(e, flt.cov)
-            sq_pos[a:b, k] = e[:, 0] ** 2 + e[:, 1] ** 2
-            if heading:
-                sq_head[a:b, k] = e[:, 2] ** 2
-            if keep:
-                kept["mean"][a:b, k], kept["cov"][a:b, k] = flt.mean, flt.cov
-                kept["truth"][a:b, k] = x
-
-        step_end(0)
-        col = 0
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            for k in range(1, K + 1):
-                flt.predict(us[k - 1])
-                for j, i in due.get(k, ()):
-                    sensor, seen = truth.row(models, j, i)
-                    z = truth.z[j][i][:, a:b].T
-                    vis = None if seen is None else seen[a:b]
-                    nis[a:b, col] = flt.update(z, sensor, vis, gates[j])
-                    col += 1
-                step_end(k)
-    return per.stats(seeds, first_run, heading)
+    at_once = PARTICLES_AT_ONCE // int(scenario.filter_params["particles"])
+    return run_chunk_stacked(
+        scenario, seeds, first_run, keep, work, lambda s: BatchPF(scenario, s), at_once
+    )

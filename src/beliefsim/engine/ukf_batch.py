@@ -23,12 +23,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.angles import wrap
-from beliefsim.engine.batch import gate_bounds, simulate_chunk
-from beliefsim.engine.chunks import ChunkStats, PerRun
-from beliefsim.engine.draws import Workspace, draw_chunk
+from beliefsim.engine.chunks import ChunkStats
+from beliefsim.engine.draws import Workspace
+from beliefsim.engine.stacked import run_chunk_stacked
 from beliefsim.filters.ukf import sigma_weights
 from beliefsim.gaussian import noise_factor, psd_sqrt
-from beliefsim.metrics import nees as nees_metric
 from beliefsim.models.base import MeasurementModel, MotionModel
 from beliefsim.scenarios.values import Scenario
 
@@ -155,39 +154,6 @@ def run_chunk_ukf(
     work: Workspace | None = None,
 ) -> ChunkStats:
     """The statistics of a chunk of UKF runs, filtered together (equal to run by run)."""
-    truth = simulate_chunk(scenario, draw_chunk(scenario, seeds, work), work)
-    models = scenario.filter_models()
-    gates = gate_bounds(scenario)
-    K, N = scenario.steps, len(seeds)
-    flt = BatchUKF(scenario, N)
-    n = flt.n
-    heading = "theta" in scenario.state_names
-    due: dict[int, list[tuple[int, int]]] = {}
-    for j, ks in enumerate(truth.steps):
-        for i, k in enumerate(ks.tolist()):
-            due.setdefault(k, []).append((j, i))
-    per = PerRun.empty(N, K, sum(len(ks) for ks in truth.steps), n, keep)
-    nees, nis, sq_pos, sq_head, kept = per.nees, per.nis, per.sq_pos, per.sq_head, per.kept
-
-    def step_end(k: int) -> None:
-        x = truth.x[k].T  # (N, n)
-        e = flt.motion.residual(x, flt.mean)
-        nees[:, k] = nees_metric(e, flt.cov)
-        sq_pos[:, k] = e[:, 0] ** 2 + e[:, 1] ** 2
-        if heading:
-            sq_head[:, k] = e[:, 2] ** 2
-        if keep:
-            kept["mean"][:, k], kept["cov"][:, k], kept["truth"][:, k] = flt.mean, flt.cov, x
-
-    us = scenario.controls()  # (K, 2): a schedule's inputs, or the held ones
-    step_end(0)
-    col = 0
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        for k in range(1, K + 1):
-            flt.predict(us[k - 1])
-            for j, i in due.get(k, ()):
-                sensor, seen = truth.row(models, j, i)
-                nis[:, col] = flt.update(truth.z[j][i].T, sensor, seen, gates[j])
-                col += 1
-            step_end(k)
-    return per.stats(seeds, first_run, heading)
+    return run_chunk_stacked(
+        scenario, seeds, first_run, keep, work, lambda s: BatchUKF(scenario, len(s)), len(seeds)
+    )
