@@ -31,22 +31,16 @@ from beliefsim.models.base import MotionModel
 Array = NDArray[np.float64]
 
 
-class NotBatched:
-    """The batch forms of a motion model the batched engines do not run (Scenario.simple
-    keeps them off that path), and the generic EKF prior from f, F_x and Q."""
-
-    def f_entries(self, x: Any, u: Any, w: Any) -> Any:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
-
-    def moments_entries(self, mean: Any, P: Any, u: Any) -> Any:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
+class GenericPrior:
+    """The EKF prior of a model without a closed form of its own: from f, F_x and Q
+    (``generic_moments``)."""
 
     def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
         return generic_moments(self, mean, cov, u)
 
 
 @dataclass(frozen=True, eq=False)
-class Odometry(NotBatched):
+class Odometry(GenericPrior):
     """State [x, y, theta]; input [distance, turn] of the interval; noise as above."""
 
     dt: float
@@ -189,7 +183,7 @@ def generic_moments(model: Any, mean: Array, cov: Array, u: Array) -> tuple[Arra
 
 
 @dataclass(frozen=True, eq=False)
-class Augmented(NotBatched):
+class Augmented(GenericPrior):
     """``base``'s state followed by ``extra`` states, each a random walk of variance
     ``walk[i]`` per second; the noise input is base's w then one per extra state."""
 

@@ -36,8 +36,7 @@ from numpy.typing import NDArray
 from beliefsim import entries as en
 from beliefsim.angles import wrap
 from beliefsim.errors import ModelError
-from beliefsim.models.odometry import NotBatched as NotBatchedMotion
-from beliefsim.models.odometry import stack, stack_moments
+from beliefsim.models.odometry import GenericPrior, stack, stack_moments
 
 Array = NDArray[np.float64]
 
@@ -63,7 +62,7 @@ def _unavailable(name: str) -> ModelError:
 
 
 @dataclass(frozen=True, eq=False)
-class PyMotion(NotBatchedMotion):
+class PyMotion(GenericPrior):
     """A user's motion model as the library's MotionModel (``user`` None: read from a
     record, which names the model but cannot run it)."""
 

@@ -210,20 +210,6 @@ def _one_component(obj: object, landmark: Array, noise_cov: Array) -> None:
     object.__setattr__(obj, "noise_cov", R)
 
 
-class NotBatched:
-    """The batch forms of a sensor the batched engines do not run (Scenario.simple keeps
-    them off that path): each says so."""
-
-    def h_entries(self, x: en.Vec) -> en.Vec:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
-
-    def H_entries(self, x: en.Vec) -> en.Mat:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
-
-    def singular_entries(self, x: en.Vec) -> en.Mask:
-        raise ModelError(f"{type(self).__name__}: not run by the batched engines")
-
-
 @dataclass(frozen=True, eq=False)
 class RangeOnly:
     """Range (m) to a landmark M: z = sqrt(dx^2 + dy^2) + bias + n, H = [-dx/r, -dy/r, 0...].
