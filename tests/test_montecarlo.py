@@ -193,6 +193,10 @@ def test_a_run_is_the_same_in_batches_of_1_7_and_1000(engine: str) -> None:
         ("q2b", ["filter.process_noise_scale=0.3"]),
         ("q2b", ["initial.state=[10.0, 10.0, 0.0]", "control.u_r=0.0", "control.u_l=0.0",
                  "steps=80"]),
+        # schedules: the inputs change over time (the kernels read each step's)
+        ("q2b", ["control.segments=[{t = 40.0, u_r = 4.9, u_l = 5.1}, "
+                 "{t = 80.0, u_r = 5.3, u_l = 4.7}]"]),
+        ("q1", ["control.segments=[{t = 3.0, u_r = 0.5, u_l = -0.2}]", "steps=80"]),
     ],
 )  # fmt: skip
 def test_the_compiled_path_equals_the_numpy_reference(name: str, overrides: list[str]) -> None:

@@ -59,8 +59,6 @@ def kernel_dd_lanes(N, K, model, src, acc):  # type: ignore[no-untyped-def]
     Lz, R, x0, L0, P0, rtol = model.Lz, model.R, model.x0, model.L0, model.P0, model.rtol
     bsum, bcnt, bnis, bnis_cnt, runs = acc.bsum, acc.bcnt, acc.bnis, acc.bnis_cnt, acc.runs
     block = acc.block
-    v = wheel[0]
-    om = wheel[1]
     sv = Sw[0, 0]
     svw = Sw[0, 1]
     sw = Sw[1, 1]
@@ -99,6 +97,8 @@ def kernel_dd_lanes(N, K, model, src, acc):  # type: ignore[no-untyped-def]
         u_idx = 0
         for k in range(K + 1):
             if k > 0:
+                v = wheel[k - 1, 0]  # this step's speeds (a schedule's, or the held ones)
+                om = wheel[k - 1, 1]
                 Wa, tw, cw = noise_step(src, k, r0, B, W, STW)
                 for b in range(B):  # sin/cos of both headings, vectorised
                     s1, c1 = sincos(X[2, b])

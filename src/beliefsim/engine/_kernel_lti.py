@@ -77,13 +77,13 @@ def kernel_lti_lanes(K, model, src, acc):  # type: ignore[no-untyped-def]
                         for b in range(B):
                             X[i, b] += c * w[k - 1, j, r0 + b]
                     for b in range(B):
-                        X[i, b] += Bu[i]
+                        X[i, b] += Bu[k - 1, i]
                 for i in range(n):
                     for b in range(B):
                         T[i, b] = MU[i, b]
                 for i in range(n):
                     for b in range(B):
-                        MU[i, b] = Bu[i]
+                        MU[i, b] = Bu[k - 1, i]
                     for j in range(n):
                         a = A[i, j]
                         for b in range(B):
@@ -179,8 +179,6 @@ def kernel_lti2_lanes(N, K, model, src, acc):  # type: ignore[no-untyped-def]
     c00, c01, c10, c11 = dt * Lw[0, 0], dt * Lw[0, 1], dt * Lw[1, 0], dt * Lw[1, 1]
     h00, h01, h10, h11 = C[0, 0], C[0, 1], C[1, 0], C[1, 1]
     z00, z01, z10, z11 = Lz[0, 0], Lz[0, 1], Lz[1, 0], Lz[1, 1]
-    u0 = Bu[0]
-    u1 = Bu[1]
     n_ok = 0
     for k in range(1, K + 1):
         if nees_ok[k]:
@@ -207,6 +205,8 @@ def kernel_lti2_lanes(N, K, model, src, acc):  # type: ignore[no-untyped-def]
         u_idx = 0
         for k in range(K + 1):
             upd = k > 0 and k % every == 0
+            u0 = Bu[max(k, 1) - 1, 0]  # B u of this step's inputs (a schedule's, or held)
+            u1 = Bu[max(k, 1) - 1, 1]
             if k > 0:
                 Wa, tw, cw = noise_step(src, k, r0, B, W, STW)
             else:

@@ -52,7 +52,7 @@ class DiffDrive2(NamedTuple):
     range_bearing: bool
     every: int
     dt: float
-    wheel: Array  # (v, omega) of the held inputs
+    wheel: Array  # (K, 2): each step's (v, omega), of a schedule's inputs or the held ones
     Lw: Array  # the truth's process-noise factor
     Sw: Array  # the filter's process-noise covariance
     C: Array
@@ -67,7 +67,8 @@ class DiffDrive2(NamedTuple):
 
 class LTI(NamedTuple):
     """A linear time-invariant model with its data-independent KF quantities (gains
-    Kg (U, n, m), S^-1 (U, m, m), P^-1 (K + 1, n, n), where NEES is defined)."""
+    Kg (U, n, m), S^-1 (U, m, m), P^-1 (K + 1, n, n), where NEES is defined); Bu
+    (K, n) each step's B u."""
 
     every: int
     dt: float

@@ -111,7 +111,7 @@ def resolve_engine(
         if engine == "numba":
             raise MonteCarloError(
                 "--engine numba: runs KF/EKF with one linear or range/bearing sensor of one "
-                "landmark and held inputs; use --engine auto"
+                "landmark; use --engine auto"
             )
         return "one-run"
     if engine == "numba":
@@ -119,7 +119,8 @@ def resolve_engine(
             raise MonteCarloError("--engine numba: needs numba: pip install 'beliefsim[fast]'")
         if not fast.supports(scenario) or keep_runs:
             raise MonteCarloError(
-                "--engine numba: runs KF/EKF with one linear or range/bearing sensor and no "
+                "--engine numba: runs KF/EKF (linear models, or the differential drive with "
+                "one 2-component linear or range/bearing sensor of one landmark) and no "
                 "--keep-runs; use --engine numpy"
             )
         return "numba"

@@ -45,13 +45,12 @@ def available() -> bool:
 
 
 def supports(scenario: Scenario) -> bool:
-    """The kernels run the KF/EKF with held inputs and one sensor, in two layouts
+    """The kernels run the KF/EKF with one sensor (inputs held or a schedule), in two layouts
     (``lanes``): linear motion with a linear sensor, or the differential drive with a
     2-component linear or range/bearing sensor. Everything else the numpy batch runs."""
     return (
         scenario.filter.type in ("kf", "ekf")
         and scenario.simple()
-        and not scenario.segments  # the kernels hold the inputs
         and len(scenario.sensors) == 1
         and scenario.motion.type in ("linear", "diff_drive")
         and not scenario.motion.per_step  # the kernels scale the noise by dt
@@ -239,7 +238,7 @@ def filter_chunk_lti(
 
     model = LTI(
         every=sc.sensors[0].every, dt=float(sc.dt), A=f64(tm.A),  # type: ignore[attr-defined]
-        Bu=f64(np.asarray(tm.B) @ np.asarray(sc.control, dtype=np.float64)),  # type: ignore[attr-defined]
+        Bu=f64(_per_step_Bu(sc, np.asarray(tm.B))),  # type: ignore[attr-defined]
         Lw=f64(noise_factor(tm.noise_cov)), C=f64(ts.C),  # type: ignore[attr-defined]
         Lz=f64(noise_factor(ts.noise_cov)), x0=f64(sc.initial_state),
         L0=f64(noise_factor(np.array(sc.initial_cov))),
@@ -257,6 +256,14 @@ def filter_chunk_lti(
 
 
 _LTI_CACHE: dict[str, Any] = {}
+
+
+def _per_step_Bu(sc: Scenario, B: Array) -> Array:
+    """B u of every step (K, n): one product for held inputs, one per step of a schedule
+    (a product per step costs a chunk of the compiled q1 kernel's time)."""
+    if not sc.segments:
+        return np.tile(B @ np.asarray(sc.control, dtype=np.float64), (sc.steps, 1))
+    return np.array([B @ u for u in sc.controls()])
 
 
 def filter_chunk_fast(
@@ -281,7 +288,7 @@ def filter_chunk_fast(
     fs = sc.filter_sensors()[0]
     spec = sc.sensors[0]
     U = len(schedule(K, spec.every))
-    wheel = np.array(tm.speeds(np.array(sc.control)), dtype=np.float64)  # type: ignore[attr-defined]
+    wheel = np.stack(tm.speeds(sc.controls()), axis=-1)  # type: ignore[attr-defined]
     C = np.asarray(getattr(ts, "C", np.zeros((2, 3))), dtype=np.float64)
     landmark = np.asarray(getattr(ts, "landmark", np.zeros(2)), dtype=np.float64)
     acc = _Acc(N, K, U)
