@@ -294,7 +294,7 @@ class Scenario:
 
     def truth_sensors(self) -> tuple[MeasurementModel, ...]:
         """The sensor models the measurements come from (a landmark sensor's first
-        landmark: for the engines, which run ``simple()`` scenarios only)."""
+        landmark: what the compiled path, whose sensors have one, reads)."""
         return tuple(m[0] for m in self.truth_models())
 
     def truth_models(self) -> tuple[tuple[MeasurementModel, ...], ...]:
