@@ -11,15 +11,17 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 from beliefsim.filters import registry
+from beliefsim.record.mc import MonteCarloResult
 from beliefsim.record.model import RunRecord
 from beliefsim.record.outputs import (
     COMPARISON,
     MARK_TEXT,
+    MONTE_CARLO,
     RUN,
     OutputKind,
     check_dir,
@@ -190,3 +192,35 @@ def mc_table(base: Scenario, runs: int, rows: Sequence[tuple[str, dict[str, Any]
             f"| {name} | {v['verdict']} | {val} | {ci} | {anis} | {s['rmse_position_m']:.4g} |"
         )
     return lines
+
+
+def compare_mc(
+    spec: str,
+    overrides: Sequence[str],
+    seed: int | None,
+    names: Sequence[str],
+    runs: int,
+    out: str | Path | None,
+    batch: Callable[[Scenario], MonteCarloResult],
+) -> tuple[Path, list[tuple[MonteCarloResult, Path]], list[str]]:
+    """`mc --filters`: a Monte Carlo batch of ``runs`` runs per filter on one truth
+    (the same seed), each batch's record in ROOT/<filter>, the table in ROOT/compare.*.
+    ``batch`` runs one scenario's batch (the API's monte_carlo with the command's
+    options). Returns ROOT, each result with its folder, and the Markdown table."""
+    from beliefsim.record.mc import write_mc
+    from beliefsim.viz.mc_figures import mc_figures
+
+    scenarios = [scenario_for(spec, overrides, seed, n) for n in names]
+    base = scenarios[0]
+    root = Path(out or f"out/mc-{base.name}")
+    check_comparison(root, names, MONTE_CARLO)  # before any work
+    results = [batch(sc) for sc in scenarios]
+    rows = [(name, r.summary()) for name, r in zip(names, results, strict=True)]
+    lines = mc_table(base, runs, rows)
+    table = {"scenario": base.name, "seed": base.seed, "runs": runs}
+    write_comparison(root, {**table, "filters": dict(rows)}, lines)
+    written = [
+        (r, write_mc(r, root / name, mc_figures(r.scenario, r.arrays, r.verdict)))
+        for name, r in zip(names, results, strict=True)
+    ]
+    return root, written, lines

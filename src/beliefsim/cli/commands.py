@@ -8,7 +8,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from beliefsim import _log
 from beliefsim.errors import BeliefsimError
@@ -209,38 +209,30 @@ def _cmd_mc(args: argparse.Namespace) -> int:
         from beliefsim.errors import MonteCarloError
 
         raise MonteCarloError(f"--runs: expected a positive integer, got {args.runs}")
-    overrides = list(args.overrides)
     if args.filters:
-        from beliefsim.comparison import check_comparison, mc_table, scenario_for, write_comparison
-        from beliefsim.record.mc import write_mc
-        from beliefsim.record.outputs import MONTE_CARLO
+        from beliefsim.comparison import compare_mc
 
         names = _filters_arg(args.filters)
-        scenarios = [scenario_for(args.scenario, overrides, args.seed, n) for n in names]
-        base = scenarios[0]
-        root = Path(args.out or f"out/mc-{base.name}")
-        check_comparison(root, names, MONTE_CARLO)
-        results = [_mc_batch(sc, args) for sc in scenarios]
-        rows = [(name, r.summary()) for name, r in zip(names, results, strict=True)]
-        lines = mc_table(base, args.runs, rows)
-        table = {"scenario": base.name, "seed": base.seed, "runs": args.runs}
-        write_comparison(root, {**table, "filters": dict(rows)}, lines)
-        for name, result in zip(names, results, strict=True):
-            _mc_said(result, write_mc(result, root / name, _mc_figures(result)))
+        _, written, lines = compare_mc(
+            args.scenario, list(args.overrides), args.seed, names, args.runs, args.out,
+            lambda sc: _mc_batch(sc, args).result,
+        )  # fmt: skip
+        for result, path in written:
+            _mc_said(result, path)
         print("\n".join(lines[2:]))
         return 0
-    from beliefsim.record.mc import write_mc
     from beliefsim.record.outputs import MONTE_CARLO, check_dir
 
     scenario = load(args.scenario, _overrides(args), seed=args.seed)
     out = args.out or f"out/mc-{scenario.name}"
     check_dir(Path(out), MONTE_CARLO)
-    result = _mc_batch(scenario, args)
-    _mc_said(result, write_mc(result, out, _mc_figures(result)))
+    batch = _mc_batch(scenario, args)
+    _mc_said(batch.result, batch.save(out))
     return 0
 
 
-def _mc_batch(scenario: Scenario, args: argparse.Namespace) -> MonteCarloResult:
+def _mc_batch(scenario: Scenario, args: argparse.Namespace) -> Any:
+    """The API's Monte Carlo batch (``api.MonteCarlo``) with the command's options."""
     from beliefsim import api
 
     return api.monte_carlo(
@@ -252,13 +244,7 @@ def _mc_batch(scenario: Scenario, args: argparse.Namespace) -> MonteCarloResult:
         keep_runs=args.keep_runs,
         engine=args.engine,
         progress=not args.quiet,
-    ).result
-
-
-def _mc_figures(result: MonteCarloResult) -> dict[str, bytes]:
-    from beliefsim.viz.mc_figures import mc_figures
-
-    return mc_figures(result.scenario, result.arrays, result.verdict)
+    )
 
 
 def _mc_said(result: MonteCarloResult, path: Path) -> None:
