@@ -267,7 +267,11 @@ def test_drive_window_turns_with_the_arrow_keys(xdotool_ok: str, tmp_path: Path)
     rec = load_run(out)
     u = rec.u[rec.event == 1]
     turn = u[:, 0] - u[:, 1]
-    assert turn[0] == pytest.approx(0.15) and turn.max() == pytest.approx(0.15 + 4 * 0.5)
+    # each Left adds 0.5 rad/s of wheel difference to the preset's 0.15, from the step it
+    # lands on (the first may land before the first step on a slow start)
+    presses = np.round((turn - 0.15) / 0.5, 9)
+    assert set(presses.tolist()) <= {0.0, 1.0, 2.0, 3.0, 4.0} and presses.max() == 4.0
+    assert np.all(np.diff(presses) >= 0), presses
     # The robot turned as the recorded wheels say, whatever the timing of the key presses:
     # step by step the unwrapped heading moves by T (r/L)(u_r - u_l) plus the turn-rate
     # noise (sd 0.1 rad/s, so T * 0.1 per step), and it turned more than a radian beyond

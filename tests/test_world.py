@@ -341,8 +341,13 @@ def test_a_schedule_runs_batched_on_numpy_equal_to_run_by_run(filt: str) -> None
     ref = run_chunk_onerun(sc, run_seeds(3, 64))
     np.testing.assert_allclose(batched["run_mean_nees"], ref.run_mean_nees, rtol=1e-9)
     np.testing.assert_allclose(batched["run_rmse_position"], ref.run_rmse_position, rtol=1e-9)
-    with pytest.raises(Exception, match="--engine numba"):
-        resolve_engine("numba", sc)
+    if filt == "ukf":  # the compiled path runs the KF/EKF only
+        with pytest.raises(Exception, match="--engine numba"):
+            resolve_engine("numba", sc)
+    elif resolve_engine("auto", sc) == "numba":  # numba installed: schedules compile too
+        compiled = monte_carlo(sc, runs=64, seed=3, engine="numba").arrays
+        for key in ("run_mean_nees", "run_mean_nis", "run_rmse_position"):
+            np.testing.assert_allclose(compiled[key], batched[key], rtol=1e-10, err_msg=key)
 
 
 @pytest.mark.parametrize("max_range", [None, 4.0])
