@@ -329,10 +329,10 @@ def whole_process_mc(runs: int = 1000) -> None:
 
 def pf_batch_vs_run_by_run(runs: int = 100) -> None:
     """The particle filter's Monte Carlo (q2b, 1000 particles): its numpy batch
-    (engine/pf_batch.py, particles of every run stacked) against the one-run path run by
-    run, in one process, the same runs (their statistics agree to rounding)."""
+    (engine/stacked.py: particles of every run stacked through the one PF) against the
+    one-run path run by run, in one process, the same runs (equal statistics)."""
     from beliefsim.engine.chunks import run_chunk_onerun
-    from beliefsim.engine.pf_batch import run_chunk_pf
+    from beliefsim.engine.stacked import run_chunk_stacked as run_chunk_pf
 
     sc = load("q2b", ["filter.type=pf"])
     seeds = np.arange(runs, dtype=np.uint64)

@@ -368,8 +368,8 @@ def test_a_simulated_constant_velocity_target_runs_in_the_numpy_engine(flt: str)
     from beliefsim.engine.batch import run_chunk
     from beliefsim.engine.chunks import run_chunk_onerun
     from beliefsim.engine.driver import resolve_engine, run_seeds
-    from beliefsim.engine.pf_batch import run_chunk_pf
-    from beliefsim.engine.ukf_batch import run_chunk_ukf
+    from beliefsim.engine.stacked import run_chunk_stacked as run_chunk_pf
+    from beliefsim.engine.stacked import run_chunk_stacked as run_chunk_ukf
     from beliefsim.scenarios import from_dict
 
     raw = {

@@ -332,35 +332,34 @@ def test_auto_compiles_only_for_a_batch_that_repays_it() -> None:
     ],
 )
 def test_the_batched_ukf_equals_the_one_run_ukf(name: str, overrides: list[str]) -> None:
-    """Sigma points of every run stacked (engine/ukf_batch.py) against `beliefsim run`
-    run by run: every mean, covariance, NEES and NIS to 1e-10, skips in the same places."""
+    """A chunk of runs through the UKF's own stack functions (engine/stacked.py) against
+    `beliefsim run` run by run (the same functions on a stack of one): every mean,
+    covariance, NEES and NIS bit for bit (every sum is a matmul of one run's matrices),
+    skips in the same places."""
     from beliefsim.engine.chunks import run_chunk_onerun
-    from beliefsim.engine.ukf_batch import run_chunk_ukf
+    from beliefsim.engine.stacked import run_chunk_stacked as run_chunk_ukf
 
     sc = load(name, ["filter.type=ukf", "steps=160", *overrides])
     seeds = run_seeds(5, 24)
     ref = run_chunk_onerun(sc, seeds, 0, keep=True)
     got = run_chunk_ukf(sc, seeds, 0, keep=True)
     for key in ("mean", "cov", "truth", "nees", "nis"):
-        a, b = ref.kept[key], got.kept[key]
-        assert np.array_equal(np.isnan(a), np.isnan(b)), key
-        ok = ~np.isnan(a)
-        np.testing.assert_allclose(b[ok], a[ok], rtol=1e-10, atol=1e-12, err_msg=key)
+        np.testing.assert_array_equal(got.kept[key], ref.kept[key], err_msg=key)
     np.testing.assert_array_equal(got.run_skipped, ref.run_skipped)
     for key in ("run_mean_nees", "run_mean_nis", "run_rmse_position"):
-        np.testing.assert_allclose(getattr(got, key), getattr(ref, key), rtol=1e-10)
+        np.testing.assert_array_equal(getattr(got, key), getattr(ref, key))
 
 
 def test_the_batched_ukf_skips_a_singular_innovation_per_run() -> None:
     """S not positive definite in some runs only (P = 0, R = 0 there): those keep the
     prior and get no NIS, the others update, as the one-run UKF does each alone."""
-    from beliefsim.engine.ukf_batch import BatchUKF
+    from beliefsim.engine.stacked import UKFStack
     from beliefsim.filters.base import Belief
     from beliefsim.filters.ukf import UKF
     from beliefsim.models.sensors import LinearSensor
 
     sc = load("q1", ["filter.type=ukf"])
-    flt = BatchUKF(sc, 3)
+    flt = UKFStack(sc, 3)
     flt.cov = np.stack([np.zeros((2, 2)), 0.1 * np.eye(2), np.diag([0.2, 0.05])])
     flt.mean = np.array([[0.0, 0.0], [1.0, 2.0], [-1.0, 0.5]])
     sensor = LinearSensor(np.eye(2), np.zeros((2, 2)))
@@ -410,26 +409,23 @@ def test_layouts_the_lane_kernels_do_not_take_run_on_the_numpy_batch() -> None:
     ],
 )  # fmt: skip
 def test_the_batched_pf_equals_the_one_run_pf(monkeypatch, name: str, overrides: list[str]) -> None:
-    """Every run's particles stacked (engine/pf_batch.py), fed from each run's own filter
-    stream, against `beliefsim run` run by run: the same particles and weights, so every
-    mean, covariance, NEES and NIS equal to rounding (1e-10), skips in the same places;
-    with sub-batches smaller than the chunk (two here)."""
-    from beliefsim.engine import pf_batch
+    """Every run's particles stacked through the PF's own stack functions
+    (engine/stacked.py), fed from each run's own filter stream, against `beliefsim run`
+    run by run (a stack of one): every mean, covariance, NEES and NIS bit for bit, skips
+    in the same places; with sub-batches smaller than the chunk (two here)."""
+    from beliefsim.engine import stacked
     from beliefsim.engine.chunks import run_chunk_onerun
 
     sc = load(name, ["filter.type=pf", "filter.particles=200", "steps=120", *overrides])
-    monkeypatch.setattr(pf_batch, "PARTICLES_AT_ONCE", 200 * 7)
+    monkeypatch.setattr(stacked, "PARTICLES_AT_ONCE", 200 * 7)
     seeds = run_seeds(3, 12)
     ref = run_chunk_onerun(sc, seeds, 0, keep=True)
-    got = pf_batch.run_chunk_pf(sc, seeds, 0, keep=True)
+    got = stacked.run_chunk_stacked(sc, seeds, 0, keep=True)
     for key in ("mean", "cov", "truth", "nees", "nis"):
-        a, b = ref.kept[key], got.kept[key]
-        assert np.array_equal(np.isnan(a), np.isnan(b)), key
-        ok = ~np.isnan(a)
-        np.testing.assert_allclose(b[ok], a[ok], rtol=1e-10, atol=1e-12, err_msg=key)
+        np.testing.assert_array_equal(got.kept[key], ref.kept[key], err_msg=key)
     np.testing.assert_array_equal(got.run_skipped, ref.run_skipped)
     for key in ("run_mean_nees", "run_mean_nis", "run_rmse_position"):
-        np.testing.assert_allclose(getattr(got, key), getattr(ref, key), rtol=1e-10)
+        np.testing.assert_array_equal(getattr(got, key), getattr(ref, key))
 
 
 def _mapped(kind: str, flt: str, **extra: object) -> Scenario:
@@ -474,8 +470,8 @@ def test_maps_and_one_component_sensors_run_in_the_numpy_engine(
     from beliefsim.engine.batch import run_chunk
     from beliefsim.engine.chunks import run_chunk_onerun
     from beliefsim.engine.driver import resolve_engine
-    from beliefsim.engine.pf_batch import run_chunk_pf
-    from beliefsim.engine.ukf_batch import run_chunk_ukf
+    from beliefsim.engine.stacked import run_chunk_stacked as run_chunk_pf
+    from beliefsim.engine.stacked import run_chunk_stacked as run_chunk_ukf
 
     sc = _mapped(kind, flt, **extra)
     assert resolve_engine("auto", sc, runs=10) == "numpy"
@@ -505,8 +501,8 @@ def test_odometry_runs_in_the_numpy_engine(flt: str, online: bool) -> None:
     from beliefsim.engine.batch import run_chunk
     from beliefsim.engine.chunks import run_chunk_onerun
     from beliefsim.engine.driver import resolve_engine
-    from beliefsim.engine.pf_batch import run_chunk_pf
-    from beliefsim.engine.ukf_batch import run_chunk_ukf
+    from beliefsim.engine.stacked import run_chunk_stacked as run_chunk_pf
+    from beliefsim.engine.stacked import run_chunk_stacked as run_chunk_ukf
     from beliefsim.scenarios import from_dict
 
     raw = {

@@ -111,8 +111,8 @@ def test_the_numpy_engine_runs_a_python_model_as_run_by_run(flt: str) -> None:
     from beliefsim.engine.batch import run_chunk
     from beliefsim.engine.chunks import run_chunk_onerun
     from beliefsim.engine.driver import run_seeds
-    from beliefsim.engine.pf_batch import run_chunk_pf
-    from beliefsim.engine.ukf_batch import run_chunk_ukf
+    from beliefsim.engine.stacked import run_chunk_stacked as run_chunk_pf
+    from beliefsim.engine.stacked import run_chunk_stacked as run_chunk_ukf
 
     sc = replace(q2b_by_hand(flt), steps=200)
     seeds = run_seeds(6, 6)

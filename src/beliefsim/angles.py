@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import overload
 
 import numpy as np
@@ -60,3 +61,12 @@ def diff(
 ) -> float | NDArray[np.float64]:
     """The signed smallest angle from b to a, wrap(a - b), in [-pi, pi)."""
     return wrap(a - b)
+
+
+def wrap_components(x: NDArray[np.float64], angular: Sequence[bool]) -> NDArray[np.float64]:
+    """Wrap, in place, the components of x (..., n) flagged in ``angular`` (``wrap``
+    on each of them: values already in [-pi, pi) keep their bits); returns x."""
+    for i, a in enumerate(angular):
+        if a:
+            x[..., i] = wrap(x[..., i])
+    return x

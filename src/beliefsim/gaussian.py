@@ -186,3 +186,23 @@ def noise_factor(S: Array) -> Array:
         return np.asarray(np.linalg.cholesky(S), dtype=np.float64)
     except np.linalg.LinAlgError:
         return psd_sqrt(S)
+
+
+def cholesky_where(S: Array) -> tuple[Array, NDArray[np.bool_]]:
+    """Each lower Cholesky factor of a stack S (N, m, m), and ``ok`` (N,): where S[i] is
+    not positive definite its factor is the identity (so solves stay finite) and ok is
+    False, for the caller to keep the prior there."""
+    N = len(S)
+    ok = np.ones(N, dtype=bool)
+    try:
+        whole = np.asarray(np.linalg.cholesky(S), dtype=np.float64)
+        return whole, ok
+    except np.linalg.LinAlgError:  # some S is not positive definite: factor one by one
+        L = np.empty_like(S)
+        for i in range(N):
+            try:
+                L[i] = np.linalg.cholesky(S[i])
+            except np.linalg.LinAlgError:
+                ok[i] = False
+                L[i] = np.eye(S.shape[-1])
+        return L, ok

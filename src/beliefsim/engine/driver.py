@@ -78,9 +78,11 @@ def _chunks(runs: int, chunk: int) -> Iterator[tuple[int, int]]:
 
 ENGINES = ("auto", "numba", "numpy")
 
-#: Filters the numpy engine runs a chunk at a time (the UKF by engine/ukf_batch.py, the
-#: PF by engine/pf_batch.py).
-NUMPY_FILTERS = (*BATCH_FILTERS, "ukf", "pf")
+#: Filters whose stack functions the numpy engine calls a chunk at a time
+#: (engine/stacked.py: the UKF's and the PF's own ``predict_stack``/``update_stack``).
+STACKED_FILTERS = ("ukf", "pf")
+#: Filters the numpy engine runs.
+NUMPY_FILTERS = (*BATCH_FILTERS, *STACKED_FILTERS)
 
 #: ``auto`` compiles only for a batch of at least this many run-steps (runs x steps):
 #: the numpy path does 2 x 10^7 q2b run-steps in about 2 s here, while the first
@@ -160,16 +162,11 @@ def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> Chu
         return stats
     if engine == "numpy":
         with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported after
-            if scenario.filter.type == "ukf":
+            if scenario.filter.type in STACKED_FILTERS:
                 from beliefsim.engine.draws import _WORKSPACE
-                from beliefsim.engine.ukf_batch import run_chunk_ukf
+                from beliefsim.engine.stacked import run_chunk_stacked
 
-                return run_chunk_ukf(scenario, seeds, first, keep, _WORKSPACE)
-            if scenario.filter.type == "pf":
-                from beliefsim.engine.draws import _WORKSPACE
-                from beliefsim.engine.pf_batch import run_chunk_pf
-
-                return run_chunk_pf(scenario, seeds, first, keep, _WORKSPACE)
+                return run_chunk_stacked(scenario, seeds, first, keep, _WORKSPACE)
             return run_chunk(scenario, seeds, first, keep)
     return run_chunk_onerun(scenario, seeds, first, keep)  # maps, own models: run by run
 

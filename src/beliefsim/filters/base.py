@@ -20,17 +20,6 @@ from beliefsim.models.base import MeasurementModel, MotionModel
 Array = NDArray[np.float64]
 
 
-def wrap_angular(x: Array, angular: tuple[bool, ...]) -> Array:
-    """A copy of x with the components flagged in ``angular`` wrapped to [-pi, pi)."""
-    if not any(angular):
-        return x
-    x = np.array(x, dtype=np.float64)
-    for i, a in enumerate(angular):
-        if a:
-            x[..., i] = wrap(float(x[i])) if x.ndim == 1 else wrap(x[..., i])
-    return x
-
-
 def _readonly(a: Array) -> Array:
     a.setflags(write=False)
     return a
@@ -140,3 +129,54 @@ class Filter(Protocol):
     ) -> tuple[Belief, UpdateInfo]:
         """The posterior after measurement z of ``sensor``."""
         ...
+
+
+class StackUpdate(NamedTuple):
+    """What an update of a stack of N runs did, per run: the posterior means (N, n) and
+    covariances (N, n, n) (the prior's where not ``applied``), the predicted measurement
+    z_hat (N, m), the innovation nu (N, m), its covariance S (N, m, m), the gain K
+    (N, n, m) and the NIS (N,) (NaN where not applied). ``applied`` (N,) is False where
+    the sensor cannot be linearised at the run's estimate or S is not positive definite.
+    """
+
+    mean: Array
+    cov: Array
+    z_hat: Array
+    nu: Array
+    S: Array
+    K: Array
+    nis: Array
+    applied: NDArray[np.bool_]
+
+    @staticmethod
+    def where(
+        ok: NDArray[np.bool_],
+        prior: tuple[Array, Array],
+        post: tuple[Array, Array],
+        z_hat: Array,
+        nu: Array,
+        S: Array,
+        K: Array,
+        nis: Array,
+    ) -> StackUpdate:
+        """The posterior where ``ok``, the prior elsewhere."""
+        return StackUpdate(
+            mean=np.where(ok[:, None], post[0], prior[0]),
+            cov=np.where(ok[:, None, None], post[1], prior[1]),
+            z_hat=z_hat,
+            nu=nu,
+            S=S,
+            K=K,
+            nis=np.where(ok, nis, math.nan),
+            applied=ok,
+        )
+
+    def one(self, belief: Belief, z: Array, reason: str) -> tuple[Belief, UpdateInfo]:
+        """Run 0 of a stack of one as the one-run filter's (belief, info); ``reason``: why
+        an update that was not applied was skipped."""
+        if not self.applied[0]:
+            return belief, UpdateInfo.skip(z, reason)
+        out = belief.evolve(self.mean[0], self.cov[0])
+        return out, UpdateInfo(
+            z, self.z_hat[0], self.nu[0], self.S[0], self.K[0], float(self.nis[0])
+        )

@@ -19,9 +19,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from beliefsim.angles import wrap_components
 from beliefsim.errors import ModelError
 from beliefsim.filters.base import Array
-from beliefsim.gaussian import noise_factor, psd_sqrt
 from beliefsim.models.base import MotionModel
 
 SMOOTHABLE = ("kf", "ekf", "ukf")
@@ -34,21 +34,15 @@ def _cross_linear(motion, m: Array, P: Array, u: Array) -> Array:  # type: ignor
 
 
 def _cross_unscented(motion, m: Array, P: Array, u: Array, params: Mapping[str, float]) -> Array:  # type: ignore[no-untyped-def]
-    from beliefsim.filters.ukf import sigma_points, sigma_weights
+    """Cov(x_k, x_k+1): the UKF's own transform of the step (``filters.ukf.transform``)."""
+    from beliefsim.filters.ukf import deviations, sigma_weights, spread, transform
 
-    n, nw = motion.n, motion.nw
-    L = n + nw
-    Wm, Wc, gamma = sigma_weights(L, params["alpha"], params["beta"], params["kappa"])
-    S = np.zeros((L, L))
-    S[:n, :n] = psd_sqrt(P)
-    S[n:, n:] = noise_factor(motion.noise_cov)
-    X = sigma_points(np.concatenate([m, np.zeros(nw)]), S, gamma)
-    Y = motion.f(X[:, :n], u, X[:, n:])
-    ref = Y[0]
-    y_mean = ref + Wm @ motion.residual(Y, np.broadcast_to(ref, Y.shape).copy())
-    dy = motion.residual(Y, np.broadcast_to(y_mean, Y.shape).copy())
-    dx = motion.residual(X[:, :n], np.broadcast_to(m, (len(X), n)).copy())
-    out: Array = (dx.T * Wc) @ dy
+    n = motion.n
+    w = sigma_weights(n + motion.nw, params["alpha"], params["beta"], params["kappa"])
+    X, Y, y_mean = transform(m[None], P[None], u, motion, w)
+    dy = deviations(Y, y_mean, motion.residual)
+    dx = deviations(X[..., :n], m[None], motion.residual)
+    out: Array = spread(dx, w.Wc, dy)[0]
     return out
 
 
@@ -89,11 +83,7 @@ def rts(
         )
         C = np.linalg.lstsq(Pp, D.T, rcond=1e-12)[0].T  # D Pp^+ (Pp symmetric)
         dm = motion.residual(ms[k + 1][None, :], mp[None, :])[0]
-        mk = m + C @ dm
-        for i, a in enumerate(motion.angular):
-            if a:
-                mk[i] = (mk[i] + np.pi) % (2 * np.pi) - np.pi
-        ms[k] = mk
+        ms[k] = wrap_components(m + C @ dm, motion.angular)
         Pk = P + C @ (Ps[k + 1] - Pp) @ C.T
         Ps[k] = 0.5 * (Pk + Pk.T)
     return ms, Ps
