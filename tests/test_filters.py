@@ -1,4 +1,4 @@
-"""Filter oracles: EKF == KF on a linear model, the Riccati steady state, Loewner order."""
+"""Filter oracles: a KF written in the test, the Riccati steady state, Loewner order."""
 
 from __future__ import annotations
 
@@ -15,14 +15,34 @@ from beliefsim.sim import make_streams, run_filter, simulate
 from conftest import preset_run
 
 
-def test_ekf_equals_kf_on_q1() -> None:
+def test_kf_and_ekf_on_q1_equal_a_kalman_filter_written_here() -> None:
+    """q1's KF (and the EKF, which is the same update) against a Kalman filter written
+    in this test from the SPEC's q1 (its own A, B, Q, C, R; explicit inverse, the
+    textbook covariance update), fed the record's controls and measurements."""
     sc = load("q1", seed=3)
     sim = simulate(sc)
     a = run_filter(sc, sim, KF())
     b = run_filter(sc, sim, EKF())
-    np.testing.assert_allclose(b.mean, a.mean, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(b.cov, a.cov, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(b.nis, a.nis, rtol=0, atol=1e-12)
+    T, r = 1.0 / 8.0, 0.1
+    B = np.full((2, 2), r * T / 2.0)
+    Q = T * T * np.diag([0.1, 0.15])
+    C = np.array([[1.0, 0.0], [0.0, 2.0]])
+    R = np.diag([0.05, 0.075])
+    x, P = np.zeros(2), np.zeros((2, 2))
+    for e in range(1, len(a.k)):
+        if a.event[e] == PREDICT:
+            x, P = x + B @ a.u[e], P + Q
+        else:
+            assert a.event[e] == UPDATE
+            S = C @ P @ C.T + R
+            K = P @ C.T @ np.linalg.inv(S)
+            nu = a.z[e] - C @ x
+            x, P = x + K @ nu, (np.eye(2) - K @ C) @ P
+            assert a.nis[e] == pytest.approx(nu @ np.linalg.inv(S) @ nu, rel=1e-10)
+        np.testing.assert_allclose(a.mean[e], x, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.cov[e], P, rtol=0, atol=1e-12)
+    for key in ("mean", "cov", "nis"):
+        np.testing.assert_array_equal(getattr(b, key), getattr(a, key))
     assert np.any(a.mean != 0)
 
 

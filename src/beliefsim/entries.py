@@ -71,10 +71,22 @@ def sub(a: Entry, b: Entry) -> Entry:
 
 
 def dot(a: Sequence[Entry], b: Sequence[Entry]) -> Entry:
-    """sum_k a_k b_k, left to right."""
+    """sum_k a_k b_k, left to right.
+
+    Where the terms are floats (one run, or constants of a batch) it does inline what
+    ``add(acc, mul(x, y))`` does, with the same results to the bit: one run's update
+    runs entry-wise through this loop, and the calls cost more than the arithmetic.
+    """
     acc: Entry = 0.0
     for x, y in zip(a, b, strict=True):
-        acc = add(acc, mul(x, y))
+        if isinstance(x, float) and isinstance(y, float) and isinstance(acc, float):
+            if x == 0.0 or y == 0.0:
+                continue  # mul gives the constant 0, which add skips
+            p = x * y  # x or y 1.0: the other, exactly, as mul returns it
+            if p != 0.0:
+                acc = p if acc == 0.0 else acc + p
+        else:
+            acc = add(acc, mul(x, y))
     return acc
 
 
@@ -196,6 +208,7 @@ def kalman_update(
     usable: Mask,
     angular: Sequence[bool],
     wrap: Any,
+    keep: dict[str, Any] | None = None,
 ) -> tuple[Vec, Mat, Entry, Mask]:
     """The Kalman update of the SPEC, entry-wise: S = H P H^T + R, its Cholesky factor,
     the gain K = P H^T S^-1 by forward and backward solves, NIS = |L^-1 nu|^2,
@@ -204,9 +217,11 @@ def kalman_update(
 
     ``nu`` is the innovation (already wrapped), ``usable`` where the model could be
     linearised. Returns the posterior (the prior kept where the update is skipped: not
-    usable, or S not positive definite), the NIS and that mask ``ok``. This is the one
-    home of the batched update: the numpy batch runs it on arrays, and the compiled
-    kernels inline its straight-line form, generated from it (``engine._trace``).
+    usable, or S not positive definite), the NIS and that mask ``ok``; ``keep``, when
+    given, receives the innovation covariance ``S`` and the gain ``K``. This is the
+    one home of the Kalman update: the one-run KF/EKF run it on floats, the numpy
+    batch on arrays, and the compiled kernels inline its straight-line form,
+    generated from it (``engine._trace``).
     """
     n = len(mean)
     m = len(nu)
@@ -218,6 +233,8 @@ def kalman_update(
     L, ok = cholesky(Sm)
     ok = both(ok, usable)
     K = [backward(L, forward(L, PHt[r])) for r in range(n)]  # K[r][j]
+    if keep is not None:
+        keep["S"], keep["K"] = Sm, K
     y = forward(L, nu)
     nis = dot(y, y)
     new_mean = [add(mean[r], dot(K[r], nu)) for r in range(n)]

@@ -15,13 +15,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.analysis.geometry import measurement_points
 from beliefsim.errors import ModelError
-from beliefsim.gaussian import ellipse_area, kalman_gain
+from beliefsim.filters.ekf import update_entries
+from beliefsim.gaussian import ellipse_area
 from beliefsim.metrics import ellipse_scale
 from beliefsim.record.model import RunRecord
 
@@ -63,6 +65,7 @@ def update_effects(record: RunRecord, confidence: float = 0.95) -> list[UpdateEf
     models = sc.filter_models()
     c = ellipse_scale(confidence, 2)
     implied = {m.row: m.robot for m in measurement_points(record)}
+    angular = sc.filter_motion().angular
     out = []
     for e in record.updates().tolist():
         if not math.isfinite(record.nis[e]):
@@ -72,13 +75,14 @@ def update_effects(record: RunRecord, confidence: float = 0.95) -> list[UpdateEf
         model = models[j][max(lm, 0)]
         prior_mean, Pm = record.mean[e - 1], record.cov[e - 1]
         Pp = record.cov[e]
-        try:
-            H = model.H(prior_mean)
+        keep: dict[str, Any] = {}
+        try:  # the filters' own update, for its gain
+            update_entries(prior_mean.tolist(), Pm.tolist(), record.z_of(e).tolist(), model,
+                           angular, keep)  # fmt: skip
         except ModelError:  # a model written in Python, read back without its code
             K = np.full((len(prior_mean), len(model.names)), math.nan)
         else:
-            S = H @ Pm @ H.T + model.noise_cov
-            K, _ = kalman_gain(Pm, H, S)  # the filters' own gain (a Cholesky solve)
+            K = np.array(keep["K"], dtype=np.float64)
         moved = float(np.hypot(*(record.mean[e, :2] - prior_mean[:2])))
         target = implied[e] - prior_mean[:2] if e in implied else np.zeros(2)
         dist = float(np.hypot(*target))

@@ -6,10 +6,12 @@ time-major, with matrices held one array per entry (``beliefsim.entries``).
 Nothing per step is kept for every run unless asked: the chunk returns the
 statistics of ``engine.chunks``.
 
-The filter is the EKF of the SPEC written for batches (on linear models it is
-the KF, and its covariance, which then does not depend on the data, is computed
-once for the whole chunk). Results equal the one-run path to round-off: tests
-hold run i of a chunk to ``beliefsim run --seed seeds[i]``.
+The filter is the EKF of the SPEC (``filters.ekf.update_entries``, the function a
+single run calls with floats; on linear models it is the KF, and its covariance,
+which then does not depend on the data, is computed once for the whole chunk).
+Results equal the one-run path (bit for bit where numpy's vector sin/cos equal the
+scalar ones, as on a CPU without AVX-512): tests hold run i of a chunk to
+``beliefsim run --seed seeds[i]``.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from beliefsim.angles import wrap
 from beliefsim.engine.chunks import BLOCK, ChunkStats, block_sums
 from beliefsim.engine.draws import _WORKSPACE, Draws, Workspace, draw_chunk
 from beliefsim.errors import ModelError
+from beliefsim.filters.ekf import update_entries
 from beliefsim.gaussian import noise_factor
 from beliefsim.metrics import PIVOT_RTOL, chi2_quantile
 from beliefsim.models.base import MeasurementModel
@@ -168,7 +171,6 @@ def filter_chunk(
     N = truth.x.shape[2]
     heading = "theta" in scenario.state_names
     angular = motion.angular
-    Rf = [en.const_mat(m[0].noise_cov) for m in models]
     mean: en.Vec = [float(v) for v in scenario.initial_mean()]
     P: en.Mat = en.const_mat(scenario.initial_covariance())
     us = [tuple(map(float, row)) for row in scenario.controls().tolist()]  # inputs per step
@@ -250,7 +252,7 @@ def filter_chunk(
                 z = list(truth.z[j][i])
                 sensor, seen_i = truth.row(models, j, i)
                 prior = (mean, P)
-                mean, P, nis, ok = _update(mean, P, z, sensor, Rf[j], angular)
+                mean, P, nis, ok = update_entries(mean, P, z, sensor, angular)
                 use = truth.kept(seen_i, nis, gates[j])
                 if use is not None:  # out of range, or rejected by the gate: the prior
                     mean = [en.select(use, a, b) for a, b in zip(mean, prior[0], strict=True)]
@@ -287,31 +289,3 @@ def filter_chunk(
             run_skipped=run_skipped,
             kept=kept,
         )
-
-
-def _update(
-    mean: en.Vec,
-    P: en.Mat,
-    z: en.Vec,
-    sensor: MeasurementModel,
-    R: en.Mat,
-    angular: tuple[bool, ...],
-) -> tuple[en.Vec, en.Mat, en.Entry, en.Mask]:
-    """The EKF update of a batch (SPEC): the sensor linearised at the prior mean, then
-    ``entries.kalman_update`` (the prior kept where the estimate is on a landmark or S
-    is not positive definite). Returns the posterior, the NIS and the mask of runs
-    where the update was applied."""
-    sing = sensor.singular_entries(mean)
-    z_hat = sensor.h_entries(mean)
-    H = sensor.H_entries(mean)
-    nu = [en.sub(zi, hi) for zi, hi in zip(z, z_hat, strict=True)]
-    nu = [_wrap(v) if a else v for v, a in zip(nu, sensor.angular, strict=True)]
-    return en.kalman_update(mean, P, nu, H, R, _not(sing), angular, _wrap)
-
-
-def _wrap(v: en.Entry) -> en.Entry:
-    return wrap(np.asarray(v))
-
-
-def _not(mask: en.Mask) -> en.Mask:
-    return not mask if isinstance(mask, bool | np.bool_) else np.logical_not(mask)
