@@ -69,7 +69,7 @@ class BearingFrom:
         return np.array([[-dy / q, dx / q, 0.0, 0.0]])
 
 
-def scenario(filter: str = "ekf") -> bs.Scenario:
+def scenario(filter_type: bs.FilterType = "ekf") -> bs.Scenario:
     dt = 0.1
     return bs.build_scenario(
         Bicycle(dt),
@@ -80,7 +80,7 @@ def scenario(filter: str = "ekf") -> bs.Scenario:
         dt=dt,
         control=[0.0, 0.05],
         segments=[{"t": 10.0, "steer": -0.05}, {"t": 20.0, "accel": -0.2}],
-        filter=filter,
+        filter_type=filter_type,
         name="bicycle-bearings",
         description="a kinematic bicycle tracked by bearings from two towers",
     )

@@ -4,6 +4,7 @@ summaries, the same tables."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -85,7 +86,7 @@ def test_compare_returns_the_records_and_the_table(tmp_path: Path, cli) -> None:
 
 def test_every_figure_and_the_notebook_views() -> None:
     rec = bs.run("q2b", seed=1)
-    other = bs.run("q2b", seed=1, filter="ukf")
+    other = bs.run("q2b", seed=1, filter_type="ukf")
     for kind in bs.api.RUN_FIGURES:
         fig = rec.plot(kind, other)
         assert fig.axes, kind
@@ -118,7 +119,7 @@ def test_overrides_as_a_dict_equal_set_and_bad_ones_name_the_field() -> None:
 def test_run_with_another_filter_keeps_the_noise_model() -> None:
     sc = bs.load_scenario("q2b", {"filter.process_noise_scale": 2.0, "filter.alpha": 0.5,
                                   "filter.type": "ukf"})  # fmt: skip
-    rec = bs.run(sc, filter="pf")
+    rec = bs.run(sc, filter_type="pf")
     assert rec.scenario.filter.type == "pf"
     assert rec.scenario.filter.process_noise_scale == 2.0
 
@@ -126,8 +127,43 @@ def test_run_with_another_filter_keeps_the_noise_model() -> None:
 def test_report_and_presets_from_python(tmp_path: Path) -> None:
     assert bs.presets() == ("q1", "q2a", "q2b")
     rec = bs.run("q2b", seed=2)
-    other = bs.run("q2b", seed=2, filter="ukf")
+    other = bs.run("q2b", seed=2, filter_type="ukf")
     written = bs.report([rec, other], tmp_path / "r.html")
     assert tmp_path / "r.html" in written and (tmp_path / "r.md").is_file()
     assert "ukf" in (tmp_path / "r.md").read_text()
     assert (tmp_path / "r_records" / "0" / "steps.csv").is_file()
+
+
+def test_bs_report_stays_a_function_after_the_reporting_package_is_imported(
+    tmp_path: Path,
+) -> None:
+    """The report package once shared the name `report` with the API function: importing
+    it (as the CLI or a sweep does) replaced `bs.report` by the module in that process,
+    and the second call raised "'module' object is not callable". In a fresh process,
+    with the package imported first, two calls both write their report."""
+    import subprocess
+    import sys
+
+    code = (
+        "import beliefsim as bs, beliefsim.reporting, beliefsim.cli, beliefsim.sweeps\n"
+        "import sys\n"
+        "rec = bs.run(bs.load_scenario('q1', {'steps': 40}), seed=1)\n"
+        "for i in (1, 2):\n"
+        "    bs.report([rec], sys.argv[1] + f'/r{i}.html')\n"
+        "print(type(bs.report).__name__)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
+                       text=True, check=False, env={**os.environ, "MPLBACKEND": "Agg"})  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split() == ["function"]
+    assert (tmp_path / "r1.html").is_file() and (tmp_path / "r2.html").is_file()
+
+
+def test_the_literal_types_name_exactly_the_filters_and_engines_there_are() -> None:
+    from typing import get_args
+
+    from beliefsim.engine.driver import ENGINES
+    from beliefsim.filters import registry
+
+    assert sorted(get_args(bs.FilterType)) == sorted(registry.names())
+    assert sorted(get_args(bs.EngineName)) == sorted(ENGINES)

@@ -79,14 +79,14 @@ def q2b_by_hand(filter: str = "ekf", motion: object | None = None) -> bs.Scenari
         [(MyRangeBearing(list(s.landmark), [list(r) for r in s.noise_cov]), s.every)],
         initial_state=list(sc.initial_state),
         initial_cov=[list(r) for r in sc.initial_cov],
-        steps=sc.steps, dt=sc.dt, control=list(sc.control), filter=filter, seed=5,
+        steps=sc.steps, dt=sc.dt, control=list(sc.control), filter_type=filter, seed=5,
     )  # fmt: skip
 
 
 @pytest.mark.parametrize("filter", ["ekf", "ukf"])
 def test_a_users_copy_of_the_built_in_models_filters_the_same(filter: str) -> None:
     mine = bs.run(q2b_by_hand(filter))
-    built_in = bs.run("q2b", seed=5, filter=filter)
+    built_in = bs.run("q2b", seed=5, filter_type=filter)
     np.testing.assert_allclose(mine.truth, built_in.truth, rtol=0, atol=1e-12)
     np.testing.assert_allclose(mine.z, built_in.z, rtol=0, atol=1e-12)
     np.testing.assert_allclose(mine.mean, built_in.mean, rtol=0, atol=1e-12)

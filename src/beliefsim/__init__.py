@@ -26,6 +26,8 @@ if TYPE_CHECKING:
     from beliefsim.api import (
         Animation,
         Comparison,
+        EngineName,
+        FilterType,
         MonteCarlo,
         RunRecord,
         Scenario,
@@ -43,6 +45,8 @@ if TYPE_CHECKING:
 __all__ = [
     "Animation",
     "Comparison",
+    "EngineName",
+    "FilterType",
     "MonteCarlo",
     "RunRecord",
     "Scenario",

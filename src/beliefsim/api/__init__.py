@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -33,9 +33,17 @@ from beliefsim.errors import BeliefsimError
 from beliefsim.record.mc import MonteCarloResult
 from beliefsim.scenarios.values import Scenario
 
+#: The filters a scenario can name (``filter.type``; ``beliefsim presets`` lists them).
+FilterType = Literal["kf", "ekf", "ukf", "pf"]
+#: The Monte Carlo engines (``--engine``): auto (by batch size and compile cache),
+#: numba (compiled, the ``fast`` extra), numpy.
+EngineName = Literal["auto", "numba", "numpy"]
+
 __all__ = [
     "Animation",
     "Comparison",
+    "EngineName",
+    "FilterType",
     "MonteCarlo",
     "RunRecord",
     "Scenario",
@@ -84,7 +92,7 @@ def build_scenario(
     dt: float,
     control: Sequence[float] = (),
     segments: Sequence[Mapping[str, float]] = (),
-    filter: str = "ekf",
+    filter_type: FilterType = "ekf",
     seed: int = 0,
     name: str = "custom",
     description: str = "",
@@ -120,7 +128,7 @@ def build_scenario(
                      "names": list(m.names), "angular": angular(m, len(m.names)),
                      "noise_cov": np.asarray(m.noise_cov, dtype=float).tolist()}
                     for m, every in sensors],
-        "filter": {"type": filter},
+        "filter": {"type": filter_type},
     }  # fmt: skip
     if inputs:
         doc["control"] = dict(zip(inputs, [float(c) for c in control], strict=True))
@@ -186,11 +194,14 @@ def _with_models(new: Scenario, old: Scenario) -> Scenario:
 
 
 def run(
-    scenario: Scenario | str | Path, seed: int | None = None, filter: str | None = None
+    scenario: Scenario | str | Path,
+    seed: int | None = None,
+    filter_type: FilterType | None = None,
 ) -> RunRecord:
     """Simulate the scenario (or read its data) and run its filter: ``beliefsim run``.
 
-    ``seed`` and ``filter`` (a filter name: kf, ekf, ukf, pf) replace the scenario's.
+    ``seed`` and ``filter_type`` (kf, ekf, ukf, pf) replace the scenario's (another
+    filter keeps the scenario's noise model).
 
     >>> run("q1", seed=7).summary["steps"]
     800
@@ -198,8 +209,8 @@ def run(
     from beliefsim.sim.runner import run as run_scenario
 
     sc = _scenario(scenario)
-    if filter is not None:
-        sc = with_filter(sc, filter)
+    if filter_type is not None:
+        sc = with_filter(sc, filter_type)
     if seed is not None:
         sc = sc.with_seed(seed)
     return RunRecord.of(run_scenario(sc))
@@ -228,9 +239,9 @@ def monte_carlo(
     scenario: Scenario | str | Path,
     runs: int,
     seed: int | None = None,
-    filter: str | None = None,
+    filter_type: FilterType | None = None,
     *,
-    engine: str = "auto",
+    engine: EngineName = "auto",
     chunk: int | None = None,
     workers: int = 1,
     dask: str | None = None,
@@ -245,8 +256,8 @@ def monte_carlo(
     from beliefsim.progress import Progress
 
     sc = _scenario(scenario)
-    if filter is not None:
-        sc = with_filter(sc, filter)
+    if filter_type is not None:
+        sc = with_filter(sc, filter_type)
     if seed is not None:
         sc = sc.with_seed(seed)
     with Progress(runs, "runs", label=f"mc {sc.name} {sc.filter.type}", quiet=not progress) as bar:
@@ -257,7 +268,7 @@ def monte_carlo(
 
 
 def compare(
-    scenario: Scenario | str | Path, filters: Sequence[str], seed: int | None = None
+    scenario: Scenario | str | Path, filters: Sequence[FilterType], seed: int | None = None
 ) -> Comparison:
     """Each filter over the same truth (``beliefsim compare``), returned, not printed."""
     from beliefsim.comparison import table_rows
@@ -276,13 +287,13 @@ def sweep(
     *,
     runs: int,
     out: str | Path,
-    filters: Sequence[str] | None = None,
+    filters: Sequence[FilterType] | None = None,
     seed: int | None = None,
     overrides: Sequence[str] = (),
     workers: int = 1,
     dask: str | None = None,
     resume: bool = False,
-    engine: str = "auto",
+    engine: EngineName = "auto",
     progress: bool = False,
 ) -> Sweep:
     """``beliefsim sweep``: a Monte Carlo batch per cell of the grid (``{key: values}``
@@ -330,7 +341,7 @@ def report(
     records (several over one truth side by side), a Monte Carlo record or a sweep. Records
     held in memory are saved first beside ``out`` (``<out stem>_records/<i>``), since a
     report is made from records on disk; returns the files written."""
-    from beliefsim.report import write_report
+    from beliefsim.reporting import write_report
 
     out = Path(out)
     paths: list[Path] = []

@@ -8,7 +8,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 from beliefsim import _log
 from beliefsim.errors import BeliefsimError
@@ -29,7 +29,7 @@ def _overrides(args: argparse.Namespace) -> list[str]:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from beliefsim.report import write_report
+    from beliefsim.reporting import write_report
 
     out = args.out or f"{args.records[0]}/report.html"
     for path in write_report(args.records, out, quiet=args.quiet):
@@ -112,8 +112,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     base = load(args.scenario, _overrides(args), seed=args.seed)
     filters = _filters_arg(args.filters) if args.filters else [base.filter.type]
     out = args.out or f"out/sweep-{base.name}"
+    names = cast("list[api.FilterType]", filters)  # checked by the scenario's filter table
     result = api.sweep(
-        args.scenario, list(args.grid), filters=filters, runs=args.runs,
+        args.scenario, list(args.grid), filters=names, runs=args.runs,
         seed=base.seed, out=out, overrides=list(_overrides(args)), workers=args.workers,
         dask=args.dask, resume=args.resume, engine=args.engine, progress=not args.quiet,
     )  # fmt: skip

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from beliefsim.errors import RecordError
-from beliefsim.report.document import Cell, Section, Table
+from beliefsim.reporting.document import Cell, Section, Table
 
 
 def is_sweep(p: Path) -> bool:

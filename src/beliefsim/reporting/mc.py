@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from beliefsim.metrics import chi2_band
-from beliefsim.report.document import Section, Table
-from beliefsim.report.runs import scenario_table
+from beliefsim.reporting.document import Section, Table
+from beliefsim.reporting.runs import scenario_table
 
 
 def build_mc(p: Path) -> tuple[str, list[Section]]:

@@ -14,10 +14,10 @@ from pathlib import Path
 
 from beliefsim.errors import RecordError
 from beliefsim.record.outputs import check_file, write_into
-from beliefsim.report.document import Section, to_html, to_markdown
-from beliefsim.report.mc import build_mc
-from beliefsim.report.runs import build_runs
-from beliefsim.report.sweep import build_sweep, is_sweep
+from beliefsim.reporting.document import Section, to_html, to_markdown
+from beliefsim.reporting.mc import build_mc
+from beliefsim.reporting.runs import build_runs
+from beliefsim.reporting.sweep import build_sweep, is_sweep
 
 
 def _is_mc(path: Path) -> bool:

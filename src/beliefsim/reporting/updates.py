@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from beliefsim.record.model import RunRecord
-from beliefsim.report.document import Cell, Section, Table
+from beliefsim.reporting.document import Cell, Section, Table
 
 if TYPE_CHECKING:
     from beliefsim.analysis.updates import UpdateEffect

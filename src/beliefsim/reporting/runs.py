@@ -16,8 +16,8 @@ import numpy as np
 
 from beliefsim.metrics import chi2_band
 from beliefsim.record.model import PREDICT, RunRecord
-from beliefsim.report.document import Cell, Section, Table
-from beliefsim.report.updates import updates_sections
+from beliefsim.reporting.document import Cell, Section, Table
+from beliefsim.reporting.updates import updates_sections
 from beliefsim.scenarios.values import Scenario
 
 if TYPE_CHECKING:
