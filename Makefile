@@ -48,6 +48,8 @@ demo: $(VENV)/.installed-demo
 	$(BIN)/beliefsim mc q2b --runs 1000 --seed 0 --out $(OUT)/mc-q2b
 	$(BIN)/beliefsim report $(OUT)/mc-q2b --out $(OUT)/mc-q2b/report.html
 	@echo "wrote:"; find $(OUT) -maxdepth 2 -type f \( -name '*.gif' -o -name '*.mp4' -o -name '*.html' -o -name '*.json' -o -name '*.png' \) | sort
+	@echo "building the compiled Monte Carlo engine once (numba's cache; about a minute the first time)"
+	$(BIN)/beliefsim compile
 	@if [ -n "$$DISPLAY$$WAYLAND_DISPLAY" ]; then $(BIN)/beliefsim animate $(OUT)/q2b $(OUT)/q2b-mistuned; \
 	 else echo "no display: skipping the window (open $(OUT)/q2b/q2b.gif instead)"; fi
 

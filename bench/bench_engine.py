@@ -327,6 +327,27 @@ def whole_process_mc(runs: int = 1000) -> None:
                   f"{AUTO_COMPILE_RUN_STEPS // 1_000_000} M run-steps)")  # fmt: skip
 
 
+def first_big_batch_after_install(runs: int = 100_000) -> None:
+    """Issue 19's first-use stall: `mc q2b --runs 100000` as a user types it with an empty
+    compile cache (a fresh install) under `auto` against `--engine numpy` (target: no
+    slower), then `beliefsim compile`, then `auto` again (decision 0018)."""
+    with tempfile.TemporaryDirectory() as d:
+        env = {**os.environ, "NUMBA_CACHE_DIR": os.path.join(d, "cache")}
+
+        def mc(*extra: str) -> float:
+            cmd = [sys.executable, "-m", "beliefsim", "mc", "q2b", "--runs", str(runs),
+                   "--quiet", "--out", os.path.join(d, "mc"), *extra]  # fmt: skip
+            return _best_process(cmd, 1, env)
+
+        auto_cold = mc()
+        numpy_t = mc("--engine", "numpy")
+        build = _best_process([sys.executable, "-m", "beliefsim", "compile"], 1, env)
+        auto_warm = mc()
+        print(f"mc q2b --runs {runs}, empty compile cache: auto {auto_cold:.1f} s, --engine "
+              f"numpy {numpy_t:.1f} s -> {auto_cold / numpy_t:.2f}x (target <= 1x + noise); "
+              f"beliefsim compile {build:.1f} s; then auto {auto_warm:.1f} s")  # fmt: skip
+
+
 def pf_batch_vs_run_by_run(runs: int = 100) -> None:
     """The particle filter's Monte Carlo (q2b, 1000 particles): its numpy batch
     (engine/stacked.py: particles of every run stacked through the one PF) against the
@@ -435,6 +456,7 @@ def main() -> None:
     print(f"q2b: peak memory of `beliefsim mc q2b --runs {N}`: {rss:.0f} MiB (target < 1024)")
     whole_process_mc()
     pf_batch_vs_run_by_run()
+    first_big_batch_after_install()
     ours, numpy_t = cold_start()
     print(f"cold start: beliefsim run q1 {ours:.3f} s, import numpy {numpy_t:.3f} s -> "
           f"{ours / numpy_t:.2f}x (target <= 2x)")  # fmt: skip

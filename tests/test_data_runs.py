@@ -124,6 +124,59 @@ def test_bad_data_files_name_file_line_and_column(
     assert not (tmp_path / "out").exists()
 
 
+def test_files_as_spreadsheets_save_them_give_the_same_record(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
+    """A byte-order mark, CRLF line ends, blank lines, comments and a trailing blank line
+    (as a spreadsheet or an editor on Windows saves a CSV) give the same steps.csv and
+    summary.json; the record carries each file as it was read."""
+    (tmp_path / "plain").mkdir()
+    path = write_q2b_as_data(tmp_path / "plain")
+    assert cli("run", str(path), "--out", str(tmp_path / "a")).code == 0
+    for name in ("controls.csv", "measurements.csv", "truth.csv"):
+        f = tmp_path / "plain" / name
+        lines = f.read_text().splitlines()
+        lines = [lines[0], "", "# a comment", *lines[1:4], "  ,  ", *lines[4:], ""]
+        f.write_bytes(b"\xef\xbb\xbf" + "\r\n".join(lines).encode() + b"\r\n\r\n")
+    r = cli("run", str(path), "--out", str(tmp_path / "b"))
+    assert r.code == 0, r.err
+    for name in ("steps.csv", "summary.json"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    assert (tmp_path / "b" / "truth.csv").read_bytes() == (
+        tmp_path / "plain" / "truth.csv"
+    ).read_bytes()
+    # and a bad cell after the blank and comment lines is named by its own line
+    f = tmp_path / "plain" / "controls.csv"
+    lines = f.read_bytes().decode("utf-8-sig").split("\r\n")
+    assert lines[5].count(",") == 2  # the third data row, on line 6 of the file
+    lines[5] = "0.375,abc,5.0"
+    f.write_bytes("\r\n".join(lines).encode())
+    r = cli("run", str(path), "--out", str(tmp_path / "c"))
+    assert r.code == 2 and "controls.csv: line 6, column 2 (u_r): expected a number" in r.err, r.err
+
+
+@pytest.mark.parametrize(
+    ("truth", "message"),
+    [
+        ("t,x,y,theta\n", "truth.csv: expected at least one truth row after the header"),
+        ("t,x,y,theta\n0.0,1.7e308,0.0,0.0\n",
+         "truth.csv: line 2, column 2 (x): expected a number within +-1e+150"),
+    ],
+)  # fmt: skip
+def test_a_truth_file_without_rows_or_with_values_too_large_is_one_line(
+    tmp_path: Path,
+    cli,
+    truth: str,
+    message: str,  # type: ignore[no-untyped-def]
+) -> None:
+    """Both used to end badly (a traceback; an RMSE that overflowed to inf): now one line,
+    exit 2, nothing written."""
+    path = write_q2b_as_data(tmp_path)
+    (tmp_path / "truth.csv").write_text(truth)
+    r = cli("run", str(path), "--out", str(tmp_path / "out"))
+    assert r.code == 2
+    assert r.err.strip().splitlines() == [r.err.strip()] and message in r.err, r.err
+    assert not (tmp_path / "out").exists()
+
+
 def test_odometry_jacobians_match_finite_differences() -> None:
     m = Odometry(0.1, np.eye(2), 0.05, 0.05, 0.01, (1e-3, 1e-3))
     rng = np.random.default_rng(2)
@@ -391,3 +444,16 @@ def test_a_simulated_constant_velocity_target_runs_in_the_numpy_engine(flt: str)
         assert np.array_equal(np.isnan(a), np.isnan(b)), key
         ok = ~np.isnan(a)
         np.testing.assert_allclose(b[ok], a[ok], rtol=1e-9, atol=1e-11, err_msg=key)
+
+
+@pytest.mark.parametrize("flt", ["kf", "pf"])
+def test_a_huge_dt_is_one_line_without_numpy_warnings(cli, tmp_path: Path, flt: str) -> None:  # type: ignore[no-untyped-def]
+    """dt = 1e300: Q = dt^2 Sigma_w leaves the doubles; the run stops at the first step
+    with the one line that says why (it printed numpy's RuntimeWarnings first; the PF
+    logged a weight reset at every update before stopping)."""
+    name = "q1" if flt == "kf" else "q2b"
+    r = cli("run", name, "--filter", flt, "--set", "dt=1e300", "--out", str(tmp_path / "o"))
+    assert r.code == 2
+    assert len(r.err.strip().splitlines()) == 1, r.err
+    assert "step 1: the estimate's covariance" in r.err and "too large for doubles" in r.err
+    assert not (tmp_path / "o").exists()

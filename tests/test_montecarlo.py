@@ -305,18 +305,25 @@ def test_without_the_compiled_generator_the_compiled_path_draws_with_numpy(monke
     assert npz_bytes(drawn.arrays) == npz_bytes(own.arrays)
 
 
-def test_auto_compiles_only_for_a_batch_that_repays_it() -> None:
-    """The rule reads the inputs only (runs x steps), never a cache (decision 0013)."""
+def test_auto_runs_compiled_only_a_big_batch_whose_kernels_are_built(monkeypatch) -> None:
+    """The rule reads the inputs (runs x steps, the layout) and whether the kernels are
+    in numba's cache (decision 0018): a big batch runs numpy while they are not, so a
+    first batch never waits for a compile."""
     pytest.importorskip("numba")
+    from beliefsim.engine import fast
     from beliefsim.engine.driver import AUTO_COMPILE_RUN_STEPS, resolve_engine
 
     sc = load("q2b")
     small = AUTO_COMPILE_RUN_STEPS // sc.steps  # just under the threshold
+    monkeypatch.setattr(fast, "compiled", lambda scenario: True)
     assert resolve_engine("auto", sc, runs=small) == "numpy"
     assert resolve_engine("auto", sc, runs=small + 1) == "numba"
     assert resolve_engine("numba", sc, runs=10) == "numba"  # forced
     assert resolve_engine("auto", load("q2b", ["filter.type=ukf"]), runs=10**6) == "numpy"
     assert resolve_engine("auto", load("q2b", ["filter.type=pf"]), runs=10**6) == "numpy"
+    monkeypatch.setattr(fast, "compiled", lambda scenario: False)
+    assert resolve_engine("auto", sc, runs=small + 1) == "numpy"
+    assert resolve_engine("numba", sc, runs=10) == "numba"  # forced: it compiles
     assert monte_carlo(load("q2b", ["steps=40"]), 50, 0).engine == "numpy"
 
 
@@ -379,15 +386,17 @@ def test_the_batched_ukf_skips_a_singular_innovation_per_run() -> None:
         assert nis[r] == pytest.approx(info.nis, rel=1e-12)
 
 
-def test_layouts_the_lane_kernels_do_not_take_run_on_the_numpy_batch() -> None:
+def test_layouts_the_lane_kernels_do_not_take_run_on_the_numpy_batch(monkeypatch) -> None:
     """The compiled path is the lane kernels only (linear models; the differential drive
     with a 2-component sensor); the rule reads the inputs: a 1-component linear sensor on
     the differential drive runs on the numpy batch under auto, and numba refuses it."""
     pytest.importorskip("numba")
+    from beliefsim.engine import fast
     from beliefsim.engine.driver import resolve_engine
     from beliefsim.errors import MonteCarloError
 
     q2a = load("q2a")
+    monkeypatch.setattr(fast, "compiled", lambda scenario: True)  # the rule, not the cache
     assert resolve_engine("auto", q2a) == "numba"
     one = load("q2a", ['sensors[0].C=[[1.0, 0.0, 0.0]]', "sensors[0].noise_cov=[[0.25]]",
                        'sensors[0].names=["x"]'])  # fmt: skip
@@ -529,3 +538,48 @@ def test_odometry_runs_in_the_numpy_engine(flt: str, online: bool) -> None:
         assert np.array_equal(np.isnan(a), np.isnan(b)), key
         ok = ~np.isnan(a)
         np.testing.assert_allclose(b[ok], a[ok], rtol=1e-9, atol=1e-11, err_msg=key)
+
+
+def test_a_fresh_compile_cache_means_numpy_and_a_note_until_beliefsim_compile() -> None:
+    """With an empty numba cache (a fresh install) no kernel counts as compiled, `auto`
+    runs a big batch on numpy and `mc` says how to build the compiled engine; the
+    threshold is lowered in the child so the batch stays small."""
+    pytest.importorskip("numba")
+    import os
+    import subprocess
+    import tempfile
+
+    code = (
+        "import sys\n"
+        "from beliefsim.engine import driver, fast\n"
+        "from beliefsim.scenarios import load\n"
+        "from beliefsim.cli import main\n"
+        "assert not fast.compiled(load('q2b')) and not fast.compiled(load('q1'))\n"
+        "assert fast.built_by_compile(load('q2b')) and fast.built_by_compile(load('q1'))\n"
+        "assert driver.resolve_engine('auto', load('q2b'), runs=10**6) == 'numpy'\n"
+        "driver.AUTO_COMPILE_RUN_STEPS = 100\n"
+        "sys.exit(main(['mc', 'q2b', '--runs', '20', '--set', 'steps=16', '--out', sys.argv[1]]))\n"
+    )
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "MPLBACKEND": "Agg"}
+        r = subprocess.run([sys.executable, "-c", code, out + "/mc"], env=env,
+                           capture_output=True, text=True, check=False)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        assert "`beliefsim compile` builds them once" in r.stderr
+        assert json.loads(Path(out, "mc", "summary.json").read_text())["engine"] == "numpy"
+
+
+def test_beliefsim_compile_builds_what_auto_then_runs(cli) -> None:
+    """`beliefsim compile` puts q1's and q2b's kernels in numba's cache; `auto` then runs a
+    big batch of either compiled (in this process's cache: the suite's other compiled
+    tests share it, so this compiles at most once per fresh checkout)."""
+    pytest.importorskip("numba")
+    from beliefsim.engine import fast
+    from beliefsim.engine.driver import resolve_engine
+
+    r = cli("compile")
+    assert r.code == 0, r.err
+    assert "kernel_lti2_lanes" in r.out and "kernel_dd_lanes" in r.out
+    for name in ("q1", "q2a", "q2b"):
+        assert fast.compiled(load(name)), name
+        assert resolve_engine("auto", load(name), runs=10**6) == "numba", name

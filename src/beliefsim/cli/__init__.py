@@ -13,6 +13,7 @@ from beliefsim import _log
 from beliefsim.cli.commands import (
     _cmd_animate,
     _cmd_compare,
+    _cmd_compile,
     _cmd_drive,
     _cmd_import,
     _cmd_mc,
@@ -38,6 +39,7 @@ COMMANDS = {
     "compare": _cmd_compare,
     "import": _cmd_import,
     "sweep": _cmd_sweep,
+    "compile": _cmd_compile,
 }
 
 

@@ -229,6 +229,7 @@ def _cmd_mc(args: argparse.Namespace) -> int:
     check_dir(Path(out), MONTE_CARLO)
     batch = _mc_batch(scenario, args)
     _mc_said(batch.result, batch.save(out))
+    _compile_hint(scenario, args, batch.result.engine)
     return 0
 
 
@@ -246,6 +247,18 @@ def _mc_batch(scenario: Scenario, args: argparse.Namespace) -> Any:
         engine=args.engine,
         progress=not args.quiet,
     )
+
+
+def _compile_hint(scenario: Scenario, args: argparse.Namespace, engine: str) -> None:
+    """Say so when ``auto`` ran numpy only because the compiled kernels are not built."""
+    from beliefsim.engine import driver, fast
+
+    if args.quiet or args.engine != "auto" or engine != "numpy":
+        return
+    if driver.would_compile(scenario, args.keep_runs, args.runs) and fast.built_by_compile(
+        scenario
+    ):
+        print(driver.COMPILE_HINT, file=sys.stderr)
 
 
 def _mc_said(result: MonteCarloResult, path: Path) -> None:
@@ -336,6 +349,20 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     for line in warnings_of(scenario):
         print(f"warning: {line}", file=sys.stderr)
     print(f"ok: {args.scenario}: {scenario.name}: {_describe(scenario)}")
+    return 0
+
+
+def _cmd_compile(args: argparse.Namespace) -> int:
+    from beliefsim.engine import fast
+    from beliefsim.errors import MonteCarloError
+
+    if not fast.available():
+        raise MonteCarloError(
+            "compile: the compiled engine needs numba: pip install 'beliefsim[fast]'"
+        )
+    print("compiling the Monte Carlo kernels into numba's cache (about a minute the first time)")
+    for names, seconds in fast.build():
+        print(f"  {names}: {seconds:.1f} s")
     return 0
 
 

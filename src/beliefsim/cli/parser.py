@@ -99,6 +99,7 @@ COMMAND_NAMES = (
     "compare",
     "import",
     "sweep",
+    "compile",
 )
 
 
@@ -172,6 +173,17 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
 
+    sub.add_parser(
+        "compile",
+        help="build the compiled Monte Carlo engine once (numba, about a minute)",
+        description="Compile the kernels of the compiled Monte Carlo engine (the `fast` "
+        "extra) into numba's cache on disk. `mc --engine auto` runs a big batch on them "
+        "only once they are built, so a first batch never waits for a compile; after this "
+        "command it does (`make demo` runs it last).",
+        epilog="examples:\n  beliefsim compile\n  beliefsim mc q2b --runs 100000 --seed 0\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+
     mc = sub.add_parser(
         "mc",
         help="Monte Carlo: many seeded runs, NEES/NIS/RMSE statistics and a verdict",
@@ -203,7 +215,8 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
     mc.add_argument(
         "--engine",
         default="auto",
-        help="auto (default: compiled when numba is installed), numba or numpy",
+        help="auto (default: the compiled engine for a batch of at least 2e7 run-steps "
+        "once `beliefsim compile` has built it, else numpy), numba or numpy",
     )
     mc.add_argument("--quiet", action="store_true", help="no progress bar")
 

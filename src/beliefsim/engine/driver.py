@@ -84,11 +84,11 @@ STACKED_FILTERS = ("ukf", "pf")
 #: Filters the numpy engine runs.
 NUMPY_FILTERS = (*BATCH_FILTERS, *STACKED_FILTERS)
 
-#: ``auto`` compiles only for a batch of at least this many run-steps (runs x steps):
-#: the numpy path does 2 x 10^7 q2b run-steps in about 2 s here, while the first
-#: compile after an install takes about 40 s (docs/decisions/0013). The rule reads
-#: the inputs only, never whether a compile cache is warm, so a batch runs the same
-#: path on every machine.
+#: ``auto`` runs the compiled path only for a batch of at least this many run-steps
+#: (runs x steps): the numpy path does 2 x 10^7 q2b run-steps in about 2 s here
+#: (docs/decisions/0013), and only where its kernels are already compiled: the first
+#: compile after an install takes about a minute, so ``auto`` never compiles
+#: (``beliefsim compile`` does, decision 0018).
 AUTO_COMPILE_RUN_STEPS = 20_000_000
 
 
@@ -100,9 +100,9 @@ def resolve_engine(
     models in Python: ``Scenario.mapped``) or "one-run" (run by run: a Python model
     read back from a record cannot run at all; kept as the reference path).
 
-    ``auto``: the compiled path when numba is installed, it covers the scenario and
-    the batch is big enough to repay a compile (AUTO_COMPILE_RUN_STEPS; ``runs`` None:
-    big enough); else numpy.
+    ``auto``: the compiled path when numba is installed, it covers the scenario, the
+    batch is big enough to gain from it (AUTO_COMPILE_RUN_STEPS; ``runs`` None: big
+    enough) and its kernels are already compiled (``fast.compiled``); else numpy.
     """
     from beliefsim.engine import fast
 
@@ -126,10 +126,34 @@ def resolve_engine(
                 "--keep-runs; use --engine numpy"
             )
         return "numba"
-    big = runs is None or runs * scenario.steps >= AUTO_COMPILE_RUN_STEPS
-    if engine == "auto" and big and fast.available() and fast.supports(scenario) and not keep_runs:
+    if engine == "auto" and would_compile(scenario, keep_runs, runs) and fast.compiled(scenario):
         return "numba"
     return "numpy"
+
+
+def would_compile(scenario: Scenario, keep_runs: bool = False, runs: int | None = None) -> bool:
+    """True when the compiled path covers this batch and it is big enough to gain from it
+    (AUTO_COMPILE_RUN_STEPS): ``auto`` then runs it if its kernels are already compiled
+    (``fast.compiled``), and the numpy path with a note to run ``beliefsim compile``
+    otherwise, so a first batch never waits for a compile (decision 0018)."""
+    from beliefsim.engine import fast
+
+    big = runs is None or runs * scenario.steps >= AUTO_COMPILE_RUN_STEPS
+    return (
+        big
+        and not keep_runs
+        and scenario.filter.type in NUMPY_FILTERS
+        and scenario.mapped()
+        and fast.available()
+        and fast.supports(scenario)
+    )
+
+
+#: What ``auto`` says when it ran the numpy path for want of a compile.
+COMPILE_HINT = (
+    "note: the compiled engine would run this batch faster, but its kernels are not "
+    "built yet: `beliefsim compile` builds them once (about a minute)"
+)
 
 
 def _worker_init(threads: int) -> None:

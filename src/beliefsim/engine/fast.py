@@ -61,6 +61,74 @@ def supports(scenario: Scenario) -> bool:
     )
 
 
+def kernels(scenario: Scenario) -> list[Any]:
+    """The compiled functions (numba dispatchers) the compiled path calls for this
+    scenario (``supports`` it): its lane kernel, and the compiled draws where the kernel
+    reads draws made beforehand."""
+    from beliefsim.engine import _kernel_dd, _kernel_lti, _rng
+
+    sc = scenario
+    out: list[Any] = [_kernel_dd.kernel_dd_lanes]
+    if is_lti(sc):
+        q1_shape = (
+            len(sc.state_names) == 2
+            and len(sc.sensors[0].measurement_names) == 2
+            and np.shape(sc.truth_motion().noise_cov) == (2, 2)
+        )
+        out = [_kernel_lti.kernel_lti2_lanes if q1_shape else _kernel_lti.kernel_lti_lanes]
+    if not fuses(sc):
+        out.append(_rng.draw_time_major)
+    return out
+
+
+def build() -> list[tuple[str, float]]:
+    """Compile the kernels of the presets' layouts into numba's cache (``beliefsim
+    compile``): q1's (linear) and q2b's (differential drive), drawing their own noise
+    and reading draws. Returns each kernel's name and the seconds it took (about a
+    minute in all after an install, a second or two once cached)."""
+    import time
+
+    from beliefsim.engine.draws import draw_chunk
+    from beliefsim.scenarios import load
+
+    seeds = np.arange(2, dtype=np.uint64)
+    out = []
+    for name in ("q1", "q2b"):
+        sc = load(name, ["steps=16"])
+        t0 = time.perf_counter()
+        if fuses(sc):
+            run_chunk_fused(sc, seeds)
+        draws = (
+            draw_chunk_fast(sc, seeds)
+            if compiled_draws_ok()
+            else draw_chunk(sc, seeds, layout="time")
+        )
+        filter_chunk_fast(sc, draws, seeds)
+        out.append((", ".join(k.__name__ for k in kernels(sc)), time.perf_counter() - t0))
+    return out
+
+
+def built_by_compile(scenario: Scenario) -> bool:
+    """True when ``beliefsim compile`` builds every kernel this scenario calls (the
+    presets' layouts; a linear model of another shape compiles on its first use)."""
+    names = {"kernel_lti2_lanes", "kernel_dd_lanes", "draw_time_major"}
+    return supports(scenario) and {k.__name__ for k in kernels(scenario)} <= names
+
+
+def compiled(scenario: Scenario) -> bool:
+    """True when every kernel this scenario's compiled path calls is in numba's cache on
+    disk, valid for its source (a first call then loads it in a second or two instead
+    of compiling for about a minute: ``beliefsim compile`` builds them). Read from
+    numba's cache index; any doubt (another numba's internals) counts as not compiled,
+    which only means the numpy path runs."""
+    if not (available() and supports(scenario)):
+        return False
+    try:
+        return all(bool(k._cache._cache_file._load_index()) for k in kernels(scenario))
+    except Exception:
+        return False
+
+
 def is_lti(scenario: Scenario) -> bool:
     """A linear motion model and linear sensors: the covariance does not depend on the data."""
     return scenario.motion.type == "linear" and all(s.type == "linear" for s in scenario.sensors)

@@ -71,7 +71,9 @@ class LinearMotion:
         object.__setattr__(self, "angular", self.angular or (False,) * n)
         g = 1.0 if self.per_step else self.dt
         object.__setattr__(self, "_G", _frozen(g * np.eye(n)))
-        object.__setattr__(self, "_Q", _frozen(S if self.per_step else self.dt * self.dt * S))
+        with np.errstate(over="ignore", invalid="ignore"):  # a dt too large: the runner says so
+            Q = S if self.per_step else self.dt * self.dt * S
+        object.__setattr__(self, "_Q", _frozen(Q))
         object.__setattr__(self, "A_is_identity", bool(np.array_equal(A, np.eye(n))))
 
     @property

@@ -75,8 +75,9 @@ def summarize(record: RunRecord) -> dict[str, Any]:
     head_rmse: float | None = None
     if known.any():
         e = err[known]
-        pos_rmse = math.sqrt(float(np.mean(np.sum(e[:, :2] ** 2, axis=1))))
-        head_rmse = math.sqrt(float(np.mean(e[:, 2] ** 2))) if heading else None
+        with np.errstate(over="ignore"):  # an error too large to square: no RMSE (null)
+            pos_rmse = math.sqrt(float(np.mean(np.sum(e[:, :2] ** 2, axis=1))))
+            head_rmse = math.sqrt(float(np.mean(e[:, 2] ** 2))) if heading else None
     nees_end = record.nees[ends]
     defined = np.isfinite(nees_end)
 

@@ -67,7 +67,19 @@ class DataSpec:
         return len(self.controls_t)
 
 
-def _read(root: Path, name: str, rel: Any, where: str) -> tuple[bytes, list[list[str]], str]:
+class Rows(list[list[str]]):
+    """A CSV file's rows (comments and blank lines left out), with ``line[i]``: the line
+    of the file row i starts on, for messages that name it."""
+
+    def __init__(self, rows: list[list[str]], line: list[int]) -> None:
+        super().__init__(rows)
+        self.line = line
+
+
+def _read(root: Path, name: str, rel: Any, where: str) -> tuple[bytes, Rows, str]:
+    """A CSV file as people save it: UTF-8 with or without a byte-order mark (as a
+    spreadsheet writes it), LF or CRLF line ends, blank lines and ``#`` comments
+    anywhere (left out, the other rows keep their line numbers)."""
     if not isinstance(rel, str) or not rel:
         raise DataError(f"{where}: expected a file name (a string), got {rel!r}")
     path = root / rel
@@ -76,16 +88,36 @@ def _read(root: Path, name: str, rel: Any, where: str) -> tuple[bytes, list[list
     except OSError as e:
         raise DataError(f"{path}: cannot read the {name} file: {e.strerror or e}") from None
     try:
-        text = data.decode("utf-8")
+        text = data.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise DataError(f"{path}: expected a UTF-8 CSV file, got undecodable bytes") from None
-    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].startswith("#")]
+    rows, lines = [], []
+    reader = csv.reader(text.splitlines())
+    start = 1
+    for r in reader:
+        if any(c.strip() for c in r) and not r[0].lstrip().startswith("#"):
+            rows.append(r)
+            lines.append(start)
+        start = reader.line_num + 1
     if not rows:
         raise DataError(f"{path}: empty file, expected a header line")
-    return data, rows, str(path)
+    return data, Rows(rows, lines), str(path)
 
 
-def _number(cell: str, path: str, line: int, col: int, name: str, empty_ok: bool = False) -> float:
+#: The largest magnitude a truth value may have: an error against it is squared (RMSE,
+#: NEES), and the square of anything larger leaves the doubles.
+TRUTH_BOUND = 1e150
+
+
+def _number(
+    cell: str,
+    path: str,
+    line: int,
+    col: int,
+    name: str,
+    empty_ok: bool = False,
+    bound: float = math.inf,
+) -> float:
     where = f"{path}: line {line}, column {col} ({name})"
     if cell.strip() == "":
         if empty_ok:
@@ -97,21 +129,25 @@ def _number(cell: str, path: str, line: int, col: int, name: str, empty_ok: bool
         raise DataError(f"{where}: expected a number, got {cell!r}") from None
     if not math.isfinite(x):
         raise DataError(f"{where}: expected a finite number, got {cell!r}")
+    if abs(x) > bound:
+        raise DataError(f"{where}: expected a number within +-{bound:g} (its error is "
+                        f"squared), got {cell!r}")  # fmt: skip
     return x
 
 
-def _header(rows: list[list[str]], path: str, want: list[str], extra_ok: bool) -> list[str]:
+def _header(rows: Rows, path: str, want: list[str], extra_ok: bool) -> list[str]:
     header = [h.strip() for h in rows[0]]
+    at = rows.line[0]
     for name in want:
         if name not in header:
             raise DataError(
-                f"{path}: line 1: missing column {name!r} (expected {', '.join(want)}), "
+                f"{path}: line {at}: missing column {name!r} (expected {', '.join(want)}), "
                 f"got {', '.join(header)}"
             )
     if not extra_ok:
         unknown = [h for h in header if h not in want]
         if unknown:
-            raise DataError(f"{path}: line 1: unknown column {unknown[0]!r} (expected "
+            raise DataError(f"{path}: line {at}: unknown column {unknown[0]!r} (expected "
                             f"{', '.join(want)})")  # fmt: skip
     return header
 
@@ -133,16 +169,17 @@ def read_segments(rel: Any, root: Path, inputs: tuple[str, ...]) -> list[dict[st
     header = _header(rows, path, ["t", *inputs], extra_ok=False)
     out = []
     for r, row in enumerate(rows[1:]):
+        line = rows.line[r + 1]
         if len(row) != len(header):
-            raise DataError(f"{path}: line {r + 2}: expected {len(header)} fields, got {len(row)}")
+            raise DataError(f"{path}: line {line}: expected {len(header)} fields, got {len(row)}")
         out.append(
             {
-                h: _number(cell, path, r + 2, c + 1, h)
+                h: _number(cell, path, line, c + 1, h)
                 for c, (h, cell) in enumerate(zip(header, row, strict=True))
             }
         )
     times = [seg["t"] for seg in out]
-    _times(times, path, list(range(2, len(out) + 2)), -math.inf, "controls")
+    _times(times, path, rows.line[1:], -math.inf, "controls")
     return out
 
 
@@ -172,11 +209,12 @@ def load_data(
         raise DataError(f"{path}: expected at least one controls row after the header")
     vals = np.empty((len(body), len(cols)))
     for r, row in enumerate(body):
+        line = rows.line[r + 1]
         if len(row) != len(header):
-            raise DataError(f"{path}: line {r + 2}: expected {len(header)} fields, got {len(row)}")
+            raise DataError(f"{path}: line {line}: expected {len(header)} fields, got {len(row)}")
         for c, ci in enumerate(cols):
-            vals[r, c] = _number(row[ci], path, r + 2, ci + 1, header[ci])
-    _times(vals[:, 0].tolist(), path, list(range(2, len(body) + 2)), t0, "controls")
+            vals[r, c] = _number(row[ci], path, line, ci + 1, header[ci])
+    _times(vals[:, 0].tolist(), path, rows.line[1:], t0, "controls")
     controls_t, controls_u = vals[:, 0].copy(), vals[:, 1:].copy()
 
     data, rows, path = _read(root, "measurements", t["measurements"], "data.measurements")
@@ -185,7 +223,8 @@ def load_data(
     for h in header:
         if h not in ("t", "sensor", "landmark") and h not in measurement_names:
             raise DataError(
-                f"{path}: line 1: unknown column {h!r} (expected t, sensor, landmark and "
+                f"{path}: line {rows.line[0]}: unknown column {h!r} (expected t, sensor, "
+                "landmark and "
                 f"measurement names {', '.join(measurement_names)})"
             )
     it, js, ls = (header.index(c) for c in ("t", "sensor", "landmark"))
@@ -196,7 +235,7 @@ def load_data(
     meas_landmark = np.full(M, -1, dtype=np.int64)
     meas_z = np.full((M, len(measurement_names)), math.nan)
     for r, row in enumerate(body):
-        line = r + 2
+        line = rows.line[r + 1]
         if len(row) != len(header):
             raise DataError(f"{path}: line {line}: expected {len(header)} fields, got {len(row)}")
         meas_t[r] = _number(row[it], path, line, it + 1, "t")
@@ -224,10 +263,12 @@ def load_data(
             )
         for name in names:
             if name not in header:
-                raise DataError(f"{path}: line 1: missing column {name!r} (sensor {j}'s)")
+                raise DataError(
+                    f"{path}: line {rows.line[0]}: missing column {name!r} (sensor {j}'s)"
+                )
             ci = header.index(name)
             meas_z[r, measurement_names.index(name)] = _number(row[ci], path, line, ci + 1, name)
-    _times(meas_t.tolist(), path, list(range(2, M + 2)), -math.inf, "measurements")
+    _times(meas_t.tolist(), path, rows.line[1:], -math.inf, "measurements")
 
     truth_t = truth_x = None
     if "truth" in t:
@@ -236,14 +277,18 @@ def load_data(
         header = _header(rows, path, ["t", *state_names], extra_ok=False)
         cols = [header.index(c) for c in ["t", *state_names]]
         body = rows[1:]
+        if not body:
+            raise DataError(f"{path}: expected at least one truth row after the header")
         tv = np.empty((len(body), len(cols)))
         for r, row in enumerate(body):
+            line = rows.line[r + 1]
             if len(row) != len(header):
-                raise DataError(f"{path}: line {r + 2}: expected {len(header)} fields, got "
+                raise DataError(f"{path}: line {line}: expected {len(header)} fields, got "
                                 f"{len(row)}")  # fmt: skip
             for c, ci in enumerate(cols):
-                tv[r, c] = _number(row[ci], path, r + 2, ci + 1, header[ci])
-        _times(tv[:, 0].tolist(), path, list(range(2, len(body) + 2)), -math.inf, "truth")
+                bound = math.inf if ci == cols[0] else TRUTH_BOUND
+                tv[r, c] = _number(row[ci], path, line, ci + 1, header[ci], bound=bound)
+        _times(tv[:, 0].tolist(), path, rows.line[1:], -math.inf, "truth")
         truth_t, truth_x = tv[:, 0].copy(), tv[:, 1:].copy()
     return DataSpec(
         paths=paths,

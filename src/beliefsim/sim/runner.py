@@ -153,6 +153,10 @@ class FilterRun:
             _log.get(__name__).warning("k=%d sensor %d: update skipped: %s", k, j, info.skipped)
             self.skipped.append(Skip(k=k, sensor=j, reason=info.skipped))
         if info.note is not None:
+            if not np.isfinite(self.belief.cov).all():  # overflow, not a recovery: stop now
+                self._keep(k)
+                require_finite(np.array(self.cov_l), np.array(self.row_k),
+                               "the estimate's covariance", self.pairs)  # fmt: skip
             _log.get(__name__).warning("k=%d sensor %d: %s", k, j, info.note)
             self.notes.append(Skip(k=k, sensor=j, reason=info.note))
         self._keep(k)
