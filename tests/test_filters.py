@@ -198,3 +198,30 @@ def rec_events_ok(rec) -> bool:
     return bool(
         np.all(rec.event[ups - 1] == PREDICT) and np.all(rec.k[ups - 1] == rec.k[ups])
     ) and bool(np.all(rec.event[ups] == UPDATE))
+
+
+def test_the_gate_rejects_exactly_the_nis_above_the_chi_square_quantile() -> None:
+    """A gate of probability p on an m-component sensor rejects a measurement exactly when
+    its NIS exceeds chi2.ppf(p, m), computed here by scipy (m = 2: the range and the
+    bearing); some NIS fall between that bound and the m + 1 one, so a gate with the
+    wrong degrees of freedom fails this. The engine's bound is the same number."""
+    from scipy.stats import chi2
+
+    from beliefsim.engine.batch import gate_bounds
+    from beliefsim.record.model import REJECTED
+    from beliefsim.sim import run
+
+    sc = load("q2b", ["sensors[0].gate=0.8", "steps=800"], seed=4)
+    rec = run(sc)
+    bound, wrong = chi2.ppf(0.8, 2), chi2.ppf(0.8, 3)
+    rejected = rec.event == REJECTED
+    applied = rec.event == UPDATE
+    assert rejected.sum() >= 5 and applied.sum() >= 50
+    assert (rec.nis[rejected] > bound).all()
+    assert (rec.nis[applied] <= bound).all()
+    assert ((rec.nis[rejected] > bound) & (rec.nis[rejected] <= wrong)).any()
+    # a rejected row keeps the prior: the belief after it is the one before it
+    for e in np.flatnonzero(rejected).tolist():
+        np.testing.assert_array_equal(rec.mean[e], rec.mean[e - 1])
+        np.testing.assert_array_equal(rec.cov[e], rec.cov[e - 1])
+    assert gate_bounds(sc) == [pytest.approx(bound, rel=1e-12)]

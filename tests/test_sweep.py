@@ -135,3 +135,32 @@ def test_the_report_renders_a_sweep(reference: Path, tmp_path: Path, cli) -> Non
     assert "kf: 1 of 6 cells consistent" in md
     assert (tmp_path / "r_figures" / "anees.png").is_file()
     assert "data:image/png;base64" in (tmp_path / "r.html").read_text()
+
+
+def test_sweep_csv_holds_the_same_floats_as_each_cells_summary(reference: Path) -> None:
+    """Numbers written once: every float of sweep.csv is, to the bit, the value in its
+    cell's summary.json it comes from (the verdict's time-averaged NEES and interval,
+    mean ANIS, RMSE), and all six verdicts are the ones the scales call for."""
+    import csv
+
+    with open(reference / "sweep.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 6
+    for row in rows:
+        cell = json.loads((reference / row["cell"] / "summary.json").read_text())
+        v = cell["verdict"]
+        assert float(row["anees"]) == v["value"]
+        assert [float(row["anees_lo"]), float(row["anees_hi"])] == v["ci95"]
+        assert float(row["anis"]) == cell["mean_anis"]
+        assert float(row["rmse_position_m"]) == cell["rmse_position_m"]
+        assert row["verdict"] == v["verdict"]
+    got = {(r["filter.process_noise_scale"], r["filter.measurement_noise_scale"]): r["verdict"]
+           for r in rows}  # fmt: skip
+    # Q or R smaller than the truth's: overconfident; Q ten times larger: pessimistic
+    # (ANEES 0.80 against 2), unless R is ten times too small too: that cell stays
+    # overconfident (ANEES 3.64, its interval 3.60-3.69 far above 2; measured, seed 0)
+    assert got == {
+        ("0.1", "1"): "overconfident", ("0.1", "0.1"): "overconfident",
+        ("1", "1"): "consistent", ("1", "0.1"): "overconfident",
+        ("10", "1"): "pessimistic", ("10", "0.1"): "overconfident",
+    }  # fmt: skip

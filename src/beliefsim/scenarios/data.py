@@ -163,6 +163,25 @@ def _times(t: list[float], path: str, lines: list[int], after: float, what: str)
         prev = ti
 
 
+def _columns(rows: Rows, path: str, want: list[str], what: str, bound: float) -> Array:
+    """The columns ``want`` (a header of exactly these, in any order) of a file with at
+    least one row, as numbers (N, len(want)); values but the first (t) within ``bound``."""
+    header = _header(rows, path, want, extra_ok=False)
+    cols = [header.index(c) for c in want]
+    body = rows[1:]
+    if not body:
+        raise DataError(f"{path}: expected at least one {what} row after the header")
+    vals = np.empty((len(body), len(cols)))
+    for r, row in enumerate(body):
+        line = rows.line[r + 1]
+        if len(row) != len(header):
+            raise DataError(f"{path}: line {line}: expected {len(header)} fields, got {len(row)}")
+        for c, ci in enumerate(cols):
+            vals[r, c] = _number(row[ci], path, line, ci + 1, header[ci],
+                                 bound=math.inf if c == 0 else bound)  # fmt: skip
+    return vals
+
+
 def read_segments(rel: Any, root: Path, inputs: tuple[str, ...]) -> list[dict[str, float]]:
     """``control.segments_file``: rows of t and every input, as segment tables."""
     _, rows, path = _read(root, "segments", rel, "control.segments_file")
@@ -202,18 +221,7 @@ def load_data(
 
     data, rows, path = _read(root, "controls", t["controls"], "data.controls")
     files["controls"] = data
-    header = _header(rows, path, ["t", *inputs], extra_ok=False)
-    cols = [header.index(c) for c in ["t", *inputs]]
-    body = rows[1:]
-    if not body:
-        raise DataError(f"{path}: expected at least one controls row after the header")
-    vals = np.empty((len(body), len(cols)))
-    for r, row in enumerate(body):
-        line = rows.line[r + 1]
-        if len(row) != len(header):
-            raise DataError(f"{path}: line {line}: expected {len(header)} fields, got {len(row)}")
-        for c, ci in enumerate(cols):
-            vals[r, c] = _number(row[ci], path, line, ci + 1, header[ci])
+    vals = _columns(rows, path, ["t", *inputs], "controls", math.inf)
     _times(vals[:, 0].tolist(), path, rows.line[1:], t0, "controls")
     controls_t, controls_u = vals[:, 0].copy(), vals[:, 1:].copy()
 
@@ -274,20 +282,7 @@ def load_data(
     if "truth" in t:
         data, rows, path = _read(root, "truth", t["truth"], "data.truth")
         files["truth"] = data
-        header = _header(rows, path, ["t", *state_names], extra_ok=False)
-        cols = [header.index(c) for c in ["t", *state_names]]
-        body = rows[1:]
-        if not body:
-            raise DataError(f"{path}: expected at least one truth row after the header")
-        tv = np.empty((len(body), len(cols)))
-        for r, row in enumerate(body):
-            line = rows.line[r + 1]
-            if len(row) != len(header):
-                raise DataError(f"{path}: line {line}: expected {len(header)} fields, got "
-                                f"{len(row)}")  # fmt: skip
-            for c, ci in enumerate(cols):
-                bound = math.inf if ci == cols[0] else TRUTH_BOUND
-                tv[r, c] = _number(row[ci], path, line, ci + 1, header[ci], bound=bound)
+        tv = _columns(rows, path, ["t", *state_names], "truth", TRUTH_BOUND)
         _times(tv[:, 0].tolist(), path, rows.line[1:], -math.inf, "truth")
         truth_t, truth_x = tv[:, 0].copy(), tv[:, 1:].copy()
     return DataSpec(
