@@ -20,12 +20,12 @@ chosen on Plaza1 and Plaza2 alike (README, "Your own world").
 from __future__ import annotations
 
 import io
-import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from beliefsim.angles import wrap
 from beliefsim.errors import BeliefsimError
 
 #: The filter's defaults: odometry noise growing with distance and turn, one range bias
@@ -105,9 +105,6 @@ def convert(path: Path, name: str | None = None) -> dict[str, bytes]:
         ["t", "sensor", "landmark", "range"],
         [[_fmt(t), "0", str(by_id[int(b)]), _fmt(r)] for t, _, b, r in TD.tolist()],
     )
-
-    def wrap(a: float) -> float:
-        return (a + math.pi) % (2 * math.pi) - math.pi
 
     truth = _csv(
         ["t", "x", "y", "theta"],

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from beliefsim.angles import wrap
 from beliefsim.errors import BeliefsimError
 
 Array = NDArray[np.float64]
@@ -311,5 +312,5 @@ def interpolate_truth(spec: DataSpec, times: Array, angular: tuple[bool, ...]) -
     for c in range(xx.shape[1]):
         col = np.unwrap(xx[:, c]) if angular[c] else xx[:, c]
         v = np.interp(times[inside], tt, col)
-        out[inside, c] = (v + math.pi) % (2 * math.pi) - math.pi if angular[c] else v
+        out[inside, c] = wrap(v) if angular[c] else v
     return out
