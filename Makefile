@@ -64,8 +64,14 @@ typecheck: $(VENV)/.installed-dev
 layers: $(VENV)/.installed-dev
 	$(BIN)/lint-imports
 
+# The suite in random order (pytest-randomly; the seed is printed: `make unit
+# RANDOMLY_SEED=N` repeats an order) over every core (pytest-xdist).
+ifndef RANDOMLY_SEED
+RANDOMLY_SEED := $(shell $(PYTHON) -c "import random; print(random.randrange(10**9))")
+endif
 unit: $(VENV)/.installed-dev
-	SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q
+	@echo "test order: pytest-randomly seed $(RANDOMLY_SEED) (repeat it: make unit RANDOMLY_SEED=$(RANDOMLY_SEED))"
+	SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q -n auto -p randomly --randomly-seed=$(RANDOMLY_SEED)
 
 # The window tests run the real pygame window under Xvfb and press its keys with
 # xdotool; install both when missing (as root through apt, the way CI runs),
