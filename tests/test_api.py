@@ -167,3 +167,22 @@ def test_the_literal_types_name_exactly_the_filters_and_engines_there_are() -> N
 
     assert sorted(get_args(bs.FilterType)) == sorted(registry.names())
     assert sorted(get_args(bs.EngineName)) == sorted(ENGINES)
+
+
+def test_to_dataframe_without_pandas_names_the_extra_that_installs_it(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import sys
+
+    rec = bs.run(bs.load_scenario("q1", {"steps": 16}), seed=1)
+    monkeypatch.setitem(sys.modules, "pandas", None)  # as if it were not installed
+    with pytest.raises(bs.api.BeliefsimError, match=r"pip install 'beliefsim\[notebook\]'"):
+        rec.to_dataframe()
+
+
+def test_the_notebook_extra_installs_what_opens_and_runs_the_tutorials() -> None:
+    """`pip install 'beliefsim[notebook]'` must bring a Jupyter front end and nbclient
+    (the README's `jupyter lab notebooks/` and `jupyter execute`), not only the kernel."""
+    from importlib.metadata import requires
+
+    extra = [r.split(";")[0].strip() for r in requires("beliefsim") or [] if "notebook" in r]
+    names = {r.split(">")[0].split("<")[0].split("=")[0].strip() for r in extra}
+    assert {"pandas", "ipykernel", "ipywidgets", "jupyterlab", "nbclient"} <= names, names

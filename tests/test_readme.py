@@ -182,3 +182,18 @@ def test_tune_a_filter_sweep_of_q2b(tmp_path: Path) -> None:
     assert by_r[0.5] == {"overconfident"} and by_r[2] == {"pessimistic"}
     says("shrinking R makes the EKF overconfident whatever Q, growing it makes the filter "
          "pessimistic")  # fmt: skip
+
+
+def test_the_from_python_block_runs_as_written(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """The README's "From Python" block, executed as a user pastes it (in an empty folder:
+    it writes out/...). It once failed as written: its report mixed a seed-7 record with
+    a comparison over seed 3 (two truths)."""
+    text = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    section = text.split("\n## From Python\n", 1)[1]
+    block = section.split("```python\n", 1)[1].split("\n```", 1)[0]
+    monkeypatch.chdir(tmp_path)
+    namespace: dict[str, object] = {}
+    exec(compile(block, "README.md (From Python)", "exec"), namespace)
+    assert (tmp_path / "out" / "q2b.html").is_file()
+    assert (tmp_path / "out" / "q2b" / "steps.csv").is_file()
+    assert (tmp_path / "out" / "sweep" / "sweep.csv").is_file()

@@ -93,7 +93,9 @@ class RunRecord(_model.RunRecord):
         try:
             import pandas as pd
         except ImportError:
-            raise BeliefsimError("to_dataframe: needs pandas: pip install pandas") from None
+            raise BeliefsimError(
+                "to_dataframe: needs pandas: pip install 'beliefsim[notebook]'"
+            ) from None
         return pd.DataFrame(self.columns)
 
     def save(self, out: str | Path) -> Path:
