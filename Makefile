@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 OUT    ?= out
 
-.PHONY: demo test lint typecheck layers unit bench clean xvfb docs
+.PHONY: demo test lint typecheck layers unit bench clean xvfb docs mutate
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -92,6 +92,14 @@ test: lint typecheck layers xvfb unit
 docs: $(VENV)/.installed-dev
 	$(BIN)/python -W error -m pdoc -o build/docs beliefsim.api beliefsim.errors
 	@echo "API reference: build/docs/index.html"
+
+# Mutation testing (mutmut; [tool.mutmut] in pyproject.toml says what and with which
+# tests), outside `make test`: an hour or more on two cores. The survivors are listed
+# at the end (`.venv/bin/mutmut show NAME` shows one).
+mutate: $(VENV)/.installed-dev
+	$(BIN)/python -m pip install --quiet -e '.[dev,mutate]'
+	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg $(BIN)/mutmut run --max-children 2 || true
+	$(BIN)/mutmut results
 
 bench: $(VENV)/.installed-bench
 	$(BIN)/python bench/bench_filter_step.py
