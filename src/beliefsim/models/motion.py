@@ -149,6 +149,9 @@ class LinearMotion:
         return mu, P
 
 
+# numba compiles this function (engine/_vmath.dd_prior), which a mutant's trampoline
+# cannot be; tests/test_models.py holds it to the generic F P F^T + Q instead.
+# pragma: no mutate start
 def diff_drive_prior(
     x: Any, y: Any, th: Any, c: Any, s: Any,
     p00: Any, p01: Any, p02: Any, p11: Any, p12: Any, p22: Any,
@@ -179,6 +182,9 @@ def diff_drive_prior(
     n01 = p01 + b * p02 + a * f12 + k_v * (c * s)
     n11 = p11 + b * (p12 + f12) + k_v * (s * s)
     return x + (T * vs) * c, y + (T * vs) * s, th + T * om, n00, n01, n02, n11, n12, n22
+
+
+# pragma: no mutate end
 
 
 @dataclass(frozen=True, eq=False)
