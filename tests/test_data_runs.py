@@ -125,8 +125,9 @@ def test_bad_data_files_name_file_line_and_column(
 
 
 def test_files_as_spreadsheets_save_them_give_the_same_record(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
-    """A byte-order mark, CRLF line ends, blank lines, comments and a trailing blank line
-    (as a spreadsheet or an editor on Windows saves a CSV) give the same steps.csv and
+    """A byte-order mark, CRLF line ends, blank lines, comments (one with an unbalanced
+    quote, which CSV parsing would run into the next lines) and a trailing blank line (as
+    a spreadsheet or an editor on Windows saves a CSV) give the same steps.csv and
     summary.json; the record carries each file as it was read."""
     (tmp_path / "plain").mkdir()
     path = write_q2b_as_data(tmp_path / "plain")
@@ -134,7 +135,7 @@ def test_files_as_spreadsheets_save_them_give_the_same_record(tmp_path: Path, cl
     for name in ("controls.csv", "measurements.csv", "truth.csv"):
         f = tmp_path / "plain" / name
         lines = f.read_text().splitlines()
-        lines = [lines[0], "", "# a comment", *lines[1:4], "  ,  ", *lines[4:], ""]
+        lines = [lines[0], "", '# units: s,"rad/s', *lines[1:4], "  ,  ", *lines[4:], ""]
         f.write_bytes(b"\xef\xbb\xbf" + "\r\n".join(lines).encode() + b"\r\n\r\n")
     r = cli("run", str(path), "--out", str(tmp_path / "b"))
     assert r.code == 0, r.err

@@ -10,8 +10,8 @@ was recorded on one kind of machine only) is held to the numbers alone.
 
 tests/golden/values/ holds the numbers those files held at commit 00a91e3, before
 the filters were written once on a stack (decision 0017): every float of every
-CSV and JSON file must stay within 1e-12 of them (relative above 1), every other cell the
-same, on every machine. So a change that reorders arithmetic may move the last
+CSV and JSON file must stay within 1e-12 (relative, with a 1e-14 floor) of them,
+every other cell the same, on every machine. So a change that reorders arithmetic may move the last
 bits (and then records new digests, said in a decision record), but no number.
 """
 
@@ -41,8 +41,11 @@ COMMANDS = {
     "mc-q2b": ["mc", "q2b", "--runs", "1000", "--seed", "0", "--engine", "numpy", "--quiet"],
 }
 
-#: The distance every number keeps from its reference value (relative above 1).
+#: The distance every number keeps from its reference value: relative, plus an absolute
+#: floor for the entries a cancellation leaves small (a covariance's off-diagonal carries
+#: the round-off of its diagonal: 1.2e-16 on a P_x_theta of 8.7e-5 here).
 RTOL = 1e-12
+ATOL = 1e-14
 
 
 def cpu_kind() -> str:
@@ -53,9 +56,8 @@ def cpu_kind() -> str:
 
 
 def _close(a: str, b: str) -> bool:
-    """Two cells: the same text, or floats within RTOL of each other, relative above 1 and
-    absolute below (a covariance's small off-diagonal entries carry the round-off of
-    its large ones), NaN equal to NaN."""
+    """Two cells: the same text, or floats within RTOL (relative) + ATOL of each other,
+    NaN equal to NaN."""
     if a == b:
         return True
     try:
@@ -64,7 +66,7 @@ def _close(a: str, b: str) -> bool:
         return False
     if math.isnan(x) or math.isnan(y):
         return math.isnan(x) and math.isnan(y)
-    return abs(x - y) <= RTOL * max(1.0, abs(x), abs(y))
+    return abs(x - y) <= RTOL * max(abs(x), abs(y)) + ATOL
 
 
 def _leaves(doc: object, path: str = "") -> list[tuple[str, object]]:
@@ -121,5 +123,7 @@ def test_the_number_check_catches_a_change_in_the_11th_digit() -> None:
     assert_same_numbers("a.csv", b"k,x\n1,0.10000000000000002\n", ref)
     with pytest.raises(AssertionError, match="row 1 x"):
         assert_same_numbers("a.csv", b"k,x\n1,0.10000000001\n", ref)
+    with pytest.raises(AssertionError, match="row 1 x"):  # a small entry: 1e-7 relative
+        assert_same_numbers("a.csv", b"k,x\n1,1.0000001e-6\n", b"k,x\n1,1e-6\n")
     with pytest.raises(AssertionError, match=r"\.rmse"):
         assert_same_numbers("a.json", b'{"rmse": 1.00000001}', b'{"rmse": 1.0}')

@@ -8,7 +8,15 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from beliefsim.metrics import chi2_band, ellipse_scale, nees, nis, rmse
+from beliefsim.metrics import (
+    chi2_band,
+    ellipse_scale,
+    finite_or_none,
+    fraction_inside,
+    nees,
+    nis,
+    rmse,
+)
 
 
 def test_nees_by_hand() -> None:
@@ -36,6 +44,21 @@ def test_nis_is_the_same_quadratic_form() -> None:
 def test_rmse_by_hand() -> None:
     err = np.array([[3.0, 4.0], [0.0, 0.0]])  # squared norms 25 and 0: sqrt(12.5)
     assert float(rmse(err)) == pytest.approx(math.sqrt(12.5))
+    # runs x steps x components: the norm over the last axis, the mean over `axis`
+    e3 = np.array([[[3.0, 4.0], [1.0, 0.0], [0.0, 2.0]], [[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]]])
+    np.testing.assert_allclose(rmse(e3), [math.sqrt(12.5), 1.0, math.sqrt(2.0)], rtol=1e-15)
+    np.testing.assert_allclose(rmse(e3, axis=1), [math.sqrt(30 / 3), math.sqrt(1 / 3)], rtol=1e-15)
+    assert float(rmse(e3, axis=None)) == pytest.approx(math.sqrt(31 / 6), rel=1e-15)
+    assert rmse(np.array([[3, 4]]))[()] == 5.0  # integer errors are squared as doubles
+
+
+def test_finite_or_none_and_fraction_inside_by_hand() -> None:
+    assert finite_or_none(1.5) == 1.5 and finite_or_none(np.float64(-2.0)) == -2.0
+    assert finite_or_none(math.nan) is None and finite_or_none(math.inf) is None
+    v = np.array([1.0, 2.0, 3.0, 4.0, math.nan])
+    lo, hi = np.full(5, 1.0), np.full(5, 3.0)
+    assert fraction_inside(v, lo, hi) == 0.75  # both bounds inside, 4 outside, NaN ignored
+    assert fraction_inside(np.full(3, math.nan), lo[:3], hi[:3]) is None
 
 
 @pytest.mark.parametrize(("dof", "runs"), [(2, 1), (2, 200), (3, 1000)])
@@ -50,6 +73,9 @@ def test_chi2_band_against_scipy(dof: int, runs: int) -> None:
 
 def test_ellipse_scale_is_the_chi2_quantile() -> None:
     assert ellipse_scale(0.95) == pytest.approx(5.991464547107979, rel=1e-12)
+    assert ellipse_scale() == ellipse_scale(0.95, 2)  # the SPEC's default: 95% in 2D
+    for conf, dof in ((0.95, 3), (0.5, 1), (0.99, 4)):  # the scipy branch
+        assert ellipse_scale(conf, dof) == pytest.approx(stats.chi2.ppf(conf, dof), rel=1e-12)
     with pytest.raises(ValueError, match="positive dof"):
         chi2_band(0, 10)
 

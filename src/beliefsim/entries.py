@@ -256,6 +256,9 @@ def kalman_update(
     return out_mean, out_P, nis, ok
 
 
+# numba compiles what this returns (engine/_vmath.ldl3); a mutant's trampoline cannot
+# be, so mutation testing leaves it (tests/test_metrics.py holds the compiled form).
+# pragma: no mutate start
 def ldl3_form(pick: Any, biggest: Any) -> Any:
     """The n = 3 NEES e^T P^-1 e by P = L D L^T, written once, straight-line.
 
@@ -285,6 +288,9 @@ def ldl3_form(pick: Any, biggest: Any) -> Any:
         return (y0 * y0) / d0 + (y1 * y1) / d1 + (y2 * y2) / d2, g0 & g1 & g2
 
     return ldl3
+
+
+# pragma: no mutate end
 
 
 _TINY = float(np.finfo(np.float64).tiny)

@@ -76,7 +76,7 @@ def kernels(scenario: Scenario) -> list[Any]:
             and np.shape(sc.truth_motion().noise_cov) == (2, 2)
         )
         out = [_kernel_lti.kernel_lti2_lanes if q1_shape else _kernel_lti.kernel_lti_lanes]
-    if not fuses(sc):
+    if not fuses(sc) and compiled_draws_ok():  # else numpy draws them: nothing compiled
         out.append(_rng.draw_time_major)
     return out
 

@@ -74,6 +74,7 @@ class EKF:
             return belief, UpdateInfo.skip(z, reason)
         keep: dict[str, Any] = {}
         angular = belief.angular or (False,) * len(belief.mean)
+        z = np.asarray(z, dtype=np.float64)
         mean, P, nis, ok = update_entries(
             belief.mean.tolist(), belief.cov.tolist(), z.tolist(), sensor, angular, keep
         )

@@ -177,5 +177,6 @@ class UKF:
         reason = sensor.singularity(belief.mean)
         if reason is not None:
             return belief, UpdateInfo.skip(z, reason)
+        z = np.asarray(z, dtype=np.float64)
         r = self.update_stack(belief.mean[None], belief.cov[None], z[None], sensor, belief.angular)
         return r.one(belief, z, NOT_PD)

@@ -79,8 +79,9 @@ class Rows(list[list[str]]):
 
 def _read(root: Path, name: str, rel: Any, where: str) -> tuple[bytes, Rows, str]:
     """A CSV file as people save it: UTF-8 with or without a byte-order mark (as a
-    spreadsheet writes it), LF or CRLF line ends, blank lines and ``#`` comments
-    anywhere (left out, the other rows keep their line numbers)."""
+    spreadsheet writes it), LF or CRLF line ends, blank lines and ``#`` comment lines
+    anywhere (left out as text, the other rows keep their line numbers). A row is one
+    line (these files hold numbers: no quoted line breaks)."""
     if not isinstance(rel, str) or not rel:
         raise DataError(f"{where}: expected a file name (a string), got {rel!r}")
     path = root / rel
@@ -93,13 +94,14 @@ def _read(root: Path, name: str, rel: Any, where: str) -> tuple[bytes, Rows, str
     except UnicodeDecodeError:
         raise DataError(f"{path}: expected a UTF-8 CSV file, got undecodable bytes") from None
     rows, lines = [], []
-    reader = csv.reader(text.splitlines())
-    start = 1
-    for r in reader:
-        if any(c.strip() for c in r) and not r[0].lstrip().startswith("#"):
+    for i, raw_line in enumerate(text.splitlines(), start=1):
+        bare = raw_line.strip()
+        if not bare or bare.startswith("#"):  # dropped as text: a quote in a comment is text
+            continue
+        r = next(csv.reader([raw_line]))
+        if any(c.strip() for c in r):
             rows.append(r)
-            lines.append(start)
-        start = reader.line_num + 1
+            lines.append(i)
     if not rows:
         raise DataError(f"{path}: empty file, expected a header line")
     return data, Rows(rows, lines), str(path)
