@@ -381,3 +381,28 @@ def test_the_parser_knows_every_command_the_cli_runs() -> None:
     from beliefsim.cli.parser import COMMAND_NAMES
 
     assert tuple(COMMANDS) == COMMAND_NAMES
+
+
+def test_validate_names_once_describes_data_runs_and_warns_what_never_happens(cli) -> None:  # type: ignore[no-untyped-def]
+    """`validate` said `ok: q2b: q2b: ...`, called a data run's sensor `linear every 1`,
+    and said nothing of a segment that starts after the run ends or of a max_range that
+    no landmark is ever within (the run then reports 0/0 updates)."""
+    r = cli("validate", "q2b")
+    assert r.code == 0 and r.out.strip() == (
+        "ok: q2b: diff_drive motion, range_bearing every 8, ekf, 1006 steps of 0.125 s"
+    ), r.out
+    r = cli("validate", "examples/plaza2/data")
+    assert r.code == 0 and r.out.startswith("ok: examples/plaza2/data (Plaza2): "), r.out
+    assert "range of 4 landmarks from the data" in r.out and "4090 steps from controls.csv" in r.out
+    assert "every 1" not in r.out and not r.err
+    r = cli("validate", "q2b", "--set", "sensors[0].max_range=2.0",
+            "--set", "control.segments=[{t = 500.0, u_r = 1.0}]")  # fmt: skip
+    assert r.code == 0
+    warnings = r.err.strip().splitlines()
+    reach = "warning: sensors[0].max_range: 2 m, but no landmark comes closer than"
+    assert any(w.startswith(reach) and "it never reports" in w for w in warnings), r.err
+    assert any("control.segments[0].t: 500 s is not before the run ends" in w
+               for w in warnings), r.err  # fmt: skip
+    # and a max_range the robot does come within: no warning
+    r = cli("validate", "q2b", "--set", "sensors[0].max_range=15.0")
+    assert r.code == 0 and "max_range" not in r.err

@@ -320,11 +320,19 @@ def _describe(scenario: object) -> str:
     from beliefsim.scenarios import Scenario
 
     assert isinstance(scenario, Scenario)
-    sensors = ", ".join(f"{s.type} every {s.every}" for s in scenario.sensors) or "no sensors"
-    return (
-        f"{scenario.motion.type} motion, {sensors}, {scenario.filter.type}, "
-        f"{scenario.steps} steps of {scenario.dt:g} s"
+    data = scenario.data is not None
+
+    def sensor(s: Any) -> str:
+        kind = s.type if len(s.landmarks) < 2 else f"{s.type} of {len(s.landmarks)} landmarks"
+        return f"{kind} from the data" if data else f"{kind} every {s.every}"
+
+    sensors = ", ".join(sensor(s) for s in scenario.sensors) or "no sensors"
+    steps = (
+        f"{scenario.steps} steps from {scenario.data.paths['controls']}"
+        if data
+        else f"{scenario.steps} steps of {scenario.dt:g} s"
     )
+    return f"{scenario.motion.type} motion, {sensors}, {scenario.filter.type}, {steps}"
 
 
 def _warn_about(scenario: Scenario) -> None:
@@ -346,9 +354,14 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         for err in e.errors:
             print(str(err), file=sys.stderr)
         return 2
-    for line in warnings_of(scenario):
+    from beliefsim.sim.truth import out_of_reach
+
+    for line in [*warnings_of(scenario), *out_of_reach(scenario)]:
         print(f"warning: {line}", file=sys.stderr)
-    print(f"ok: {args.scenario}: {scenario.name}: {_describe(scenario)}")
+    named = (
+        args.scenario if args.scenario == scenario.name else f"{args.scenario} ({scenario.name})"
+    )
+    print(f"ok: {named}: {_describe(scenario)}")
     return 0
 
 

@@ -36,6 +36,13 @@ def warnings_of(sc: Scenario) -> list[str]:
             )
     if sc.sensors and all(s.every > sc.steps for s in sc.sensors):
         out.append("sensors: no sensor reports within the run: the filter only predicts")
+    end = sc.steps * sc.dt
+    for i, (t0, _) in enumerate(sc.segments):
+        if sc.data is None and t0 >= end:
+            out.append(
+                f"control.segments[{i}].t: {t0:g} s is not before the run ends ({sc.steps} "
+                f"steps of {sc.dt:g} s = {end:g} s): its inputs are never applied"
+            )
     t = run_seconds(sc)
     if t > LONG_RUN_S:
         out.append(

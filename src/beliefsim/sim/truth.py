@@ -140,3 +140,35 @@ def sensor_track(
         z[:, i] = model.measure(x, noise[:, i])
     r, c = np.nonzero(seen)  # row-major: time order, then landmark order
     return SensorTrack(steps=ks[r], z=z[r, c], noise=noise[r, c], landmark=c.astype(np.int64))
+
+
+def out_of_reach(scenario: Scenario) -> list[str]:
+    """One warning per landmark sensor whose ``max_range`` no landmark is ever within, on
+    the truth of the scenario's seed (or its data's truth) at the steps it reports: such
+    a sensor never reports (``beliefsim validate``; a run would say ``0/0 updates``)."""
+    spec_of = [s for s in scenario.sensors if s.max_range is not None and s.landmarks]
+    if not spec_of:
+        return []
+    if scenario.data is not None:
+        if scenario.data.truth_x is None:
+            return []
+        path, due = scenario.data.truth_x[:, :2], None
+    else:
+        path, due = simulate(scenario).states[:, :2], True
+    out = []
+    for i, s in enumerate(scenario.sensors):
+        if s.max_range is None or not s.landmarks:
+            continue
+        at = path[schedule(scenario.steps, s.every)] if due else path
+        if not len(at):
+            continue
+        lm = np.asarray(s.landmarks, dtype=np.float64)
+        d = np.hypot(at[:, None, 0] - lm[None, :, 0], at[:, None, 1] - lm[None, :, 1])
+        nearest = float(d.min())
+        if nearest > s.max_range:
+            out.append(
+                f"sensors[{i}].max_range: {s.max_range:g} m, but no landmark comes closer "
+                f"than {nearest:.3g} m to the robot when the sensor reports (seed "
+                f"{scenario.seed}): it never reports"
+            )
+    return out
