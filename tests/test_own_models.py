@@ -158,3 +158,52 @@ def test_the_worked_example_runs_and_its_record_reads_back(tmp_path: Path, cli) 
     assert cli("plot", str(tmp_path / "out" / "own-model"), "--out", str(tmp_path / "f")).code == 0
     again = cli("run", str(tmp_path / "out" / "own-model"), "--out", str(tmp_path / "again"))
     assert again.code == 2 and "build_scenario" in again.err
+
+
+class FlatF(MyDiffDrive):
+    def f(self, x, u, w=None):  # type: ignore[no-untyped-def]
+        return super().f(x, u, w)[..., :2]  # forgot the heading
+
+
+class FlatH(MyRangeBearing):
+    names = ("range",)
+    angular = (False,)
+
+    def __init__(self, M: list[float]) -> None:
+        super().__init__(M, [[0.1]])
+
+    def h(self, x):  # type: ignore[no-untyped-def]
+        return super().h(x)[..., 0]  # (...,) where (..., 1) is due
+
+    def H(self, x):  # type: ignore[no-untyped-def]
+        return super().H(x)[:1]
+
+
+class WideH(MyRangeBearing):
+    def H(self, x):  # type: ignore[no-untyped-def]
+        return super().H(x).T  # (3, 2) where (2, 3) is due
+
+
+def test_a_wrong_output_shape_names_the_model_the_method_and_both_shapes() -> None:
+    """f returning fewer states was blamed on the correct F_x; h returning (...,) ended
+    in an IndexError from the adapter; a transposed H is named with both shapes."""
+    sc = load("q2b")
+    m, s = sc.motion, sc.sensors[0]
+    cov = [list(r) for r in m.noise_cov]
+    with pytest.raises(ModelError, match=r"FlatF\.f: expected an array of shape \(3,\) "
+                       r"\(one next state per state given\), got shape \(2,\)"):  # fmt: skip
+        q2b_by_hand(motion=FlatF(m.wheel_radius, m.wheelbase, sc.dt, cov))
+
+    def build(sensor: object) -> bs.Scenario:
+        return bs.build_scenario(
+            MyDiffDrive(m.wheel_radius, m.wheelbase, sc.dt, cov), [(sensor, 8)],
+            initial_state=list(sc.initial_state), initial_cov=[list(r) for r in sc.initial_cov],
+            steps=40, dt=sc.dt, control=list(sc.control),
+        )  # fmt: skip
+
+    with pytest.raises(ModelError, match=r"FlatH\.h: expected an array of shape \(1,\) "
+                       r"\(1 components per state given\), got shape \(\)"):  # fmt: skip
+        build(FlatH(list(s.landmark)))
+    with pytest.raises(ModelError, match=r"WideH\.H: expected an array of shape \(2, 3\) "
+                       r"\(for one state\), got shape \(3, 2\)"):  # fmt: skip
+        build(WideH(list(s.landmark), [list(r) for r in s.noise_cov]))

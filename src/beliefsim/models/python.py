@@ -88,13 +88,22 @@ class PyMotion(GenericPrior):
 
     def f(self, x: Array, u: Array, w: Array | None = None) -> Array:
         out = np.asarray(self._model().f(x, u, w), dtype=np.float64)
+        lead = (
+            np.shape(x)[:-1]
+            if w is None
+            else np.broadcast_shapes(np.shape(x)[:-1], np.shape(w)[:-1])
+        )
+        want = (*lead, self.n)
+        _shape(self.label, "f", out.shape, want, "one next state per state given")
         return _wrap_flags(out, self.angular)
 
     def F_x(self, x: Array, u: Array) -> Array:
-        return _per_state(lambda xi: self._model().F_x(xi, u), x)
+        n = self.n
+        return _per_state(lambda xi: self._model().F_x(xi, u), x, self.label, "F_x", (n, n))
 
     def F_w(self, x: Array, u: Array) -> Array:
-        return _per_state(lambda xi: self._model().F_w(xi, u), x)
+        shape = (self.n, self.nw)
+        return _per_state(lambda xi: self._model().F_w(xi, u), x, self.label, "F_w", shape)
 
     def Q(self, x: Array, u: Array) -> Array:
         W = self.F_w(x, u)
@@ -133,10 +142,14 @@ class PySensor:
         return self.user
 
     def h(self, x: Array) -> Array:
-        return _wrap_flags(np.asarray(self._model().h(x), dtype=np.float64), self.angular)
+        out = np.asarray(self._model().h(x), dtype=np.float64)
+        want = (*np.shape(x)[:-1], self.m)
+        _shape(self.label, "h", out.shape, want, f"{self.m} components per state given")
+        return _wrap_flags(out, self.angular)
 
     def H(self, x: Array) -> Array:
-        return _per_state(lambda xi: self._model().H(xi), x)
+        n = int(np.shape(x)[-1])
+        return _per_state(lambda xi: self._model().H(xi), x, self.label, "H", (self.m, n))
 
     def measure(self, x: Array, noise: Array) -> Array:
         return _wrap_flags(self.h(x) + noise, self.angular)
@@ -166,13 +179,29 @@ class PySensor:
         return np.array([self.singularity(xi) is not None for xi in X])
 
 
-def _per_state(fn: Any, x: Array) -> Array:
-    """A Jacobian the user wrote for one state, applied to one state or a stack."""
+def _shape(label: str, method: str, got: tuple[int, ...], want: tuple[int, ...], what: str) -> None:
+    """ModelError naming the user's model and method when it returned the wrong shape."""
+    if tuple(got) != tuple(want):
+        raise ModelError(
+            f"{label}.{method}: expected an array of shape {tuple(want)} ({what}), "
+            f"got shape {tuple(got)}"
+        )
+
+
+def _per_state(fn: Any, x: Array, label: str, method: str, shape: tuple[int, int]) -> Array:
+    """A Jacobian the user wrote for one state, applied to one state or a stack, each
+    result checked to be ``shape``."""
     x = np.asarray(x, dtype=np.float64)
+
+    def one(xi: Array) -> Array:
+        J = np.asarray(fn(xi), dtype=np.float64)
+        _shape(label, method, J.shape, shape, "for one state")
+        return J
+
     if x.ndim == 1:
-        return np.asarray(fn(x), dtype=np.float64)
+        return one(x)
     flat = x.reshape(-1, x.shape[-1])
-    out = np.array([np.asarray(fn(xi), dtype=np.float64) for xi in flat])
+    out = np.array([one(xi) for xi in flat])
     return out.reshape(*x.shape[:-1], *out.shape[1:])
 
 
@@ -206,7 +235,7 @@ def _compare(label: str, method: str, J: Any, num: Array, where: str) -> None:
 def check_motion(model: PyMotion, states: list[Array], u: Array) -> None:
     """ModelError naming the model, the method and the mismatch when F_x or F_w is not
     the derivative of f at these states (and input u)."""
-    user = model._model()
+    model._model()  # a model read back without its code: say so here
     nw = model.nw
     for x in states:
         where = f"x = {np.round(x, 4).tolist()}, u = {np.round(u, 4).tolist()}"
@@ -217,16 +246,18 @@ def check_motion(model: PyMotion, states: list[Array], u: Array) -> None:
         def of_w(ww: Array, x: Array = x) -> Array:
             return model.f(x, u, ww)
 
-        _compare(model.label, "F_x", user.F_x(x, u), _numerical(of_x, x, model.residual), where)
+        model.f(x, u)  # f's own shape first: a wrong f is not blamed on F_x
+        _compare(model.label, "F_x", model.F_x(x, u), _numerical(of_x, x, model.residual), where)
         w0 = np.zeros(nw)
-        _compare(model.label, "F_w", user.F_w(x, u), _numerical(of_w, w0, model.residual), where)
+        _compare(model.label, "F_w", model.F_w(x, u), _numerical(of_w, w0, model.residual), where)
 
 
 def check_sensor(model: PySensor, states: list[Array]) -> None:
     """ModelError when H is not the derivative of h at these states."""
-    user = model._model()
+    model._model()
     for x in states:
         if model.singularity(x) is not None:
             continue
         where = f"x = {np.round(x, 4).tolist()}"
-        _compare(model.label, "H", user.H(x), _numerical(model.h, x, model.residual), where)
+        model.h(x)  # h's own shape first
+        _compare(model.label, "H", model.H(x), _numerical(model.h, x, model.residual), where)
