@@ -272,3 +272,31 @@ def test_monte_carlo_figure_legends_sit_beside_the_data_inside_the_figure() -> N
             assert box.x0 >= whole.x0 - 1 and box.x1 <= whole.x1 + 1  # not cut off
             for ax in fig.get_axes():
                 assert not box.overlaps(ax.get_window_extent())
+
+
+def test_plaza2s_figures_say_what_they_show_at_a_glance() -> None:
+    """Plaza2's trajectory figure drew all 1,816 range rays over the paths; now at most
+    MAX_MEASUREMENTS, evenly strided, the legend saying so. Its errors figure read
+    'bias_0 error ()' and repeated the legend in all four panels."""
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    from beliefsim.scenarios import load
+    from beliefsim.sim import run
+    from beliefsim.viz.plots import MAX_MEASUREMENTS, errors_figure, trajectory_figure
+
+    rec = run(load(str(Path(__file__).parents[1] / "examples" / "plaza2" / "data")))
+    fig = trajectory_figure([("ekf", rec)])
+    ax = fig.axes[0]
+    rays = [c for c in ax.collections if isinstance(c, LineCollection)]
+    assert len(rays) == 1 and 0 < len(rays[0].get_segments()) <= MAX_MEASUREMENTS
+    labels = [t.get_text() for t in fig.legends[0].get_texts()] if fig.legends else [
+        t.get_text() for t in ax.get_legend().get_texts()]  # fmt: skip
+    assert any("(every 8th of 1,816)" in s for s in labels), labels
+    plt.close(fig)
+    fig = errors_figure([("ekf", rec)])
+    ylabels = [a.get_ylabel() for a in fig.axes]
+    assert ylabels == ["x error (m)", "y error (m)", "theta error (rad)", "bias_0 error (m)"]
+    assert sum(a.get_legend() is not None for a in fig.axes) == 1
+    assert any("no truth for bias_0" in t.get_text() for t in fig.axes[3].texts)
+    plt.close(fig)

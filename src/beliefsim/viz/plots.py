@@ -107,45 +107,44 @@ def _landmark_label(sc: Scenario) -> str:
     return "landmark measurement: where it puts the landmark, seen from the estimate"
 
 
+#: The most measurements the trajectory figure draws (evenly strided beyond that, said in
+#: its legend): past a few hundred, rays and crosses hide the paths they explain.
+MAX_MEASUREMENTS = 240
+
+
+def _stride(n: int) -> int:
+    return max(1, -(-n // MAX_MEASUREMENTS))
+
+
+def _every(step: int, n: int) -> str:
+    return "" if step == 1 else f" (every {step}th of {n:,})"
+
+
 def trajectory_figure(records: Labelled) -> Figure:
-    """Truth, each estimate, and the positions the measurements imply."""
+    """Truth, each estimate, and the positions the measurements imply (at most
+    MAX_MEASUREMENTS of them, evenly strided, so that the paths stay visible)."""
+    from matplotlib.collections import LineCollection
+
     fig = new_figure(8, 7)
     ax = _world_axes(fig, records)
     _truth(ax, records[0][1])
     rec0 = records[0][1]
     pts = measurement_points(rec0)
-    lin = np.array([m.point for m in pts if m.origin is None])
+    lin = [m for m in pts if m.origin is None]
     rb = [m for m in pts if m.origin is not None]
-    if len(lin):
-        ax.plot(
-            lin[:, 0],
-            lin[:, 1],
-            "x",
-            color=MEASURE,
-            ms=5,
-            mew=1.2,
-            label="measurement (the position it implies)",
-        )
+    if lin:
+        step = _stride(len(lin))
+        P = np.array([m.point for m in lin[::step]])
+        ax.plot(P[:, 0], P[:, 1], "x", color=MEASURE, ms=5, mew=1.2,
+                label="measurement (the position it implies)" + _every(step, len(lin)))  # fmt: skip
     if rb:
-        P = np.array([m.point for m in rb])
-        ax.plot(
-            P[:, 0],
-            P[:, 1],
-            "x",
-            color=MEASURE,
-            ms=5,
-            mew=1.2,
-            label=_landmark_label(rec0.scenario),
-        )
-        for m in rb:
-            assert m.origin is not None
-            ax.plot(
-                [m.origin[0], m.point[0]],
-                [m.origin[1], m.point[1]],
-                color=MEASURE,
-                lw=0.4,
-                alpha=0.35,
-            )
+        step = _stride(len(rb))
+        shown = rb[::step]
+        P = np.array([m.point for m in shown])
+        ax.plot(P[:, 0], P[:, 1], "x", color=MEASURE, ms=4, mew=1.0,
+                label=_landmark_label(rec0.scenario) + _every(step, len(rb)))  # fmt: skip
+        rays = np.array([(m.origin, m.point) for m in shown], dtype=np.float64)  # (R, 2, 2)
+        ax.add_collection(LineCollection(list(rays), colors=MEASURE, linewidths=0.4, alpha=0.35))
     for i, (label, rec) in enumerate(records):
         ends = rec.step_end()
         ax.plot(
@@ -155,7 +154,7 @@ def trajectory_figure(records: Labelled) -> Figure:
             lw=1.2,
             label=f"estimate: {label}",
         )
-    ax.set_title(_title(records, "trajectory and measurements"))
+    ax.set_title(_title(records, "trajectory and measurements" if pts else "trajectory"))
     legend_outside(ax, "below", ncol=2)
     return fig
 
@@ -218,18 +217,29 @@ def covariance_figure(records: Labelled, confidence: float = 0.95, scale: float 
     return fig
 
 
+def _unit(name: str) -> str:
+    """' (m)', ' (rad)' or '' (a state of unknown unit: no empty brackets)."""
+    if name.startswith("bias_"):  # a range sensor's bias (models/sensors.RangeOnly)
+        return " (m)"
+    return f" ({UNITS[name]})" if name in UNITS else ""
+
+
 def errors_figure(records: Labelled) -> Figure:
-    """Per-state error truth - estimate with the +-3 sigma band from the recorded P."""
+    """Per-state error truth - estimate with the +-3 sigma band from the recorded P (one
+    legend, on the first panel; a state the truth lacks shows its band only, and says so)."""
     names = records[0][1].state_names
+    angular = records[0][1].scenario.filter_motion().angular
     fig = new_figure(9, 2.4 * len(names) + 0.6)
     axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    known = np.zeros(len(names), dtype=bool)
     for i, (label, rec) in enumerate(records):
         ends = rec.step_end()
         t = rec.t[ends]
-        for s, name in enumerate(names):
+        for s in range(len(names)):
             err = rec.truth[ends, s] - rec.mean[ends, s]
-            if name == "theta":
+            if s < len(angular) and angular[s]:
                 err = wrap(err)
+            known[s] |= bool(np.isfinite(err).any())
             sd = np.sqrt(np.clip(rec.cov[ends, s, s], 0.0, None))
             ax = axes[s]
             ax.plot(t, err, color=_colour(i), lw=0.9, label=f"error: {label}")
@@ -237,13 +247,15 @@ def errors_figure(records: Labelled) -> Figure:
                 t, -3 * sd, 3 * sd, color=_colour(i), alpha=0.15, label=f"±3σ from P: {label}"
             )
     for s, name in enumerate(names):
-        axes[s].set_ylabel(f"{name} error ({UNITS.get(name, '')})")
+        axes[s].set_ylabel(f"{name} error{_unit(name)}")
         axes[s].axhline(0.0, color="k", lw=0.5)
         axes[s].grid(alpha=0.3)
-    for ax in axes:
-        legend_outside(ax)
+        if not known[s]:
+            axes[s].text(0.01, 0.95, f"no truth for {name}: its ±3σ band only",
+                         transform=axes[s].transAxes, va="top", fontsize=8)  # fmt: skip
+    legend_outside(axes[0])
     axes[-1].set_xlabel("time t (s)")
-    axes[0].set_title(_title(records, "estimation error and its ±3σ band (heading wrapped)"))
+    axes[0].set_title(_title(records, "estimation error and its ±3σ band (angles wrapped)"))
     return fig
 
 
