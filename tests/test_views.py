@@ -300,3 +300,32 @@ def test_plaza2s_figures_say_what_they_show_at_a_glance() -> None:
     assert sum(a.get_legend() is not None for a in fig.axes) == 1
     assert any("no truth for bias_0" in t.get_text() for t in fig.axes[3].texts)
     plt.close(fig)
+
+
+def test_q1s_ellipses_are_strided_and_the_mc_figures_use_their_width() -> None:
+    """q1's covariance figure drew 200 overlapping ellipses (100 updates); now at most
+    MAX_ELLIPSES pairs, the title saying which. The Monte Carlo ANEES/ANIS figures left
+    a third of their width blank beside a small legend; their axes now span the figure
+    and the legend sits in one row under them."""
+    import matplotlib.pyplot as plt
+
+    from beliefsim.engine.driver import monte_carlo
+    from beliefsim.scenarios import load
+    from beliefsim.sim import run
+    from beliefsim.viz.mc_figures import mc_figure
+    from beliefsim.viz.plots import MAX_ELLIPSES, covariance_figure
+
+    rec = run(load("q1", seed=7))
+    fig = covariance_figure([("kf", rec)])
+    ax = fig.axes[0]
+    dashed = [ln for ln in ax.lines if ln.get_linestyle() == "--"]
+    assert 0 < len(dashed) <= MAX_ELLIPSES
+    assert ax.get_title().endswith("95% covariance ellipses at every 7th update of 100")
+    plt.close(fig)
+    mc = monte_carlo(load("q2b", ["steps=80"]), 50, 0, engine="numpy")
+    for kind in ("anees", "anis"):
+        fig = mc_figure(kind, mc.scenario, mc.arrays, mc.verdict)
+        box = fig.axes[0].get_position()
+        assert box.x1 - box.x0 > 0.85, (kind, box)
+        assert fig.axes[0].get_legend() is not None
+        plt.close(fig)

@@ -29,8 +29,9 @@ def rgb(hex_colour: str) -> tuple[int, int, int]:
 
 
 def legend_outside(ax: Axes, where: str = "right", ncol: int = 1, *more: Axes) -> None:
-    """The legend of ``ax`` (and of ``more`` axes sharing it) beside ("right") the axes or
-    under the whole figure ("below"), never on the data.
+    """The legend of ``ax`` (and of ``more`` axes sharing it) beside ("right") the axes,
+    under the whole figure ("below"), or under a ``fixed_figure``'s axes ("under"), never
+    on the data.
 
     The figures use constrained layout, which makes room for either.
     """
@@ -47,6 +48,11 @@ def legend_outside(ax: Axes, where: str = "right", ncol: int = 1, *more: Axes) -
             borderaxespad=0.0,
             fontsize=8,
         )
+    elif where == "under":  # a fixed_figure's: one row under the axes' x label
+        ax.legend(
+            handles, labels, loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=ncol,
+            fontsize=8, frameon=False,
+        )  # fmt: skip
     else:
         fig = ax.get_figure()
         assert fig is not None
@@ -61,14 +67,15 @@ def new_figure(width: float = 8.0, height: float = 5.0, **kw: Any) -> Figure:
     return fig
 
 
-def fixed_figure(width: float, height: float, right: float = 0.7) -> Figure:
-    """A one-axes Figure with fixed margins and room on the right for an outside legend:
-    what a constrained layout would find for these figures, without its cost (a third
-    of the drawing time of a Monte Carlo record's figures)."""
+def fixed_figure(width: float, height: float, right: float = 0.97, bottom: float = 0.21) -> Figure:
+    """A one-axes Figure with fixed margins and room below the axes for a one-row legend
+    (``legend_outside(ax, "under", ncol)``): what a constrained layout would find for
+    these figures, without its cost (a third of the drawing time of a Monte Carlo
+    record's figures); the axes keep the figure's whole width."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(width, height), dpi=100)
-    fig.subplots_adjust(left=0.08, right=right, bottom=0.12, top=0.9)
+    fig.subplots_adjust(left=0.08, right=right, bottom=bottom, top=0.9)
     return fig
 
 

@@ -68,7 +68,7 @@ def mc_figure(
             title=f"{scenario.name} {scenario.filter.type}: ANEES over {runs} runs "
             f"({100 * inside:.1f}% of steps inside the band) — {verdict.get('verdict', '')}",
         )
-        legend_outside(ax)
+        legend_outside(ax, "under", 3)
         ax.grid(alpha=0.3)
         return fig
     if kind == "anis":
@@ -97,7 +97,7 @@ def mc_figure(
             ylabel="average NIS over runs",
             title=f"{scenario.name} {scenario.filter.type}: ANIS over {runs} runs",
         )
-        legend_outside(ax)
+        legend_outside(ax, "under", 3)
         ax.grid(alpha=0.3)
         return fig
     if kind != "rmse":

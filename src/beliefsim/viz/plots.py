@@ -186,16 +186,27 @@ def prior_figure(records: Labelled) -> Figure:
     return fig
 
 
+#: The most updates whose ellipse pairs the covariance figure draws (evenly strided
+#: beyond that, said in its title): a hundred overlapping pairs read as a smear.
+MAX_ELLIPSES = 16
+
+
 def covariance_figure(records: Labelled, confidence: float = 0.95, scale: float = 1.0) -> Figure:
-    """95% position ellipses along the path: before (prior) and after each update."""
+    """95% position ellipses along the path: before (prior) and after an update, at most
+    MAX_ELLIPSES updates of each record, evenly strided (the title says which)."""
     fig = new_figure(8, 7)
     ax = _world_axes(fig, records)
     _truth(ax, records[0][1])
-    for i, (label, rec) in enumerate(records):
+    step, total = 1, 0
+    for i, (_, rec) in enumerate(records):
         ends = rec.step_end()
         ax.plot(rec.mean[ends, 0], rec.mean[ends, 1], color=_colour(i), lw=0.8, alpha=0.6)
+        ups = np.flatnonzero(rec.event == UPDATE)
+        total = max(total, len(ups))
+        step = max(step, -(-len(ups) // MAX_ELLIPSES))
+    for i, (label, rec) in enumerate(records):
         first = True
-        for e in np.flatnonzero(rec.event == UPDATE).tolist():
+        for e in np.flatnonzero(rec.event == UPDATE)[::step].tolist():
             for row, style, col in ((e - 1, "--", PRIOR), (e, "-", _colour(i))):
                 pts = ellipse_points(rec.mean[row, :2], rec.cov[row, :2, :2], confidence, scale)
                 ax.plot(
@@ -209,7 +220,8 @@ def covariance_figure(records: Labelled, confidence: float = 0.95, scale: float 
                     else None,
                 )
             first = False
-    what = f"{100 * confidence:g}% covariance ellipses at every update"
+    which = "every update" if step == 1 else f"every {step}th update of {total}"
+    what = f"{100 * confidence:g}% covariance ellipses at {which}"
     if scale != 1.0:
         what += f" (axes exaggerated x{scale:g})"
     ax.set_title(_title(records, what))

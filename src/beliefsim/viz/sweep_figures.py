@@ -46,7 +46,7 @@ def _figure(
     name: str, metric: str,
 ) -> Any:  # fmt: skip
     nf = len(filters)
-    fig = fixed_figure(4.6 * nf + 1.2, 4.4)
+    fig = fixed_figure(4.6 * nf + 1.2, 4.4, right=0.7, bottom=0.12)
     what = "time-averaged NEES" if metric == "anees" else "RMSE of position (m)"
     for i, f in enumerate(filters):
         ax = fig.add_subplot(1, nf, i + 1)
