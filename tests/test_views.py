@@ -188,7 +188,9 @@ def test_the_robot_is_visible_in_every_frame_of_the_q2b_gif(cli, q2b_full: Path,
     r = cli("animate", str(q2b_full), "--save", str(out), "--fps", "2", "--speed", "5", "--quiet")
     assert r.code == 0, r.err
     rec = load_run(q2b_full)
-    sc = Scene([(q2b_full.name, rec)])  # the command's default size
+    sc = Scene(
+        [(q2b_full.name, rec)], interactive=False
+    )  # the command's default size, a file's frames
     times = sc.frame_times(2.0, 5.0)
     hidden = []
     with Image.open(out) as im:
@@ -329,3 +331,23 @@ def test_q1s_ellipses_are_strided_and_the_mc_figures_use_their_width() -> None:
         assert box.x1 - box.x0 > 0.85, (kind, box)
         assert fig.axes[0].get_legend() is not None
         plt.close(fig)
+
+
+def test_a_file_s_frames_show_no_keys_and_a_data_run_s_own_time() -> None:
+    """The GIF's HUD listed the window's keys and its legend the layer numbers (which
+    mean nothing in a file); Plaza2's HUD said t = 199.598 s where the record says
+    3351.9 s for the same row (the HUD counted steps of dt from 0)."""
+    from beliefsim.scenarios import load
+    from beliefsim.sim import run
+    from beliefsim.viz.view import WINDOW_KEYS
+
+    rec = run(load(str(Path(__file__).parents[1] / "examples" / "plaza2" / "data")))
+    state = ViewState()
+    window = Scene([("ekf", rec)], size=(1000, 760))
+    gif = Scene([("ekf", rec)], size=(1000, 760), interactive=False)
+    e = len(rec.k) // 2
+    assert window.hud_head(e, state)[1] == WINDOW_KEYS
+    assert len(gif.hud_head(e, state)) == 1 and gif.keys_help == ""
+    assert f"t = {rec.t[e]:7.3f} s" in gif.hud_head(e, state)[0]
+    assert rec.t[e] > 3000.0  # Plaza2's log time, not steps of dt from zero
+    assert gif.landmark_ids == [0, 1, 2, 3]

@@ -161,7 +161,7 @@ def _animation(
     from beliefsim.viz.export import export
     from beliefsim.viz.scene import Scene
 
-    scene = Scene(records, size=size)
+    scene = Scene(records, size=size, interactive=False)
     with tempfile.TemporaryDirectory() as tmp:
         path = export(scene, Path(tmp) / "animation.gif", fps=fps, speed=speed, quiet=True)
         return Animation(path.read_bytes())

@@ -61,7 +61,8 @@ def _animate(records: list[tuple[str, object]], args: argparse.Namespace) -> int
     if not speed > 0:
         raise BeliefsimError(f"--speed: expected a positive number, got {speed}")
     require_pygame()
-    scene = Scene(records, exaggerate=args.exaggerate, size=size)  # type: ignore[arg-type]
+    scene = Scene(records, exaggerate=args.exaggerate, size=size,  # type: ignore[arg-type]
+                  interactive=not args.save)  # fmt: skip
     state = ViewState(speed=speed)
     if args.save:
         from beliefsim.viz.export import export

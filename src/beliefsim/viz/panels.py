@@ -41,7 +41,7 @@ class Panels:
     base: RunRecord
     view: View
     layout: Layout
-    keys_help: str
+    keys_help: str  # "" in a file (GIF/MP4): keys mean nothing there
     status_line: bool
     confidence: float
     exaggerate: float
@@ -60,7 +60,7 @@ class Panels:
 
     def hud_lines_max(self) -> int:
         """The most lines the HUD shows: title, keys, [status], three per record at an update."""
-        return 2 + int(self.status_line) + 3 * len(self.records)
+        return 1 + int(bool(self.keys_help)) + int(self.status_line) + 3 * len(self.records)
 
     def _hud_width(self, f: Any) -> int:
         """The widest HUD line the records can produce (a template at the widest numbers)."""
@@ -70,8 +70,9 @@ class Panels:
         if sc.labelled:
             most = max(len(s.landmarks) for s in sc.sensors)
             src = f" (sensor {len(sc.sensors) - 1}, landmark {max(most - 1, 0)})"
+        t_max = float(np.nanmax(np.abs(self.base.t))) if len(self.base.t) else 0.0
         widest = [
-            f"{sc.name}  seed {sc.seed}   t = {sc.steps * sc.dt:7.3f} s   step {sc.steps}/"
+            f"{sc.name}  seed {sc.seed}   t = {t_max:7.3f} s   step {sc.steps}/"
             f"{sc.steps}   event: predict   speed 500x   PAUSED",
             self.keys_help,
             f"{label + ': ' if label else ''}measurement at k={sc.steps}{src}: trace(P) 0.0000 -> "
@@ -96,7 +97,7 @@ class Panels:
         hud_w, hud_h = self._hud_width(f), lh * self.hud_lines_max() + 2 * PAD
         items = self._legend_items()
         leg_w = 34 + max(f.size(t)[0] for _, t, _ in items) + PAD
-        leg_h = lh * (len(items) + 1) + 2 * PAD
+        leg_h = lh * (len(items) + int(bool(self.keys_help))) + 2 * PAD
         candidates = []
         if hud_w + leg_w + 3 * PAD <= W:  # top band, side by side
             band = max(hud_h, leg_h) + 2 * PAD
@@ -153,18 +154,25 @@ class Panels:
             f"innovation {nu_s}   NIS {float(rec.nis[u]):.3f}",
         ]
 
-    def _hud(self, surf: pygame.Surface, e: int, state: ViewState) -> None:
+    def hud_head(self, e: int, state: ViewState) -> list[str]:
+        """The HUD's first lines at row e: name, seed, the record's own time (a data run's
+        log time), step, event, speed; then the window's keys (none in a file)."""
         base = self.base
         sc = base.scenario
-        f = self.font(TEXT_SIZE)
-        lh = f.get_linesize()
         k = int(base.k[e])
         lines = [
-            f"{sc.name}  seed {sc.seed}   t = {k * sc.dt:7.3f} s   step {k}/{sc.steps}   "
+            f"{sc.name}  seed {sc.seed}   t = {float(base.t[e]):7.3f} s   step {k}/{sc.steps}   "
             f"event: {EVENTS[int(base.event[e])]}   speed {state.speed:g}x"
             f"{'   PAUSED' if state.paused else ''}",
-            self.keys_help,
         ]
+        if self.keys_help:
+            lines.append(self.keys_help)
+        return lines
+
+    def _hud(self, surf: pygame.Surface, e: int, state: ViewState) -> None:
+        f = self.font(TEXT_SIZE)
+        lh = f.get_linesize()
+        lines = self.hud_head(e, state)
         u = self.last_update(e)
         cue: list[str] = []
         if u is not None:
@@ -239,6 +247,7 @@ class Panels:
                 self._star(surf, (cx, cy), 7)
             surf.blit(f.render(text, True, TRUTH), (x0 + 24, y))
             y += lh
-        on = " ".join(str(i + 1) if state.layers[n] else "-" for i, n in enumerate(LAYERS))
-        surf.blit(f.render(f"layers {on}", True, GRID_TEXT), (x0 + 4, y))
+        if self.keys_help:  # the window's layer keys (a file has no keys)
+            on = " ".join(str(i + 1) if state.layers[n] else "-" for i, n in enumerate(LAYERS))
+            surf.blit(f.render(f"layers {on}", True, GRID_TEXT), (x0 + 4, y))
         surf.set_clip(None)

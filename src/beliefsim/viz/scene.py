@@ -62,7 +62,10 @@ class Scene(Panels):
         particles: Sequence[Any] | None = None,
         keys_help: str = WINDOW_KEYS,
         status_line: bool = False,
+        interactive: bool = True,
     ) -> None:
+        """``interactive`` False: frames for a file (GIF/MP4), without the window's keys
+        and layer numbers, which mean nothing there."""
         if not records:
             raise BeliefsimError("animate: expected at least one record")
         base = records[0][1]
@@ -98,6 +101,8 @@ class Scene(Panels):
         self.meas = {m.row: (m.point, m.origin) for m in measurement_points(base)}
         self.updates = np.flatnonzero(base.event == UPDATE)
         self.landmarks = [p for s in sc.sensors for p in s.landmarks]
+        #: each landmark's index in its sensor's list (the record's `landmark` column)
+        self.landmark_ids = [j for s in sc.sensors for j in range(len(s.landmarks))]
         # each update row's landmark as an index into self.landmarks (-1: none)
         first = np.cumsum([0] + [len(s.landmarks) for s in sc.sensors])
         self.used = np.where(
@@ -115,7 +120,7 @@ class Scene(Panels):
         lo = np.minimum(lo, core.min(axis=0))
         hi = np.maximum(hi, core.max(axis=0))
         pad = 0.06 * max(float((hi - lo).max()), 1e-3)
-        self.keys_help = keys_help
+        self.keys_help = keys_help if interactive else ""
         self.status_line = status_line
         self._fonts: dict[int, Any] = {}
         self.view = View((lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad), size, margin=28)
@@ -162,8 +167,12 @@ class Scene(Panels):
         k = int(base.k[e])
         step_rows = self.ends[: k + 1]
         r_star = 11 if len(self.landmarks) < 20 else 7
-        for M in self.landmarks:
-            self._star(surf, self.view.px(float(M[0]), float(M[1])), r_star)
+        tag = self.font(TICK_SIZE)
+        for M, j in zip(self.landmarks, self.landmark_ids, strict=True):
+            c = self.view.px(float(M[0]), float(M[1]))
+            self._star(surf, c, r_star)
+            if len(self.landmarks) > 1:  # numbered as the HUD and the record name them
+                surf.blit(tag.render(str(j), True, TRUTH), (c[0] + r_star, c[1] - r_star - 4))
         if L["measurements"]:
             self._used_landmarks(surf, e, r_star)
         if L["measurements"]:
@@ -213,7 +222,8 @@ class Scene(Panels):
         while y <= y1:
             _, py = v.px(0.0, y)
             pygame.draw.line(surf, GRID, (ax, py), (ax + aw, py), 1)
-            surf.blit(f.render(f"{y:g}", True, GRID_TEXT), (ax + 3, py - th))
+            if ay + th <= py <= ay + ah - 2 * th:  # whole, and clear of the x labels' row
+                surf.blit(f.render(f"{y:g}", True, GRID_TEXT), (ax + 3, py - th))
             y += step
         # scale bar, bottom left, a 1-2-5 length of about 1/6 of the width
         bar = nice_step((x1 - x0) / 6.0, 1)
