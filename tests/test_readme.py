@@ -197,3 +197,22 @@ def test_the_from_python_block_runs_as_written(tmp_path: Path, monkeypatch) -> N
     assert (tmp_path / "out" / "q2b.html").is_file()
     assert (tmp_path / "out" / "q2b" / "steps.csv").is_file()
     assert (tmp_path / "out" / "sweep" / "sweep.csv").is_file()
+
+
+def test_the_readmes_scenario_file_is_the_q2b_preset_and_every_toml_block_parses() -> None:
+    """The README's annotated scenario file is q2b as shipped (a preset changed without
+    its README, or a comment that lists too few filters next to a wrong value, fails);
+    every other TOML block is valid TOML."""
+    import dataclasses
+    import re
+    import tomllib
+
+    from beliefsim.scenarios import from_dict
+
+    text = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```toml\n(.*?)\n```", text, re.S)
+    assert len(blocks) >= 4
+    doc = from_dict(tomllib.loads(blocks[0]))
+    assert dataclasses.replace(doc, source="") == dataclasses.replace(load("q2b"), source="")
+    for b in blocks[1:]:
+        tomllib.loads(b)
