@@ -75,3 +75,27 @@ def test_make_docs_builds_the_reference_without_a_warning(tmp_path: Path) -> Non
     page = (tmp_path / "beliefsim" / "api.html").read_text()
     for name in api.__all__:
         assert f'id="{name}"' in page, name
+
+
+def test_every_relative_link_of_the_readme_and_the_docs_resolves() -> None:
+    """The README referred to a SPEC and a seeds folder that are not in the repository;
+    every relative link (and its #anchor, a heading of the target) must exist here."""
+    import re
+
+    root = Path(__file__).parents[1]
+    pages = [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
+    for page in pages:
+        text = page.read_text(encoding="utf-8")
+        assert "shared/" not in text, page
+        for target in re.findall(r"\]\(([^)\s]+)\)", text):
+            if re.match(r"[a-z]+:", target):
+                continue  # a web address
+            path, _, anchor = target.partition("#")
+            file = (page.parent / path).resolve() if path else page
+            assert file.exists(), f"{page.name}: {target}"
+            if anchor and file.suffix == ".md":
+                heads = re.findall(r"^#+ (.+)$", file.read_text(encoding="utf-8"), re.M)
+                slugs = {
+                    re.sub(r"[^\w\- ]", "", h).strip().lower().replace(" ", "-") for h in heads
+                }
+                assert anchor in slugs, f"{page.name}: {target}"
