@@ -236,6 +236,12 @@ def test_figure_legends_sit_beside_the_data_and_estimates_avoid_layer_colours(q2
     records = labels_for([(rec, q2b), (rec, q2b.parent / "other")])
     assert [lab for lab, _ in records] == [f"ekf ({q2b.name})", "ekf (other)"]  # told apart
     assert labels_for([(rec, q2b)])[0][0] == "ekf"  # no folder name when none is needed
+    # runs that say what they are (`--set name=...`) are told apart by that, not by folder
+    import dataclasses
+
+    named = dataclasses.replace(rec, scenario=dataclasses.replace(rec.scenario, name="dr"))
+    got = [lab for lab, _ in labels_for([(rec, q2b), (named, q2b.parent / "other")])]
+    assert got == [f"ekf ({rec.scenario.name})", "ekf (dr)"]
     assert not {MEASURE, PRIOR, BAND} & set(SERIES[:4])
     for name, make in FIGURES.items():
         fig = make(records)

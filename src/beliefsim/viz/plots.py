@@ -56,11 +56,14 @@ def label_of(record: RunRecord) -> str:
 
 
 def labels_for(records: Sequence[tuple[RunRecord, str | Path]]) -> list[tuple[str, RunRecord]]:
-    """(label, record) for records read from paths: label_of, and the folder's name only
-    where two records would otherwise share a label."""
+    """(label, record) for records read from paths: label_of, and where two records would
+    otherwise share a label, their scenarios' names when those differ (`--set name=...`
+    says what a run is: "ekf (Plaza2-dead-reckoning)"), else their folders' names."""
     labels = [label_of(rec) for rec, _ in records]
     if len(set(labels)) < len(labels):
-        labels = [f"{lab} ({Path(p).name})" for lab, (_, p) in zip(labels, records, strict=True)]
+        names = [rec.scenario.name for rec, _ in records]
+        tags = names if len(set(names)) == len(names) else [Path(p).name for _, p in records]
+        labels = [f"{lab} ({tag})" for lab, tag in zip(labels, tags, strict=True)]
     return [(lab, rec) for lab, (rec, _) in zip(labels, records, strict=True)]
 
 
