@@ -61,7 +61,7 @@ def _set_option(p: argparse.ArgumentParser) -> None:
 
 
 SCENARIO_HELP = (
-    "a preset (q1, q2a, q2b: see `beliefsim presets`), a .toml file or a record directory "
+    "a preset (q1, q2a, q2b, slam: see `beliefsim presets`), a .toml file or a record directory "
     "(its scenario.toml); a preset name wins over a folder of that name: write ./q2b for it"
 )
 

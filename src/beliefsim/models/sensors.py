@@ -119,9 +119,7 @@ class RangeBearing:
             mx, my = self.landmark.tolist()
             ddx, ddy = mx - px, my - py
             return np.array([math.hypot(ddx, ddy), wrap(math.atan2(ddy, ddx) - th)])
-        dx = self.landmark[0] - x[..., 0]
-        dy = self.landmark[1] - x[..., 1]
-        return np.stack([np.hypot(dx, dy), wrap(np.arctan2(dy, dx) - x[..., 2])], axis=-1)
+        return self.h_at(x, self.landmark)
 
     def H(self, x: Array) -> Array:
         if x.ndim == 1:
@@ -131,17 +129,45 @@ class RangeBearing:
             qq = ddx * ddx + ddy * ddy
             r = math.sqrt(qq)
             return np.array([[-ddx / r, -ddy / r, 0.0], [ddy / qq, -ddx / qq, -1.0]])
-        dx = self.landmark[0] - x[..., 0]
-        dy = self.landmark[1] - x[..., 1]
+        return self.H_at(x[..., :3], self.landmark)
+
+    # ---- the landmark as an argument: SLAM estimates it (beliefsim.filters.slam)
+
+    def h_at(self, x: Array, M: Array) -> Array:
+        """h for robot states x (..., n) and landmark positions M (..., 2)."""
+        dx = M[..., 0] - x[..., 0]
+        dy = M[..., 1] - x[..., 1]
+        return np.stack([np.hypot(dx, dy), wrap(np.arctan2(dy, dx) - x[..., 2])], axis=-1)
+
+    def H_at(self, x: Array, M: Array) -> Array:
+        """dh/dx (..., 2, n) at robot states x (..., n) and landmarks M (..., 2); the
+        measurement depends on M - p only, so dh/dM = -dh/dx[..., :2]."""
+        dx = M[..., 0] - x[..., 0]
+        dy = M[..., 1] - x[..., 1]
         q = dx * dx + dy * dy
         rho = np.sqrt(q)
-        J = np.zeros((*x.shape[:-1], 2, 3))
+        J = np.zeros((*np.broadcast_shapes(x.shape[:-1], M.shape[:-1]), 2, x.shape[-1]))
         J[..., 0, 0] = -dx / rho
         J[..., 0, 1] = -dy / rho
         J[..., 1, 0] = dy / q
         J[..., 1, 1] = -dx / q
         J[..., 1, 2] = -1.0
         return J
+
+    def place(self, x: Array, z: Array) -> tuple[Array, Array, Array]:
+        """The inverse observation: the landmark M = p + r (cos a, sin a), a = theta + b,
+        that robot states x (..., n) would see as z = (r, b) (..., 2), with its Jacobians
+        G_x = dM/dx (..., 2, n) and G_z = dM/dz (..., 2, 2)."""
+        r = z[..., 0]
+        a = x[..., 2] + z[..., 1]
+        c, s = np.cos(a), np.sin(a)
+        M = np.stack([x[..., 0] + r * c, x[..., 1] + r * s], axis=-1)
+        Gx = np.zeros((*M.shape[:-1], 2, x.shape[-1]))
+        Gx[..., 0, 0] = Gx[..., 1, 1] = 1.0
+        Gx[..., 0, 2] = -r * s
+        Gx[..., 1, 2] = r * c
+        Gz = np.stack([np.stack([c, -r * s], axis=-1), np.stack([s, r * c], axis=-1)], axis=-2)
+        return M, Gx, Gz
 
     def measure(self, x: Array, noise: Array) -> Array:
         z = self.h(x) + noise

@@ -16,9 +16,47 @@ from beliefsim.scenarios.values import Scenario
 
 Array = NDArray[np.float64]
 
-#: Event codes in ``RunRecord.event``, and their names in steps.csv.
-EVENTS = ("init", "predict", "update", "rejected")
-INIT, PREDICT, UPDATE, REJECTED = 0, 1, 2, 3
+#: Event codes in ``RunRecord.event``, and their names in steps.csv. ``new_landmark``:
+#: the measurement placed a landmark in the state (SLAM); ``deferred``: kept for a
+#: landmark not placed yet. Every code from UPDATE on is a measurement's row.
+EVENTS = ("init", "predict", "update", "rejected", "new_landmark", "deferred")
+INIT, PREDICT, UPDATE, REJECTED, NEW_LANDMARK, DEFERRED = 0, 1, 2, 3, 4, 5
+
+
+@dataclass(frozen=True, eq=False)
+class MapRecord:
+    """What a SLAM run adds to its record (SPEC, "Build the map"), over its L landmark
+    slots (the truth's map, or the data's labels): per row, ``true_landmark`` (E,) the
+    truth's index of what was measured (-1: none or unknown) and ``nees_map`` (E,) the
+    NEES of the whole state (robot and placed landmarks; NaN without a truth); the
+    map after each report (``trace_k`` (T,), means (T, L, 2), covariances (T, L, 2, 2),
+    NaN for a landmark not placed yet); per landmark, the row that placed it
+    (``created``, -1: never), its updates, and the truth's map (L, 2) where known."""
+
+    true_landmark: NDArray[np.int64]
+    nees_map: Array
+    trace_k: NDArray[np.int64]
+    trace_mean: Array
+    trace_cov: Array
+    created: NDArray[np.int64]
+    updates: NDArray[np.int64]
+    truth: Array | None
+
+    @property
+    def mean(self) -> Array:
+        """Each landmark's final estimate (L, 2), NaN where never placed."""
+        out: Array = self.trace_mean[-1]
+        return out
+
+    @property
+    def cov(self) -> Array:
+        """Each landmark's final covariance (L, 2, 2), NaN where never placed."""
+        out: Array = self.trace_cov[-1]
+        return out
+
+    @property
+    def placed(self) -> NDArray[np.bool_]:
+        return self.created >= 0
 
 
 @dataclass(frozen=True)
@@ -62,6 +100,8 @@ class RunRecord:
     smoothed: tuple[Array, Array] | None = None
     #: a data run's time of each event (s); None: a simulated run's k dt
     times: Array | None = None
+    #: SLAM: the estimated map (MapRecord), or None
+    slam: MapRecord | None = None
 
     @property
     def t(self) -> Array:

@@ -72,8 +72,10 @@ def load_run(path: Path | str) -> RunRecord:
     text = csv_path.read_text("utf-8")
     rows = list(csv.reader(io.StringIO(text)))
     labelled = scenario.labelled
-    want = columns(scenario.state_names, scenario.measurement_names, labelled, scenario.input_names)
-    head = 5 if labelled else 3  # k, t, event[, sensor, landmark]
+    slam = scenario.slam_sensor is not None
+    want = columns(scenario.state_names, scenario.measurement_names, labelled,
+                   scenario.input_names, slam)  # fmt: skip
+    head = (5 + slam) if labelled else 3  # k, t, event[, sensor, landmark[, true_landmark]]
     if not rows:
         raise RecordError(f"{csv_path}: empty file, expected the header {','.join(want[:3])},...")
     header = rows[0]
@@ -103,7 +105,7 @@ def load_run(path: Path | str) -> RunRecord:
     k = np.empty(E, dtype=np.int64)
     times = np.empty(E)
     event = np.empty(E, dtype=np.int8)
-    ids = np.full((E, 2), -1, dtype=np.int64)
+    ids = np.full((E, 3), -1, dtype=np.int64)
     data = np.empty((E, len(want) - head))
     for r, row in enumerate(body):
         where = f"{csv_path}: line {r + 2}"
@@ -120,7 +122,7 @@ def load_run(path: Path | str) -> RunRecord:
             raise RecordError(
                 f"{where}: event: expected one of {', '.join(EVENTS)}, got {row[2]!r}"
             ) from None
-        for c in (3, 4) if labelled else ():
+        for c in range(3, head):
             cell = row[c]
             if cell != "":
                 if not cell.isdigit():
@@ -150,6 +152,7 @@ def load_run(path: Path | str) -> RunRecord:
     c += M
     nis = data[:, c].copy()
     nees = data[:, c + 1].copy()
+    nees_map = data[:, c + 2].copy() if slam else None
 
     if labelled:
         sensor, landmark = ids[:, 0].copy(), ids[:, 1].copy()
@@ -186,6 +189,11 @@ def load_run(path: Path | str) -> RunRecord:
     smoothed = (
         _read_smoothed(root, scenario.state_names, k) if (root / "smoothed.csv").is_file() else None
     )
+    mp = None
+    if nees_map is not None:
+        from beliefsim.record.maps import read_map
+
+        mp = read_map(root, scenario, k, event, landmark, ids[:, 2].copy(), nees_map)
     return RunRecord(
         scenario=scenario,
         k=k,
@@ -205,6 +213,7 @@ def load_run(path: Path | str) -> RunRecord:
         particles=particles,
         smoothed=smoothed,
         times=times if scenario.data is not None else None,
+        slam=mp,
     )
 
 

@@ -147,6 +147,28 @@ def summarize(record: RunRecord) -> dict[str, Any]:
                                      range(len(sc.sensors))]  # fmt: skip
     if sc.data is not None:
         out["truth"] = _truth_note(record, known, defined)
+    if record.slam is not None:
+        out |= _map_summary(record)
+    return out
+
+
+def _map_summary(record: RunRecord) -> dict[str, Any]:
+    """What a SLAM run adds: how many landmarks it placed, the map's RMSE against the
+    truth's map (over the landmarks matched to it: with known correspondences, each
+    its own), and the mean NEES of the whole state at the end of each step."""
+    mp = record.slam
+    assert mp is not None
+    out: dict[str, Any] = {"landmarks_estimated": int(mp.placed.sum())}
+    rmse = None
+    if mp.truth is not None and mp.placed.any():
+        e = mp.mean[mp.placed] - mp.truth[mp.placed]
+        rmse = math.sqrt(float(np.mean(np.sum(e * e, axis=1))))
+    out["map_rmse_m"] = rmse
+    nm = mp.nees_map[record.step_end()[1:]]
+    ok = np.isfinite(nm)
+    out["mean_nees_map"] = _finite_or_none(float(np.mean(nm[ok]))) if ok.any() else None
+    out["jacobians"] = record.scenario.filter.jacobians
+    out["map_files"] = ["map.csv", "map_trace.csv"]
     return out
 
 

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from beliefsim.record.maps import map_csv, map_trace_csv
 from beliefsim.record.model import EVENTS, RunRecord
 from beliefsim.record.outputs import RUN, check_dir, write_dir
 from beliefsim.record.schema import columns, cov_pairs
@@ -34,10 +35,12 @@ def steps_csv(record: RunRecord) -> str:
     n = len(record.state_names)
     iu = np.array(cov_pairs(n))
     sc = record.scenario
+    mp = record.slam
     header = ",".join(
-        columns(record.state_names, record.measurement_names, sc.labelled, sc.input_names)
-    )
-    # One float block per row: u, truth, mean, P upper triangle, z, nu, nis, nees.
+        columns(record.state_names, record.measurement_names, sc.labelled, sc.input_names,
+                mp is not None)
+    )  # fmt: skip
+    # One float block per row: u, truth, mean, P upper triangle, z, nu, nis, nees[, nees_map].
     block = np.concatenate(
         [
             record.u,
@@ -48,6 +51,7 @@ def steps_csv(record: RunRecord) -> str:
             record.nu,
             record.nis[:, None],
             record.nees[:, None],
+            *([] if mp is None else [mp.nees_map[:, None]]),
         ],
         axis=1,
     )
@@ -62,6 +66,9 @@ def steps_csv(record: RunRecord) -> str:
             f"{cell(j)},{cell(lm)},"
             for j, lm in zip(record.sensor.tolist(), record.landmark.tolist(), strict=True)
         ]
+        if mp is not None:
+            labels = [f"{a}{cell(t)}," for a, t in zip(labels, mp.true_landmark.tolist(),
+                                                       strict=True)]  # fmt: skip
     else:
         labels = [""] * len(t)
     for k, tk, ev, lab, row in zip(
@@ -140,6 +147,9 @@ def write_run(record: RunRecord, out: Path | str) -> Path:
         files |= data.files()
     if record.smoothed is not None:
         files["smoothed.csv"] = smoothed_csv(record)
+    if record.slam is not None:
+        files["map.csv"] = map_csv(record)
+        files["map_trace.csv"] = map_trace_csv(record)
     if record.particles is not None:
         from beliefsim.record.npz import npz_bytes
 

@@ -35,7 +35,7 @@ _PRESETS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "presets")
 
 
 def preset_names() -> tuple[str, ...]:
-    """The names of the shipped presets (q1, q2a, q2b)."""
+    """The names of the shipped presets (q1, q2a, q2b, slam)."""
     return tuple(sorted(f[:-5] for f in os.listdir(_PRESETS) if f.endswith(".toml")))
 
 

@@ -261,10 +261,11 @@ def load_data(
         names, n_land = sensors[j]
         cell = row[ls].strip()
         if n_land:
-            if not cell.isdigit() or int(cell) >= n_land:
+            if not cell.isdigit() or 0 < n_land <= int(cell):
+                below = f" below {n_land}" if n_land > 0 else ""
                 raise DataError(
-                    f"{path}: line {line}, column {ls + 1} (landmark): expected a landmark index "
-                    f"below {n_land} for sensor {j}, got {row[ls]!r}"
+                    f"{path}: line {line}, column {ls + 1} (landmark): expected a landmark index"
+                    f"{below} for sensor {j}, got {row[ls]!r}"
                 )
             meas_landmark[r] = int(cell)
         elif cell:

@@ -52,7 +52,7 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
             d |= {"model": s.label, "names": list(s.names), "angular": list(s.angular)}
         elif s.listed:
             d["landmarks"] = [list(p) for p in s.landmarks]
-        else:
+        elif s.landmarks:  # a SLAM data run may have no map: its labels name the landmarks
             d["landmark"] = s.landmark
         if s.max_range is not None:
             d["max_range"] = s.max_range
@@ -62,6 +62,8 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
             d |= {"estimate_bias": True, "bias_prior": s.bias_prior, "bias_walk": s.bias_walk}
         if s.gate is not None:
             d["gate"] = s.gate
+        if s.estimate_landmarks:
+            d["estimate_landmarks"] = True
         if sc.data is not None:
             del d["every"]
         d["noise_cov"] = s.noise_cov
@@ -94,6 +96,7 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
             "process_noise_cov": f.process_noise_cov,
             "measurement_noise_cov": list(f.measurement_noise_cov),
             "smooth": f.smooth,
+            **({"jacobians": f.jacobians} if sc.slam_sensor is not None else {}),
             **{
                 k: (int(v) if registry.options(f.type)[k].kind == "int" else v) for k, v in f.params
             },

@@ -163,7 +163,11 @@ def _parse_data(
     names: list[str] = []
     for sp in sensors:
         names += [m for m in sp.measurement_names if m not in names]
-    per_sensor = [(sp.measurement_names, len(sp.landmarks)) for sp in sensors]
+    # (names, landmarks): -1 for a SLAM sensor without a map (any label names a landmark)
+    per_sensor = [
+        (sp.measurement_names, -1 if sp.is_landmark and not sp.landmarks else len(sp.landmarks))
+        for sp in sensors
+    ]
     data = load_data(
         raw, root or Path("."), motion.inputs, per_sensor, tuple(names), motion.state_names, t0
     )
@@ -252,7 +256,7 @@ def _parse_sensors(
                 errs.part(_no_every, path)
                 return None
             s = {**s, "every": 1}
-        return errs.part(parse_sensor, s, path, motion)
+        return errs.part(parse_sensor, s, path, motion, is_data)
 
     parsed = [one(i, s) for i, s in enumerate(raw)]
     if any(s is None for s in parsed):

@@ -4,7 +4,7 @@ and calls these."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from beliefsim.errors import ScenarioError
@@ -136,7 +136,7 @@ def _names(
     return out
 
 
-def parse_sensor(raw: Any, path: str, motion: MotionSpec) -> SensorSpec:
+def parse_sensor(raw: Any, path: str, motion: MotionSpec, data_run: bool = False) -> SensorSpec:
     if not isinstance(raw, Mapping):
         raise fail(path, "a table", raw)
     kind = choice(raw.get("type"), f"{path}.type", SENSOR_TYPES)
@@ -179,21 +179,26 @@ def parse_sensor(raw: Any, path: str, motion: MotionSpec) -> SensorSpec:
     extra = ("bias", "estimate_bias", "bias_prior", "bias_walk") if kind == "range" else ()
     t = table(
         raw, path, ("type", "every", "noise_cov"),
-        ("landmark", "landmarks", "max_range", "gate", *extra),
+        ("landmark", "landmarks", "max_range", "gate", "estimate_landmarks", *extra),
     )  # fmt: skip
     if not motion.heading:
         raise ScenarioError(
             f"{path}.type",
             f"expected a motion model with a heading (diff_drive, odometry) for {kind}",
         )
-    if ("landmark" in t) == ("landmarks" in t):
+    mapless = (
+        data_run and _estimate_landmarks(t, path, kind) and not ({"landmark", "landmarks"} & set(t))
+    )
+    if mapless:  # SLAM on recorded data: the data's labels name the landmarks
+        landmarks: tuple[Vector, ...] = ()
+    elif ("landmark" in t) == ("landmarks" in t):
         raise ScenarioError(
             path,
             "expected one of landmark = [x, y] or landmarks = [[x, y], ...], got "
             + ("both" if "landmark" in t else "neither"),
         )
-    if "landmark" in t:
-        landmarks: tuple[Vector, ...] = (vector(t["landmark"], f"{path}.landmark", 2),)
+    elif "landmark" in t:
+        landmarks = (vector(t["landmark"], f"{path}.landmark", 2),)
     else:
         raw_l = t["landmarks"]
         if not isinstance(raw_l, list) or not raw_l:
@@ -223,7 +228,19 @@ def parse_sensor(raw: Any, path: str, motion: MotionSpec) -> SensorSpec:
         bias_prior=prior,
         bias_walk=walk,
         gate=_gate(t["gate"], f"{path}.gate") if "gate" in t else None,
+        estimate_landmarks=_estimate_landmarks(t, path, kind),
     )
+
+
+def _estimate_landmarks(t: Mapping[str, Any], path: str, kind: str) -> bool:
+    on = flag(t.get("estimate_landmarks", False), f"{path}.estimate_landmarks")
+    if on and kind != "range_bearing":
+        raise ScenarioError(
+            f"{path}.estimate_landmarks",
+            f"expected a range_bearing sensor (a {kind} sensor cannot place a landmark from "
+            f"one sighting; its delayed initialisation is not built yet), got type {kind!r}",
+        )
+    return on
 
 
 def _gate(value: Any, path: str) -> float:
@@ -248,6 +265,7 @@ def parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...]) 
             "process_noise_cov",
             "measurement_noise_cov",
             "smooth",
+            "jacobians",
             *opts,
         ),
     )
@@ -318,7 +336,50 @@ def parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...]) 
         ),
         params=tuple(params),
         smooth=_smooth(t.get("smooth", False), kind),
+        jacobians=_slam(t, kind, motion, sensors),
     )
+
+
+def _slam(
+    t: Mapping[str, Any], kind: str, motion: MotionSpec, sensors: Sequence[SensorSpec]
+) -> str:
+    """``filter.jacobians``, and what SLAM needs of the filter (filters/slam.py)."""
+    from beliefsim.filters.slam import JACOBIANS
+
+    slam = [i for i, s in enumerate(sensors) if s.estimate_landmarks]
+    jac = string(t.get("jacobians", "standard"), "filter.jacobians")
+    if jac not in JACOBIANS:
+        raise fail("filter.jacobians", f"one of {', '.join(JACOBIANS)}", jac)
+    if not slam:
+        if "jacobians" in t:
+            raise ScenarioError(
+                "filter.jacobians", "expected a sensor with estimate_landmarks = true beside it"
+            )
+        return jac
+    if len(slam) > 1:
+        raise ScenarioError(
+            f"sensors[{slam[1]}].estimate_landmarks",
+            f"expected one sensor that builds the map, got sensors {slam[0]} and {slam[1]}",
+        )
+    if kind != "ekf":
+        raise ScenarioError(
+            "filter.type",
+            f"expected ekf with sensors[{slam[0]}].estimate_landmarks (the UKF on the "
+            f"augmented state and FastSLAM are not built yet), got {kind!r}",
+        )
+    if flag(t.get("smooth", False), "filter.smooth"):
+        raise ScenarioError(
+            "filter.smooth",
+            "expected false with estimate_landmarks (the full-SLAM smoother is not built yet)",
+        )
+    if jac == "first_estimates" and motion.type not in ("diff_drive", "odometry"):
+        raise ScenarioError(
+            "filter.jacobians",
+            "expected standard for motion of type "
+            f"{motion.type!r} (first_estimates needs p' = p + R(theta) d(u): diff_drive or "
+            "odometry)",
+        )
+    return jac
 
 
 def _smooth(value: Any, kind: str) -> bool:

@@ -114,6 +114,9 @@ class SensorSpec:
     bias_walk: float = 0.0
     #: reject a measurement whose NIS exceeds the chi-square quantile of this probability
     gate: float | None = None
+    #: SLAM: the filter is not given ``landmarks`` (the truth's map, used to simulate and
+    #: to score) and places each landmark in its state from its own measurements
+    estimate_landmarks: bool = False
     #: python: the user's model object (None when read back), its angles and its name
     model: Any = field(default=None, compare=False)
     angular: tuple[bool, ...] = ()
@@ -135,7 +138,12 @@ class SensorSpec:
     def simple(self) -> bool:
         """One measurement model whenever it reports: a linear sensor, or one landmark
         always in view, with no gate and no bias (the layouts the compiled path runs)."""
-        plain = self.gate is None and self.bias == 0.0 and self.bias_prior is None
+        plain = (
+            self.gate is None
+            and self.bias == 0.0
+            and self.bias_prior is None
+            and not self.estimate_landmarks
+        )
         one = not self.is_landmark or (len(self.landmarks) == 1 and self.max_range is None)
         return plain and one and self.type in ("linear", "range_bearing")
 
@@ -143,7 +151,7 @@ class SensorSpec:
         """What the numpy engine runs for every filter: every sensor type (any map,
         max_range, a range bias known or estimated, a gate, a model in Python that is
         there: not one read back from a record, which names it only)."""
-        return self.type != "python" or self.model is not None
+        return (self.type != "python" or self.model is not None) and not self.estimate_landmarks
 
 
 @dataclass(frozen=True)
@@ -163,6 +171,8 @@ class FilterSpec:
     params: tuple[tuple[str, float], ...] = ()
     #: add the RTS smoother's estimate (smoothed.csv) to the record
     smooth: bool = False
+    #: SLAM: where the EKF's Jacobians are evaluated (filters.slam.JACOBIANS)
+    jacobians: str = "standard"
 
 
 @dataclass(frozen=True)
@@ -198,6 +208,24 @@ class Scenario:
     @property
     def state_names(self) -> tuple[str, ...]:
         return self.motion.state_names + tuple(name for _, name in self.bias_states)
+
+    @property
+    def slam_sensor(self) -> int | None:
+        """The index of the sensor whose landmarks the filter estimates (SLAM), or None."""
+        return next((j for j, s in enumerate(self.sensors) if s.estimate_landmarks), None)
+
+    def map_slots(self) -> int:
+        """SLAM: how many landmarks the state has room for: the truth's map, or the
+        data's labels of the SLAM sensor (0 without a SLAM sensor)."""
+        j = self.slam_sensor
+        if j is None:
+            return 0
+        n = len(self.sensors[j].landmarks)
+        d = self.data
+        if d is not None:
+            mine = d.meas_landmark[d.meas_sensor == j]
+            n = max(n, int(mine.max()) + 1 if len(mine) else 0)
+        return n
 
     @property
     def input_names(self) -> tuple[str, ...]:
@@ -236,7 +264,7 @@ class Scenario:
     def labelled(self) -> bool:
         """Whether the record has ``sensor`` and ``landmark`` columns (SPEC): more than
         one sensor, or a landmark list."""
-        return len(self.sensors) > 1 or any(s.listed for s in self.sensors)
+        return len(self.sensors) > 1 or any(s.listed or s.estimate_landmarks for s in self.sensors)
 
     def simple(self) -> bool:
         """Every sensor one model when it reports (SensorSpec.simple), a simulated run of

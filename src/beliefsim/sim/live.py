@@ -19,7 +19,7 @@ from beliefsim.gaussian import noise_factor
 from beliefsim.record.model import RunRecord
 from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.finite import step_failed
-from beliefsim.sim.runner import FilterRun
+from beliefsim.sim.runner import filter_run
 from beliefsim.sim.streams import make_streams
 from beliefsim.sim.truth import SensorTrack, Simulation, sensor_track
 
@@ -43,7 +43,7 @@ class LiveSession:
         self.noise: list[np.ndarray] = []
         self.tracks: list[list[SensorTrack]] = [[] for _ in self.models]
         filt = registry.make(scenario.filter.type, self.streams.filter, scenario.filter_params)
-        self.filter = FilterRun(scenario, filt)
+        self.filter = filter_run(scenario, filt)
 
     @property
     def k(self) -> int:

@@ -60,7 +60,7 @@ def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
 
 def filter_rows(scenario: Scenario, tl: timeline.Timeline, filt: Filter) -> RunRecord:
     """Run ``filt`` over the rows of ``tl`` (a simulation's or a data run's)."""
-    run = FilterRun(scenario, filt)
+    run = filter_run(scenario, filt)
     predict, update = run.predict, run.update
     cols = [np.array(scenario.measurement_columns(j)) for j in range(len(scenario.sensors))]
     k = 0
@@ -77,6 +77,16 @@ def filter_rows(scenario: Scenario, tl: timeline.Timeline, filt: Filter) -> RunR
         except (ArithmeticError, ValueError) as err:
             raise step_failed(k, f"the {scenario.filter.type} filter", err) from None
     return run.record_rows(scenario, tl)
+
+
+def filter_run(scenario: Scenario, filt: Filter) -> FilterRun:
+    """The filter's side of a run of ``scenario``: a SlamRun (sim/mapping.py) where a
+    sensor estimates its landmarks, else a FilterRun."""
+    if scenario.slam_sensor is not None:
+        from beliefsim.sim.mapping import SlamRun
+
+        return SlamRun(scenario, filt)
+    return FilterRun(scenario, filt)
 
 
 class FilterRun:

@@ -1,0 +1,199 @@
+"""SLAM (SPEC, "Build the map"): the scenario's keys and their errors, the record and
+its map files read back, consistency where the EKF is nearly linear, and the
+overconfidence of EKF-SLAM against first-estimates Jacobians on the ``slam`` preset.
+
+The independent EKF-SLAM oracle (its own growing-state filter, equal to the record to
+1e-9) is tests/test_slam_oracle.py.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from beliefsim.record.model import NEW_LANDMARK, UPDATE
+from beliefsim.record.reader import load_run
+from beliefsim.scenarios import from_dict, load, read_preset
+from beliefsim.sim.runner import run
+
+FEJ = 'filter.jacobians="first_estimates"'
+
+
+def _slam_raw(**sensor: object) -> dict[str, object]:
+    raw = read_preset("slam")
+    raw["sensors"][0] |= sensor  # type: ignore[index]
+    return raw
+
+
+@pytest.mark.parametrize(
+    ("change", "field", "says"),
+    [
+        ({"sensors": [{"type": "range", "every": 8, "landmarks": [[1.0, 2.0]],
+                       "noise_cov": [[0.1]], "estimate_landmarks": True}]},
+         "sensors[0].estimate_landmarks", "delayed initialisation"),
+        ({"filter": {"type": "ukf"}}, "filter.type", "expected ekf"),
+        ({"filter": {"type": "ekf", "smooth": True}}, "filter.smooth", "full-SLAM smoother"),
+        ({"filter": {"type": "ekf", "jacobians": "fej"}}, "filter.jacobians",
+         "standard, first_estimates"),
+    ],
+)  # fmt: skip
+def test_bad_slam_settings_name_the_field(change: dict, field: str, says: str, cli, tmp_path):
+    raw = read_preset("slam") | change
+    path = tmp_path / "bad.toml"
+    path.write_text(_toml(raw))
+    res = cli("run", str(path), "--out", str(tmp_path / "out"))
+    assert res.code == 2
+    lines = res.err.strip().splitlines()
+    assert len(lines) == 1, res.err
+    assert field in lines[0] and says in lines[0], lines[0]
+    assert not (tmp_path / "out").exists()
+
+
+def _toml(raw: dict) -> str:
+    from beliefsim.scenarios import toml_out
+
+    return toml_out.dumps(raw)
+
+
+def test_jacobians_need_a_sensor_that_builds_the_map(cli, tmp_path):
+    res = cli("run", "q2b", "--set", FEJ, "--out", str(tmp_path / "o"))
+    assert res.code == 2
+    assert "filter.jacobians" in res.err and "estimate_landmarks" in res.err
+
+
+def test_first_estimates_need_a_pose_model(cli, tmp_path):
+    raw = read_preset("slam")
+    raw["filter"]["jacobians"] = "first_estimates"  # type: ignore[index]
+    raw["sensors"][0]["estimate_landmarks"] = True  # type: ignore[index]
+    sc = from_dict(raw)
+    assert sc.filter.jacobians == "first_estimates"
+    doc = sc.to_dict()
+    assert doc["sensors"][0]["estimate_landmarks"] is True
+    assert doc["filter"]["jacobians"] == "first_estimates"
+    assert from_dict(doc) == sc  # the resolved scenario reads back to itself
+
+
+def test_the_record_has_the_map_and_reads_back_to_its_bytes(cli, tmp_path):
+    out = tmp_path / "slam"
+    assert cli("run", "slam", "--set", "steps=300", "--seed", "4", "--out", str(out)).code == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["map.csv", "map_trace.csv", "scenario.toml", "steps.csv", "summary.json"]
+    rows = list(csv.DictReader(io.StringIO((out / "steps.csv").read_text())))
+    head = list(rows[0])
+    assert head[3:6] == ["sensor", "landmark", "true_landmark"] and head[-1] == "nees_map"
+    placed = [r for r in rows if r["event"] == "new_landmark"]
+    assert placed and all(r["nu_range"] == "" and r["nis"] == "" for r in placed)
+    # known correspondences: the filter's id is the truth's
+    assert all(r["landmark"] == r["true_landmark"] for r in rows if r["event"] != "predict"
+               and r["event"] != "init")  # fmt: skip
+    table = list(csv.DictReader(io.StringIO((out / "map.csv").read_text())))
+    assert [int(r["landmark"]) for r in table] == sorted(int(r["landmark"]) for r in placed)
+    # a rerun from the record gives the same bytes, the map files included
+    again = tmp_path / "again"
+    assert cli("run", str(out), "--out", str(again)).code == 0
+    for name in names:
+        assert (again / name).read_bytes() == (out / name).read_bytes(), name
+    rec = load_run(out)
+    from beliefsim.record.maps import map_csv, map_trace_csv
+
+    assert map_csv(rec) == (out / "map.csv").read_text()
+    assert map_trace_csv(rec) == (out / "map_trace.csv").read_text()
+
+
+def test_summary_scores_the_map_against_the_truth():
+    rec = run(load("slam", ["steps=400"], seed=2))
+    from beliefsim.record.summary import summarize
+
+    s = summarize(rec)
+    mp = rec.slam
+    assert mp is not None and mp.truth is not None
+    placed = mp.placed
+    assert s["landmarks_estimated"] == int(placed.sum()) > 3
+    err = np.hypot(*(mp.mean[placed] - mp.truth[placed]).T)
+    assert s["map_rmse_m"] == pytest.approx(math.sqrt(np.mean(err**2)), rel=1e-12)
+    # each landmark placed on its new_landmark row, updated on its update rows
+    for j in np.flatnonzero(placed):
+        assert rec.event[mp.created[j]] == NEW_LANDMARK and rec.landmark[mp.created[j]] == j
+        assert mp.updates[j] == np.sum((rec.event == UPDATE) & (rec.landmark == j))
+    assert s["updates"] == int(np.sum(rec.event == UPDATE))
+
+
+def _end_nees(overrides: list[str], seeds: range) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per seed: the whole state's NEES at the end, its dof, and the robot's NEES."""
+    whole, dof, robot = [], [], []
+    base = load("slam", overrides)
+    for s in seeds:
+        rec = run(base.with_seed(s))
+        assert rec.slam is not None
+        whole.append(rec.slam.nees_map[-1])
+        dof.append(3 + 2 * int(rec.slam.placed.sum()))
+        robot.append(rec.nees[-1])
+    return np.array(whole), np.array(dof), np.array(robot)
+
+
+def test_nearly_linear_slam_is_consistent():
+    """With noise 100x smaller the EKF's linearisation errors vanish: the sum over 30
+    runs of the whole state's NEES at the end is chi-square with the sum of their dofs
+    (every placed landmark's cross-covariances must be right for that)."""
+    small = [
+        "sensors[0].noise_cov=[[0.0001,0.0],[0.0,0.000003]]",
+        "motion.noise_cov=[[0.001,0.0],[0.0,0.0001]]",
+        "steps=400",
+    ]
+    whole, dof, robot = _end_nees(small, range(30))
+    lo, hi = chi2.ppf([0.0005, 0.9995], dof.sum())
+    assert lo < whole.sum() < hi, (whole.sum(), dof.sum())
+    lo3, hi3 = chi2.ppf([0.0005, 0.9995], 3 * len(robot))
+    assert lo3 < robot.sum() < hi3
+
+
+def test_ekf_slam_is_overconfident_and_first_estimates_help():
+    """The field's best-known consistency finding (Bailey et al. 2006; Huang, Mourikis
+    and Roumeliotis 2008), on the ``slam`` preset's two loops: the standard EKF's robot
+    NEES at the end is far above the chi-square bound, the first-estimates EKF's much
+    less (seeds 0..11)."""
+    seeds = range(12)
+    _, _, std = _end_nees([], seeds)
+    _, _, fej = _end_nees([FEJ], seeds)
+    hi = chi2.ppf(0.999, 3 * len(std))
+    assert std.sum() > hi  # overconfident: 101.6 against a bound of 68.0 here
+    assert fej.sum() < 0.5 * std.sum()
+
+
+def test_a_data_run_builds_the_map_from_labelled_sightings(tmp_path, cli):
+    """A simulated record's inputs and sightings written as data files: the data run
+    (no `every`, landmarks from the data's labels) gives the simulated run's estimate."""
+    sim = run(load("slam", ["steps=240"], seed=1))
+    pred = np.flatnonzero(sim.event == 1)
+    ctrl = ["t,u_r,u_l"] + [
+        f"{float(sim.t[e])!r},{float(sim.u[e, 0])!r},{float(sim.u[e, 1])!r}" for e in pred.tolist()
+    ]
+    ms = ["t,sensor,landmark,range,bearing"]
+    for e in np.flatnonzero(sim.event >= UPDATE).tolist():
+        ms.append(
+            f"{float(sim.t[e])!r},0,{sim.landmark[e]},{float(sim.z[e, 0])!r},{float(sim.z[e, 1])!r}"
+        )
+    (tmp_path / "controls.csv").write_text("\n".join(ctrl) + "\n")
+    (tmp_path / "measurements.csv").write_text("\n".join(ms) + "\n")
+    raw = read_preset("slam")
+    del raw["steps"]
+    del raw["sensors"][0]["every"]  # type: ignore[index]
+    raw["sensors"][0].pop("landmarks")  # type: ignore[union-attr]
+    raw["sensors"][0].pop("max_range")  # type: ignore[union-attr]
+    raw["data"] = {"controls": "controls.csv", "measurements": "measurements.csv"}
+    (tmp_path / "run.toml").write_text(_toml(raw))
+    res = cli("run", str(tmp_path / "run.toml"), "--out", str(tmp_path / "out"))
+    assert res.code == 0, res.err
+    rec = load_run(tmp_path / "out")
+    assert rec.slam is not None and rec.slam.truth is None
+    np.testing.assert_allclose(rec.mean, sim.mean, rtol=1e-12, atol=1e-12)
+    placed = rec.slam.placed
+    np.testing.assert_allclose(rec.slam.mean[placed], sim.slam.mean[placed], rtol=1e-12)
+    assert np.isnan(rec.slam.nees_map).all()
+    assert Path(tmp_path / "out" / "map.csv").read_text().count("\n") == placed.sum() + 1
