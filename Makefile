@@ -47,6 +47,10 @@ demo: $(VENV)/.installed-demo
 	$(BIN)/beliefsim report $(OUT)/plaza2 $(OUT)/plaza2-dead-reckoning --out $(OUT)/plaza2/report.html
 	$(BIN)/beliefsim mc q2b --runs 1000 --seed 0 --out $(OUT)/mc-q2b
 	$(BIN)/beliefsim report $(OUT)/mc-q2b --out $(OUT)/mc-q2b/report.html
+	$(BIN)/beliefsim run slam --seed 7 --out $(OUT)/slam
+	$(BIN)/beliefsim run slam --seed 7 --set 'filter.jacobians="first_estimates"' --set name=slam-first-estimates --out $(OUT)/slam-first-estimates
+	$(BIN)/beliefsim plot $(OUT)/slam $(OUT)/slam-first-estimates --out $(OUT)/slam/figures >/dev/null
+	$(BIN)/beliefsim report $(OUT)/slam $(OUT)/slam-first-estimates --out $(OUT)/slam/report.html
 	@echo "wrote:"; find $(OUT) -maxdepth 2 -type f \( -name '*.gif' -o -name '*.mp4' -o -name '*.html' -o -name '*.json' -o -name '*.png' \) | sort
 	@echo "building the compiled Monte Carlo engine once (numba's cache; about a minute the first time)"
 	$(BIN)/beliefsim compile

@@ -216,3 +216,37 @@ def test_the_readmes_scenario_file_is_the_q2b_preset_and_every_toml_block_parses
     assert dataclasses.replace(doc, source="") == dataclasses.replace(load("q2b"), source="")
     for b in blocks[1:]:
         tomllib.loads(b)
+
+
+def test_slam_finding() -> None:
+    """`beliefsim run slam --seed 7` with and without first-estimates Jacobians, and the
+    end-of-run NEES of seeds 0..11: EKF-SLAM's overconfidence, measured."""
+    from scipy.stats import chi2
+
+    fej = 'filter.jacobians="first_estimates"'
+    rows = []
+    for over in ([], [fej]):
+        s = summarize(run(load("slam", over, seed=7)))
+        rows.append(
+            f"| {s['rmse_position_m']:.3f} | {s['map_rmse_m']:.3f} | {s['mean_nees']:.2f} | "
+            f"{s['mean_nees_map']:.1f} |"
+        )
+    says(f"| standard EKF-SLAM {rows[0]} | first-estimates Jacobians {rows[1]}")
+    ends = {}
+    for name, over in (("std", []), ("fej", [fej])):
+        base = load("slam", over)
+        recs = [run(base.with_seed(s)) for s in range(12)]
+        robot = sum(float(r.nees[-1]) for r in recs)
+        whole = sum(float(r.slam.nees_map[-1]) for r in recs)  # type: ignore[union-attr]
+        dof = sum(3 + 2 * int(r.slam.placed.sum()) for r in recs)  # type: ignore[union-attr]
+        ends[name] = (robot, whole, dof)
+    (r_s, w_s, dof), (r_f, w_f, _) = ends["std"], ends["fej"]
+    hi3, hi = chi2.ppf(0.999, 36), chi2.ppf(0.999, dof)
+    assert r_s > hi3 > r_f  # the standard EKF overconfident, the first-estimates one not
+    says(
+        f"the standard EKF's robot NEES at the end sums to {r_s:.1f} against a chi-square(36) "
+        f"99.9% bound of {hi3:.1f}"
+    )
+    says(f"With first-estimates Jacobians it sums to {r_f:.1f}.")
+    says(f"The whole state's ({dof} dof over the twelve runs) sums to {w_s:.1f} and {w_f:.1f} "
+         f"against a bound of {hi:.1f}")  # fmt: skip

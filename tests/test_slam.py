@@ -1,6 +1,7 @@
 """SLAM (SPEC, "Build the map"): the scenario's keys and their errors, the record and
-its map files read back, consistency where the EKF is nearly linear, and the
-overconfidence of EKF-SLAM against first-estimates Jacobians on the ``slam`` preset.
+its map files read back, a data run that builds the map from its labels, and
+consistency where the EKF is nearly linear. EKF-SLAM's overconfidence against
+first-estimates Jacobians is held in tests/test_readme.py (the README states it).
 
 The independent EKF-SLAM oracle (its own growing-state filter, equal to the record to
 1e-9) is tests/test_slam_oracle.py.
@@ -151,19 +152,6 @@ def test_nearly_linear_slam_is_consistent():
     assert lo < whole.sum() < hi, (whole.sum(), dof.sum())
     lo3, hi3 = chi2.ppf([0.0005, 0.9995], 3 * len(robot))
     assert lo3 < robot.sum() < hi3
-
-
-def test_ekf_slam_is_overconfident_and_first_estimates_help():
-    """The field's best-known consistency finding (Bailey et al. 2006; Huang, Mourikis
-    and Roumeliotis 2008), on the ``slam`` preset's two loops: the standard EKF's robot
-    NEES at the end is far above the chi-square bound, the first-estimates EKF's much
-    less (seeds 0..11)."""
-    seeds = range(12)
-    _, _, std = _end_nees([], seeds)
-    _, _, fej = _end_nees([FEJ], seeds)
-    hi = chi2.ppf(0.999, 3 * len(std))
-    assert std.sum() > hi  # overconfident: 101.6 against a bound of 68.0 here
-    assert fej.sum() < 0.5 * std.sum()
 
 
 def test_a_data_run_builds_the_map_from_labelled_sightings(tmp_path, cli):

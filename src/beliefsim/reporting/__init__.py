@@ -51,7 +51,10 @@ def figure_names(paths: Sequence[str | Path]) -> list[str]:
         return [f"{n}.png" for n in ("anees", "anis", "rmse")]
     from beliefsim.viz.plots import FIGURES
 
-    return [f"{n}.png" for n in FIGURES] + [f"updates-{i}.png" for i in range(len(paths))]
+    extra = ["map.png"]  # a SLAM record's (viz/maps.py)
+    return (
+        [f"{n}.png" for n in [*FIGURES]] + extra + [f"updates-{i}.png" for i in range(len(paths))]
+    )
 
 
 def write_report(paths: Sequence[str | Path], out: str | Path, quiet: bool = True) -> list[Path]:

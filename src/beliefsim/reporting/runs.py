@@ -53,6 +53,9 @@ def scenario_table(scenarios: Sequence[tuple[str, Scenario]]) -> Table:
             what = (
                 f"linear C = {[list(r) for r in s.C]}"
                 if s.type == "linear"
+                else f"{s.type.replace('_', '/')}, the map estimated (the truth's: "
+                f"{len(s.landmarks)} landmarks)"
+                if s.estimate_landmarks
                 else f"{s.type.replace('_', '/')} to {[list(p) for p in s.landmarks]}"
                 + ("" if s.max_range is None else f" within {s.max_range:g} m")
             )
@@ -84,6 +87,13 @@ def _summary_table(records: Sequence[tuple[str, RunRecord, dict[str, Any]]]) -> 
         ("updates applied", "updates_applied"),
         ("updates skipped", "updates_skipped"),
     ]
+    if any("landmarks_estimated" in s for _, _, s in records):  # SLAM (record/summary.py)
+        keys += [
+            ("landmarks estimated", "landmarks_estimated"),
+            ("map RMSE (m)", "map_rmse_m"),
+            ("mean NEES of robot and map", "mean_nees_map"),
+            ("Jacobians", "jacobians"),
+        ]
     for name, key in keys:
         t.rows.append([name, *[s.get(key) for _, _, s in records]])
     for name, key in (

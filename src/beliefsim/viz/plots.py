@@ -82,7 +82,12 @@ def _world_axes(fig: Figure, records: Labelled) -> Axes:
     ax.set(xlabel="x (m)", ylabel="y (m)")
     ax.grid(alpha=0.3)
     sc = records[0][1].scenario
-    M = [p for spec in sc.sensors for p in spec.landmarks]
+    M = [p for spec in sc.sensors for p in spec.landmarks if not spec.estimate_landmarks]
+    mapped = [s.landmarks for s in sc.sensors if s.estimate_landmarks and s.landmarks]
+    if mapped:
+        from beliefsim.viz.maps import draw_true_landmarks
+
+        draw_true_landmarks(ax, np.array(mapped[0], dtype=np.float64))
     if M:
         P = np.array(M, dtype=np.float64)
         ax.plot(
@@ -120,7 +125,8 @@ def _stride(n: int) -> int:
 
 
 def _every(step: int, n: int) -> str:
-    return "" if step == 1 else f" (every {step}th of {n:,})"
+    nth = {1: "st", 2: "nd", 3: "rd"}.get(step % 10 if step % 100 not in (11, 12, 13) else 0, "th")
+    return "" if step == 1 else f" (every {step}{nth} of {n:,})"
 
 
 def trajectory_figure(records: Labelled) -> Figure:
@@ -157,6 +163,10 @@ def trajectory_figure(records: Labelled) -> Figure:
             lw=1.2,
             label=f"estimate: {label}",
         )
+        if rec.slam is not None:
+            from beliefsim.viz.maps import draw_map
+
+            draw_map(ax, rec, _colour(i), label)
     ax.set_title(_title(records, "trajectory and measurements" if pts else "trajectory"))
     legend_outside(ax, "below", ncol=2)
     return fig
@@ -391,7 +401,12 @@ def render_all(
         raise RecordError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
     same_truth(records)
     out = {}
-    for name, make in FIGURES.items():
+    figures = dict(FIGURES)
+    if any(rec.slam is not None for _, rec in records):
+        from beliefsim.viz.maps import map_figure
+
+        figures["map"] = map_figure
+    for name, make in figures.items():
         fig = covariance_figure(records, scale=scale) if name == "covariance" else make(records)
         out[f"{name}.{fmt}"] = figure_bytes(fig, fmt)
         if on_figure is not None:

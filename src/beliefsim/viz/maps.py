@@ -1,0 +1,102 @@
+"""The map of a SLAM record (RunRecord.slam): drawn on the trajectory figure, and the map
+figure's error and consistency over time.
+
+On the trajectory: the truth's landmarks faint (hollow stars: the filter is not given
+them), each estimated landmark with its 95% ellipse, a thin line from the truth to
+its estimate, and its id with the time it was placed. The map figure: the map's RMS
+error against the RMS the filter claims (sqrt of the mean trace of the landmarks'
+covariances), then the NEES of the whole state (robot and placed landmarks) with its
+95% chi-square band for the dof of each step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from beliefsim.analysis.geometry import ellipse_points
+from beliefsim.metrics import chi2_quantile
+from beliefsim.record.model import RunRecord
+from beliefsim.viz._mpl import SERIES, legend_outside, new_figure
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+Labelled = Sequence[tuple[str, RunRecord]]
+
+#: How faint the truth's landmarks are drawn beside the estimated map
+TRUE_ALPHA = 0.45
+
+
+def draw_true_landmarks(ax: Axes, truth: np.ndarray) -> None:
+    """The truth's map, faint and hollow: it simulates and scores, the filter never sees it."""
+    ax.plot(
+        truth[:, 0], truth[:, 1], marker="*", ms=14, ls="", mfc="none", mec="0.35",
+        alpha=TRUE_ALPHA, label="true landmarks (not given to the filter)", zorder=4,
+    )  # fmt: skip
+
+
+def draw_map(ax: Axes, rec: RunRecord, colour: str, label: str) -> None:
+    """Each landmark ``rec`` placed: its final estimate, 95% ellipse, a line from the
+    truth where known, and its id with the time it was placed."""
+    mp = rec.slam
+    assert mp is not None
+    placed = np.flatnonzero(mp.placed)
+    if not len(placed):
+        return
+    t = rec.t
+    M = mp.mean[placed]
+    for n, j in enumerate(placed.tolist()):
+        e = ellipse_points(mp.mean[j], mp.cov[j], 0.95)
+        name = f"estimated landmarks, 95% ellipses: {label}" if n == 0 else None
+        ax.plot(e[:, 0], e[:, 1], color=colour, lw=1.0, zorder=6, label=name)
+        if mp.truth is not None:
+            ax.plot(*np.stack([mp.truth[j], mp.mean[j]]).T, color="0.35", lw=0.8, zorder=5)
+        ax.annotate(
+            f"{j} ({t[mp.created[j]]:.0f} s)", tuple(mp.mean[j]), xytext=(6, -12),
+            textcoords="offset points", fontsize=7, color=colour,
+        )  # fmt: skip
+    ax.plot(M[:, 0], M[:, 1], "+", color=colour, ms=8, mew=1.4, ls="", zorder=7)
+
+
+def map_figure(records: Labelled) -> Figure:
+    """The map's error over time against what the filter claims, and the whole state's
+    NEES with its band (records without a map are left out)."""
+    fig = new_figure(11, 7)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    mapped = [(i, label, rec) for i, (label, rec) in enumerate(records) if rec.slam is not None]
+    for i, label, rec in mapped:
+        mp = rec.slam
+        assert mp is not None
+        colour = SERIES[i % len(SERIES)]
+        t = rec.t[rec.step_end()][mp.trace_k]
+        if mp.truth is not None:
+            err = mp.trace_mean - mp.truth[None]
+            sq = np.nanmean(np.sum(err * err, axis=2), axis=1)
+            top.plot(t, np.sqrt(sq), color=colour, lw=1.4, label=f"map RMS error: {label}")
+        claimed = np.nanmean(mp.trace_cov[:, :, 0, 0] + mp.trace_cov[:, :, 1, 1], axis=1)
+        top.plot(t, np.sqrt(claimed), color=colour, lw=1.0, ls="--",
+                 label=f"RMS the filter claims: {label}")  # fmt: skip
+        ends = rec.step_end()
+        placed_at = np.searchsorted(np.sort(mp.created[mp.placed]), ends, side="right")
+        dof = len(rec.state_names) + 2 * placed_at
+        bottom.plot(rec.t[ends], mp.nees_map[ends], color=colour, lw=1.0,
+                    label=f"NEES of robot and map: {label}")  # fmt: skip
+        if i == mapped[0][0]:
+            lo = [chi2_quantile(0.025, int(d)) for d in dof]
+            hi = [chi2_quantile(0.975, int(d)) for d in dof]
+            band = "95% band for its dof (3 + 2 per landmark placed)"
+            bottom.fill_between(rec.t[ends], lo, hi, color="0.85", step="post", label=band)
+    top.set(ylabel="landmark position (m)")
+    top.set_ylim(bottom=0)
+    top.grid(alpha=0.3)
+    bottom.set(xlabel="t (s)", ylabel="NEES (robot and placed landmarks)", yscale="log")
+    bottom.grid(alpha=0.3)
+    sc = records[0][1].scenario
+    top.set_title(f"{sc.name} (seed {sc.seed}): the map, its error and its consistency")
+    legend_outside(top, "right")
+    legend_outside(bottom, "right")
+    return fig
