@@ -357,3 +357,36 @@ def test_a_file_s_frames_show_no_keys_and_a_data_run_s_own_time() -> None:
     assert f"t = {rec.t[e]:7.3f} s" in gif.hud_head(e, state)[0]
     assert rec.t[e] > 3000.0  # Plaza2's log time, not steps of dt from zero
     assert gif.landmark_ids == [0, 1, 2, 3]
+
+
+def test_a_slam_frame_draws_the_filters_map_at_its_95_percent_ellipses() -> None:
+    """Each landmark the filter has placed by a frame's step is drawn where its estimate
+    is, with the ellipse's ends of the major axis on the ellipse it records (SLAM)."""
+    from beliefsim.scenarios import load
+    from beliefsim.sim.runner import run
+
+    rec = run(load("slam", ["steps=200"], seed=1))
+    mp = rec.slam
+    assert mp is not None
+    sc = Scene([("ekf", rec)], size=(800, 600))
+    e = sc.n_events - 1
+    st = _only("ellipse")
+    st.play_time = float(sc.t_disp[e])
+    img = sc.render(e, st)
+    t = int(np.searchsorted(mp.trace_k, int(rec.k[e]), side="right")) - 1
+    placed = np.flatnonzero(np.isfinite(mp.trace_mean[t, :, 0]))
+    assert len(placed) >= 3
+    for j in placed.tolist():
+        M, P = mp.trace_mean[t, j], mp.trace_cov[t, j]
+        assert _near(img, sc.view.px(*M), SERIES[0], r=2), j  # its cross
+        a, _, ang = ellipse_axes(P)
+        for s_ in (1.0, -1.0):
+            p = M + s_ * a * np.array([math.cos(ang), math.sin(ang)])
+            assert _near(img, sc.view.px(*p), SERIES[0], r=2), (j, s_)
+    unplaced = np.flatnonzero(~np.isfinite(mp.trace_mean[t, :, 0]))
+    truth = np.array(rec.scenario.sensors[0].landmarks)
+    ax, ay, aw, ah = sc.layout.world
+    for j in unplaced.tolist():  # nothing of the filter's colour at a landmark not placed
+        x, y = sc.view.px(*truth[j])
+        if ax + 3 <= x < ax + aw - 3 and ay + 3 <= y < ay + ah - 3:  # in view, not the legend
+            assert not _near(img, (x, y), SERIES[0], r=3), j

@@ -219,7 +219,11 @@ class Panels:
             ),
         ]
         if self.landmarks:
-            items.append((LANDMARK, "landmark", "star"))
+            slam = any(s.estimate_landmarks for s in self.base.scenario.sensors)
+            items.append((LANDMARK, "true landmark (not given)" if slam else "landmark", "star"))
+        for i, (label, rec) in enumerate(self.records):
+            if rec.slam is not None:
+                items.append((SERIES[i % len(SERIES)], f"its map, {pct}: {label}", "cross"))
         return items
 
     def _legend(self, surf: pygame.Surface, state: ViewState) -> None:

@@ -178,6 +178,9 @@ class Scene(Panels):
         if L["measurements"]:
             self._measurements(surf, e)
         for i, (_, rec) in enumerate(self.records):
+            if rec.slam is not None and L["ellipse"]:
+                self._estimated_map(surf, rec, k, SERIES[i % len(SERIES)])
+        for i, (_, rec) in enumerate(self.records):
             col = SERIES[i % len(SERIES)]
             if L["particles"] and self.particles[i] is not None:
                 self._particles(surf, self.particles[i], e, col)
@@ -233,6 +236,23 @@ class Scene(Panels):
         pygame.draw.line(surf, TRUTH, (bx, by - 5), (bx, by + 5), 2)
         pygame.draw.line(surf, TRUTH, (bx + blen, by - 5), (bx + blen, by + 5), 2)
         surf.blit(f.render(f"{bar:g} m", True, TRUTH), (bx + blen // 2 - 12, by - 20))
+
+    def _estimated_map(self, surf: pygame.Surface, rec: RunRecord, k: int, col: RGB) -> None:
+        """A SLAM record's landmarks as the filter has them after step k's reports: a cross
+        and a 95% ellipse each (landmarks not placed yet are not drawn)."""
+        pygame = require_pygame()
+        mp = rec.slam
+        assert mp is not None
+        t = int(np.searchsorted(mp.trace_k, k, side="right")) - 1
+        if t < 0:
+            return
+        for j in np.flatnonzero(np.isfinite(mp.trace_mean[t, :, 0])).tolist():
+            M, P = mp.trace_mean[t, j], mp.trace_cov[t, j]
+            pts = ellipse_points(M, P, self.confidence, self.exaggerate, n=48)
+            pygame.draw.lines(surf, col, True, self.view.pts(pts), 2)
+            cx, cy = self.view.px(float(M[0]), float(M[1]))
+            pygame.draw.line(surf, col, (cx - 5, cy - 5), (cx + 5, cy + 5), 2)
+            pygame.draw.line(surf, col, (cx - 5, cy + 5), (cx + 5, cy - 5), 2)
 
     def _star(self, surf: pygame.Surface, c: tuple[int, int], r: int) -> None:
         pygame = require_pygame()
