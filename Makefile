@@ -51,6 +51,7 @@ demo: $(VENV)/.installed-demo
 	$(BIN)/beliefsim run slam --seed 7 --set 'filter.jacobians="first_estimates"' --set name=slam-first-estimates --out $(OUT)/slam-first-estimates
 	$(BIN)/beliefsim plot $(OUT)/slam $(OUT)/slam-first-estimates --out $(OUT)/slam/figures >/dev/null
 	$(BIN)/beliefsim report $(OUT)/slam $(OUT)/slam-first-estimates --out $(OUT)/slam/report.html
+	$(BIN)/beliefsim mc slam --runs 200 --seed 0 --out $(OUT)/mc-slam
 	@echo "wrote:"; find $(OUT) -maxdepth 2 -type f \( -name '*.gif' -o -name '*.mp4' -o -name '*.html' -o -name '*.json' -o -name '*.png' \) | sort
 	@echo "building the compiled Monte Carlo engine once (numba's cache; about a minute the first time)"
 	$(BIN)/beliefsim compile
@@ -111,6 +112,7 @@ bench: $(VENV)/.installed-bench
 	SDL_VIDEODRIVER=dummy $(BIN)/python bench/bench_render.py
 	$(BIN)/python bench/readme_figures.py
 	$(BIN)/python bench/bench_sweep.py
+	$(BIN)/python bench/bench_slam.py
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .mypy_cache .ruff_cache

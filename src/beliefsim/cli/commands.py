@@ -275,6 +275,17 @@ def _mc_said(result: MonteCarloResult, path: Path) -> None:
             f"  mean ANIS {s['mean_anis']:.3f} (m={s['nis_dof']}); ANEES inside its band at "
             f"{100 * (s['fraction_steps_anees_inside_band'] or 0):.1f}% of steps"
         )
+    if "map" in s:  # SLAM: the whole state's consistency, and the map's error
+        m = s["map"]
+        v = m["verdict"]
+        words = v.get("words", v["verdict"]).split(":")[0]
+        print(
+            f"  robot and map: {words}: time-averaged NEES per dof "
+            f"{v.get('value', float('nan')):.3f} (95% interval "
+            f"{v.get('ci95', [float('nan')] * 2)[0]:.3f} to "
+            f"{v.get('ci95', [float('nan')] * 2)[1]:.3f}) against 1; map RMSE at the end "
+            f"{m['rmse_m_end'] or float('nan'):.3f} m"
+        )
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,6 +48,42 @@ class ChunkStats:
     run_skipped: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
     # --keep-runs / tests: per run and step end (N, K + 1[, ...]), per update (N, U)
     kept: dict[str, Array] = field(default_factory=dict)
+    # SLAM: per-step block sums (MAP_SERIES: (blocks, K + 1)) and per-run values (N,)
+    series: dict[str, Array] = field(default_factory=dict)
+    runs_extra: dict[str, Array] = field(default_factory=dict)
+
+
+#: The per-step sums a SLAM batch adds: the whole state's NEES, the runs where it is
+#: defined, their dofs, the placed landmarks' squared errors and how many are placed.
+MAP_SERIES = ("map_nees_sum", "map_nees_count", "map_dof_sum", "map_sq_sum", "map_placed_sum")
+
+
+def map_stats(
+    nees_map: Array, dof: NDArray[np.int64], sq: Array, placed: NDArray[np.int64]
+) -> tuple[dict[str, Array], dict[str, Array]]:
+    """ChunkStats.series and .runs_extra of a chunk's per-run, per-step map numbers (N, K+1):
+    block sums of each, and per run its time-averaged NEES per dof (k = 1..K, where
+    defined) and its map RMSE at the end."""
+    N = len(nees_map)
+    starts = np.arange(0, N, BLOCK)
+    good = np.isfinite(nees_map)
+    z = np.where(good, nees_map, 0.0)
+    d = np.where(good, dof, 0)
+    per_dof = np.where(good, z / np.maximum(dof, 1), 0.0)[:, 1:]
+    cnt = good[:, 1:].sum(axis=1)
+    parts = (z, good.astype(np.int64), d, sq, placed)
+    series = {
+        name: np.add.reduceat(a, starts, axis=0) if N else np.zeros((0, nees_map.shape[1]))
+        for name, a in zip(MAP_SERIES, parts, strict=True)
+    }
+    with np.errstate(invalid="ignore", divide="ignore"):
+        extra = {
+            "run_mean_nees_map_per_dof": np.where(cnt > 0, per_dof.sum(axis=1) / cnt, math.nan),
+            "run_map_rmse": np.where(
+                placed[:, -1] > 0, np.sqrt(sq[:, -1] / np.maximum(placed[:, -1], 1)), math.nan
+            ),
+        }
+    return series, extra
 
 
 def block_sums(x: Array, n_blocks: int) -> Array:
@@ -74,7 +111,8 @@ def run_chunk_onerun(
     slot_k, slot_j, slot_l = update_slots(scenario)
     width = 1 + max([len(s.landmarks) for s in scenario.sensors] + [1])
     key = (slot_k * len(scenario.sensors) + slot_j) * width + slot_l + 1  # ascending
-    per = PerRun.empty(len(seeds), K, len(slot_k), len(scenario.state_names), keep)
+    slam = scenario.slam_sensor is not None
+    per = PerRun.empty(len(seeds), K, len(slot_k), len(scenario.state_names), keep, slam)
     nees, nis, sq_pos, sq_head, kept = per.nees, per.nis, per.sq_pos, per.sq_head, per.kept
     for r, seed in enumerate(seeds.tolist()):
         rec = run(scenario.with_seed(int(seed)))
@@ -91,7 +129,24 @@ def run_chunk_onerun(
             kept["mean"][r] = rec.mean[ends]
             kept["cov"][r] = rec.cov[ends]
             kept["truth"][r] = rec.truth[ends]
+        if per.map is not None:
+            _map_of_record(rec, ends, [a[r] for a in per.map])
     return per.stats(seeds, first_run, heading)
+
+
+def _map_of_record(rec: Any, ends: NDArray[np.intp], out: list[Array]) -> None:
+    """A SLAM record's map numbers at each step's end (the map as of the last update at or
+    before it): its whole-state NEES, dof, squared map error and landmarks placed."""
+    mp = rec.slam
+    assert mp is not None and mp.truth is not None
+    out[0][:] = mp.nees_map[ends]
+    placed = (mp.created[None, :] >= 0) & (mp.created[None, :] <= ends[:, None])  # (K+1, L)
+    out[1][:] = len(rec.state_names) + 2 * placed.sum(axis=1)
+    t = np.searchsorted(mp.trace_k, rec.k[ends], side="right") - 1
+    err = mp.trace_mean[np.maximum(t, 0)] - mp.truth[None]  # (K+1, L, 2)
+    sq = np.where(placed, np.sum(err * err, axis=2), 0.0)
+    out[2][:] = np.where(t >= 0, np.nansum(sq, axis=1), 0.0)
+    out[3][:] = placed.sum(axis=1)
 
 
 @dataclass(eq=False)
@@ -104,9 +159,11 @@ class PerRun:
     sq_pos: Array
     sq_head: Array
     kept: dict[str, Array]
+    #: SLAM: the whole state's NEES, its dof, the map's squared error and landmarks placed
+    map: tuple[Array, NDArray[np.int64], Array, NDArray[np.int64]] | None = None
 
     @classmethod
-    def empty(cls, N: int, K: int, U: int, n: int, keep: bool) -> PerRun:
+    def empty(cls, N: int, K: int, U: int, n: int, keep: bool, slam: bool = False) -> PerRun:
         kept: dict[str, Array] = {}
         if keep:
             kept = {
@@ -115,16 +172,23 @@ class PerRun:
                 "truth": np.empty((N, K + 1, n)),
             }
         nees, nis = np.full((N, K + 1), math.nan), np.full((N, U), math.nan)
-        return cls(nees, nis, np.zeros((N, K + 1)), np.zeros((N, K + 1)), kept)
+        mp = None
+        if slam:
+            ints = np.zeros((N, K + 1), dtype=np.int64)
+            mp = (np.full((N, K + 1), math.nan), ints, np.zeros((N, K + 1)), ints.copy())
+        return cls(nees, nis, np.zeros((N, K + 1)), np.zeros((N, K + 1)), kept, mp)
 
     def stats(self, seeds: NDArray[np.uint64], first_run: int, heading: bool) -> ChunkStats:
         if self.kept:
             self.kept["nees"], self.kept["nis"] = self.nees, self.nis
         K = self.nees.shape[1] - 1
-        return stats_from_runs(
+        out = stats_from_runs(
             seeds, first_run, K, heading, self.nees, self.nis, self.sq_pos, self.sq_head,
             self.kept,
         )  # fmt: skip
+        if self.map is not None:
+            out.series, out.runs_extra = map_stats(*self.map)
+        return out
 
 
 def stats_from_runs(

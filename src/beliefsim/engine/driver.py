@@ -52,6 +52,7 @@ class _Totals:
     sq_head_sum: Array = field(init=False)
     nis_sum: Array = field(init=False)
     nis_count: NDArray[np.int64] = field(init=False)
+    series: dict[str, Array] = field(default_factory=dict)  # SLAM (chunks.MAP_SERIES)
 
     def __post_init__(self) -> None:
         self.nees_sum = np.zeros(self.K + 1)
@@ -69,6 +70,13 @@ class _Totals:
             self.sq_head_sum += c.sq_head_sum[b]
             self.nis_sum += c.nis_sum[b]
             self.nis_count += c.nis_count[b]
+            for name, sums in c.series.items():
+                self.series[name] = self.series.get(name, 0) + sums[b]
+
+
+#: The per-run statistics every batch has (ChunkStats fields, results.npz arrays).
+RUN_KEYS = ("run_mean_nees", "run_mean_nis", "run_rmse_position", "run_rmse_heading",
+            "run_skipped")  # fmt: skip
 
 
 def _chunks(runs: int, chunk: int) -> Iterator[tuple[int, int]]:
@@ -186,7 +194,7 @@ def _chunk_job(args: tuple[Scenario, NDArray[np.uint64], int, bool, str]) -> Chu
         return stats
     if engine == "numpy":
         with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported after
-            if scenario.filter.type in STACKED_FILTERS:
+            if scenario.filter.type in STACKED_FILTERS or scenario.slam_sensor is not None:
                 from beliefsim.engine.draws import _WORKSPACE
                 from beliefsim.engine.stacked import run_chunk_stacked
 
@@ -226,13 +234,7 @@ def monte_carlo(
     K = scenario.steps
     slots = update_slots(scenario)
     totals = _Totals(K, len(slots[0]))
-    per_run: dict[str, list[Array]] = {
-        "run_mean_nees": [],
-        "run_mean_nis": [],
-        "run_rmse_position": [],
-        "run_rmse_heading": [],
-        "run_skipped": [],
-    }
+    per_run: dict[str, list[Array]] = {key: [] for key in RUN_KEYS}
     kept: dict[str, list[Array]] = {}
     jobs = [(scenario, seeds[a:b], a, keep_runs, path) for a, b in _chunks(runs, chunk)]
     pending: dict[int, ChunkStats] = {}
@@ -244,8 +246,10 @@ def monte_carlo(
         while next_first in pending:  # combine strictly in run order
             d = pending.pop(next_first)
             totals.add(d)
-            for key in per_run:
+            for key in RUN_KEYS:
                 per_run[key].append(getattr(d, key))
+            for key, arr in d.runs_extra.items():  # SLAM's (chunks.map_stats)
+                per_run.setdefault(key, []).append(arr)
             for key, arr in d.kept.items():
                 kept.setdefault(key, []).append(arr)
             next_first += len(d.seeds)
@@ -377,6 +381,34 @@ def _arrays(
     }
     for key, parts in per_run.items():
         arrays[key] = np.concatenate(parts)
+    if t.series:
+        arrays |= _map_arrays(t.series)
     for key, parts in kept.items():
         arrays[f"kept_{key}"] = np.concatenate(parts)
     return arrays
+
+
+def _map_arrays(series: dict[str, Array]) -> dict[str, Array]:
+    """A SLAM batch's per-step arrays: the whole state's ANEES (robot and placed
+    landmarks), its band (chi-square of the summed dof over the runs, per run), the mean
+    dof, and the map's RMSE over every placed landmark of every run."""
+    from beliefsim.metrics import chi2_quantile
+
+    cnt = series["map_nees_count"]
+    dof_sum = series["map_dof_sum"]
+    lo = np.full(len(cnt), np.nan)
+    hi = np.full(len(cnt), np.nan)
+    for k, (c, d) in enumerate(zip(cnt.tolist(), dof_sum.tolist(), strict=True)):
+        if c > 0 and d > 0:
+            lo[k] = chi2_quantile(0.025, int(d)) / c
+            hi[k] = chi2_quantile(0.975, int(d)) / c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        placed = series["map_placed_sum"]
+        return {
+            "anees_map": np.where(cnt > 0, series["map_nees_sum"] / cnt, np.nan),
+            "anees_map_lo": lo,
+            "anees_map_hi": hi,
+            "anees_map_dof": np.where(cnt > 0, dof_sum / cnt, np.nan),
+            "anees_map_runs": np.asarray(cnt, dtype=np.int64),
+            "map_rmse": np.where(placed > 0, np.sqrt(series["map_sq_sum"] / placed), np.nan),
+        }

@@ -37,9 +37,11 @@ class Stacked(Protocol):
     """A batch of one filter: each run's mean (N, n) and covariance (N, n, n)."""
 
     motion: MotionModel
-    mean: Array
-    cov: Array
 
+    @property
+    def mean(self) -> Array: ...
+    @property
+    def cov(self) -> Array: ...
     def predict(self, u: Array) -> None: ...
 
     def update(
@@ -136,6 +138,10 @@ class PFStack:
 def make_stack(scenario: Scenario) -> tuple[Callable[[NDArray[np.uint64]], Stacked], int]:
     """The stack of the scenario's filter for a chunk's seeds, and how many runs it may
     hold at once (a bound on memory: a PF's particles)."""
+    if scenario.slam_sensor is not None:
+        from beliefsim.engine.slam_stack import SlamStack
+
+        return (lambda s: SlamStack(scenario, len(s))), 1 << 62
     if scenario.filter.type == "pf":
         at_once = PARTICLES_AT_ONCE // int(scenario.filter_params["particles"])
         return (lambda s: PFStack(scenario, s)), at_once
@@ -161,7 +167,9 @@ def run_chunk_stacked(
     for j, ks in enumerate(truth.steps):
         for i, k in enumerate(ks.tolist()):
             due.setdefault(k, []).append((j, i))
-    per = PerRun.empty(N, K, sum(len(ks) for ks in truth.steps), len(scenario.state_names), keep)
+    slam = scenario.slam_sensor is not None
+    per = PerRun.empty(N, K, sum(len(ks) for ks in truth.steps), len(scenario.state_names), keep,
+                       slam)  # fmt: skip
     nees, nis, sq_pos, sq_head, kept = per.nees, per.nis, per.sq_pos, per.sq_head, per.kept
     us = scenario.controls()  # (K, p): a schedule's inputs, or the held ones
     for a in range(0, N, max(1, at_once)):
@@ -178,6 +186,10 @@ def run_chunk_stacked(
             if keep:
                 kept["mean"][a:b, k], kept["cov"][a:b, k] = flt.mean, flt.cov
                 kept["truth"][a:b, k] = x
+            if slam:
+                assert per.map is not None
+                for arr, v in zip(per.map, flt.map_errors(x), strict=True):  # type: ignore[attr-defined]
+                    arr[a:b, k] = v
 
         step_end(0)
         col = 0
@@ -187,7 +199,12 @@ def run_chunk_stacked(
                 for j, i in due.get(k, ()):
                     sensor, seen = truth.row(models, j, i)
                     vis = None if seen is None else seen[a:b]
-                    nis[a:b, col] = flt.update(truth.z[j][i][:, a:b].T, sensor, vis, gates[j])
+                    z = truth.z[j][i][:, a:b].T
+                    if slam:  # the landmark's slot, and whether it is the map's sensor
+                        lm = i % max(1, len(models[j]))
+                        nis[a:b, col] = flt.update(z, sensor, vis, gates[j], j, lm)  # type: ignore[call-arg]
+                    else:
+                        nis[a:b, col] = flt.update(z, sensor, vis, gates[j])
                     col += 1
                 step_end(k)
     return per.stats(seeds, first_run, heading)

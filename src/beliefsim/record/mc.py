@@ -71,8 +71,26 @@ class MonteCarloResult:
             "fraction_updates_anis_inside_band": nis_inside,
             "skipped_updates": int(a["run_skipped"].sum()),
             "verdict": self.verdict,
+            **({"map": self.map_summary()} if "anees_map" in a else {}),
             "arrays": sorted(a),
             "version": __version__,
+        }
+
+    def map_summary(self) -> dict[str, Any]:
+        """A SLAM batch's map: the whole state's ANEES (robot and placed landmarks) over
+        time against its band, its verdict (the per-run time-averaged NEES per dof
+        against 1), and the map's RMSE at the end."""
+        from beliefsim.analysis.montecarlo import verdict_of
+
+        a = self.arrays
+        return {
+            "mean_anees": finite_or_none(np.nanmean(a["anees_map"][1:])),
+            "mean_dof": finite_or_none(np.nanmean(a["anees_map_dof"][1:])),
+            "fraction_steps_anees_inside_band": fraction_inside(
+                a["anees_map"], a["anees_map_lo"], a["anees_map_hi"]
+            ),
+            "rmse_m_end": finite_or_none(a["map_rmse"][-1]),
+            "verdict": verdict_of(a["run_mean_nees_map_per_dof"], 1),
         }
 
 

@@ -225,6 +225,7 @@ MONTE_CARLO = OutputKind(
     _mc_summary,
     frozenset(
         {"scenario.toml", "summary.json", "results.npz", "anees.png", "anis.png", "rmse.png"}
+        | {"anees-map.png"}  # a SLAM batch's
     ),
 )
 COMPARISON = OutputKind(

@@ -48,7 +48,7 @@ def figure_names(paths: Sequence[str | Path]) -> list[str]:
     if len(paths) == 1 and is_sweep(Path(paths[0])):
         return ["anees.png", "rmse.png"]
     if len(paths) == 1 and _is_mc(Path(paths[0])):
-        return [f"{n}.png" for n in ("anees", "anis", "rmse")]
+        return [f"{n}.png" for n in ("anees", "anis", "rmse", "anees-map")]
     from beliefsim.viz.plots import FIGURES
 
     extra = ["map.png"]  # a SLAM record's (viz/maps.py)

@@ -112,6 +112,8 @@ def _summary_table(records: Sequence[tuple[str, RunRecord, dict[str, Any]]]) -> 
 #: engine's filters cost a fraction of a second (KF, EKF) or a few seconds (UKF); the PF
 #: runs one by one.
 STATE_CHECK_RUNS = {"kf": 1000, "ekf": 1000, "ukf": 1000, "pf": 40}
+#: ... and a SLAM record's (the numpy engine runs them about 10x faster than one by one)
+SLAM_CHECK_RUNS = 200
 
 
 def state_check_runs(rec: RunRecord) -> int:
@@ -123,6 +125,8 @@ def state_check_runs(rec: RunRecord) -> int:
         return 0  # a model written in Python, read back without its code
     steered = not np.array_equal(rec.u[rec.event == PREDICT], sc.controls())
     runs = STATE_CHECK_RUNS.get(sc.filter.type, 100)
+    if sc.slam_sensor is not None:  # a state of 2 L + 3 entries: a second a run, not 1e-4 s
+        runs = min(runs, SLAM_CHECK_RUNS)
     # a layout the batched engines do not run goes run by run (as the PF does)
     return 0 if steered else runs if sc.mapped() else min(runs, STATE_CHECK_RUNS["pf"])
 

@@ -151,7 +151,7 @@ class SensorSpec:
         """What the numpy engine runs for every filter: every sensor type (any map,
         max_range, a range bias known or estimated, a gate, a model in Python that is
         there: not one read back from a record, which names it only)."""
-        return (self.type != "python" or self.model is not None) and not self.estimate_landmarks
+        return self.type != "python" or self.model is not None
 
 
 @dataclass(frozen=True)

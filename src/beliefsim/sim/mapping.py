@@ -135,10 +135,7 @@ class SlamRun(FilterRun):
             if landmark is not None:
                 self.n_updates[landmark] += 1
             self._set(out.mean, out.cov)
-        if j == self.j:
-            self._keep_map(k)
-        else:
-            self._keep(k)
+        self._keep_map(k)  # any update moves the map, through its cross-covariances
 
     def _skip(self, k: int, j: int, z: Array, reason: str) -> None:
         from beliefsim import _log
@@ -148,10 +145,7 @@ class SlamRun(FilterRun):
         _log.get(__name__).warning("k=%d sensor %d: update skipped: %s", k, j, reason)
         self.skipped.append(Skip(k=k, sensor=j, reason=reason))
         self._set(self.mean, self.cov)
-        if j == self.j:
-            self._keep_map(k)
-        else:
-            self._keep(k)
+        self._keep_map(k)
 
     def _keep_map(self, k: int) -> None:
         self._keep(k)

@@ -35,7 +35,34 @@ def mc_figures(
         if kind == "anis" and not len(a["anis"]):
             continue
         out[f"{kind}.{fmt}"] = figure_bytes(mc_figure(kind, scenario, a, verdict), fmt)
+    if "anees_map" in a:  # SLAM
+        out[f"anees-map.{fmt}"] = figure_bytes(map_figure(scenario, a), fmt)
     return out
+
+
+def map_figure(scenario: Scenario, a: dict[str, np.ndarray]) -> Figure:
+    """A SLAM batch: the whole state's ANEES (robot and placed landmarks) against its band
+    and its mean dof, then the map's RMSE over every placed landmark of every run."""
+    runs = len(a["seeds"])
+    t = a["t"]
+    fig = new_figure(9, 6.5)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    ok = np.isfinite(a["anees_map"])
+    top.fill_between(t, a["anees_map_lo"], a["anees_map_hi"], color=BAND, alpha=0.25,
+                     label="95% band (chi-square of the runs' summed dof)")  # fmt: skip
+    top.plot(t[ok], a["anees_map"][ok], color=ESTIMATE, lw=1.0, label="ANEES of robot and map")
+    top.plot(t, a["anees_map_dof"], color="k", lw=0.8, ls="--",
+             label="its mean dof (3 + 2 per landmark placed)")  # fmt: skip
+    title = f"{scenario.name} {scenario.filter.type}: robot and map over {runs} runs"
+    top.set(ylabel="average NEES over runs", title=title)
+    top.grid(alpha=0.3)
+    legend_outside(top, "right")
+    bottom.plot(t, a["map_rmse"], color=MEASURE, lw=1.0, label="map RMSE (placed landmarks)")
+    bottom.set(xlabel="time t (s)", ylabel="map RMSE (m)")
+    bottom.set_ylim(bottom=0)
+    bottom.grid(alpha=0.3)
+    legend_outside(bottom, "right")
+    return fig
 
 
 def mc_figure(
