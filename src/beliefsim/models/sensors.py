@@ -128,8 +128,9 @@ class RangeBearing:
             ddx, ddy = mx - px, my - py
             qq = ddx * ddx + ddy * ddy
             r = math.sqrt(qq)
-            return np.array([[-ddx / r, -ddy / r, 0.0], [ddy / qq, -ddx / qq, -1.0]])
-        return self.H_at(x[..., :3], self.landmark)
+            pad = [0.0] * (len(x) - 3)  # states after the pose (a bias) do not enter h
+            return np.array([[-ddx / r, -ddy / r, 0.0, *pad], [ddy / qq, -ddx / qq, -1.0, *pad]])
+        return self.H_at(x, self.landmark)
 
     # ---- the landmark as an argument: SLAM estimates it (beliefsim.filters.slam)
 
@@ -201,9 +202,10 @@ class RangeBearing:
         dx = mx - x[0]
         dy = my - x[1]
         q = dx * dx + dy * dy
+        pad = [0.0] * (len(x) - 3)  # states after the pose (a bias) do not enter h
         with np.errstate(divide="ignore", invalid="ignore"):  # masked by singular_entries
             r = np.sqrt(q)
-            return [[-dx / r, -dy / r, 0.0], [dy / q, -dx / q, -1.0]]
+            return [[-dx / r, -dy / r, 0.0, *pad], [dy / q, -dx / q, -1.0, *pad]]
 
     def singular_entries(self, x: en.Vec) -> en.Mask:
         """Where the estimate is within LANDMARK_EPSILON of the landmark."""

@@ -40,6 +40,12 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
             "turn_per_metre": m.turn_per_metre,
             "floor": m.floor,
         }
+        if m.turn_bias_prior is not None:
+            motion |= {
+                "estimate_turn_bias": True,
+                "turn_bias_prior": m.turn_bias_prior,
+                "turn_bias_walk": m.turn_bias_walk,
+            }
     else:
         motion |= {"wheel_radius": m.wheel_radius, "wheelbase": m.wheelbase}
     motion["process_cov" if m.per_step else "noise_cov"] = m.noise_cov

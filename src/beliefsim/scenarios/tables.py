@@ -62,7 +62,8 @@ def parse_motion(raw: Any) -> MotionSpec:
     if kind == "odometry":
         t = table(
             raw, "motion", ("type",),
-            ("noise_cov", "distance_noise", "turn_noise", "turn_per_metre", "floor"),
+            ("noise_cov", "distance_noise", "turn_noise", "turn_per_metre", "floor",
+             "estimate_turn_bias", "turn_bias_prior", "turn_bias_walk"),
         )  # fmt: skip
         eye = ((1.0, 0.0), (0.0, 1.0))
         vals = {}
@@ -80,6 +81,7 @@ def parse_motion(raw: Any) -> MotionSpec:
             distance_noise=vals["distance_noise"],
             turn_noise=vals["turn_noise"],
             turn_per_metre=vals["turn_per_metre"],
+            **_turn_bias(t),
         )
     if kind == "linear":
         t = table(raw, "motion", ("type", "A"), ("B", "inputs", "names", "noise_cov",
@@ -230,6 +232,22 @@ def parse_sensor(raw: Any, path: str, motion: MotionSpec, data_run: bool = False
         gate=_gate(t["gate"], f"{path}.gate") if "gate" in t else None,
         estimate_landmarks=_estimate_landmarks(t, path, kind),
     )
+
+
+def _turn_bias(t: Mapping[str, Any]) -> dict[str, Any]:
+    """The odometry's heading-rate bias keys (models/turn_bias.py)."""
+    if not flag(t.get("estimate_turn_bias", False), "motion.estimate_turn_bias"):
+        for key in ("turn_bias_prior", "turn_bias_walk"):
+            if key in t:
+                raise ScenarioError(f"motion.{key}", "expected estimate_turn_bias = true beside it")
+        return {}
+    prior = vector(t.get("turn_bias_prior", [0.0, 1e-4]), "motion.turn_bias_prior", 2)
+    if prior[1] <= 0:
+        raise fail("motion.turn_bias_prior", "[mean, variance] with a variance > 0 (rad/s)", prior)
+    walk = number(t.get("turn_bias_walk", 0.0), "motion.turn_bias_walk")
+    if walk < 0:
+        raise fail("motion.turn_bias_walk", "a variance per second >= 0", t["turn_bias_walk"])
+    return {"turn_bias_prior": prior, "turn_bias_walk": walk}
 
 
 def _estimate_landmarks(t: Mapping[str, Any], path: str, kind: str) -> bool:

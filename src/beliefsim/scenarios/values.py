@@ -52,6 +52,10 @@ class MotionSpec:
     turn_noise: float = 0.0
     turn_per_metre: float = 0.0
     floor: Vector = (0.0, 0.0)
+    #: odometry: estimate a heading-rate bias online (state turn_bias, rad/s) with this
+    #: prior (mean, variance) and random walk ((rad/s)^2 per second); None: not estimated
+    turn_bias_prior: Vector | None = None
+    turn_bias_walk: float = 0.0
     #: linear: the state names (default x, y for two states, else s0, s1, ...), the input
     #: names (default u_r, u_l for a B of two columns), and whether noise_cov is the
     #: per-step covariance itself (``process_cov``) rather than Sigma_w on the velocity
@@ -206,8 +210,17 @@ class Scenario:
         )
 
     @property
+    def motion_extra(self) -> tuple[str, ...]:
+        """States the motion model estimates beyond its own (the odometry's turn_bias)."""
+        return ("turn_bias",) if self.motion.turn_bias_prior is not None else ()
+
+    @property
     def state_names(self) -> tuple[str, ...]:
-        return self.motion.state_names + tuple(name for _, name in self.bias_states)
+        return (
+            self.motion.state_names
+            + self.motion_extra
+            + tuple(name for _, name in self.bias_states)
+        )
 
     @property
     def slam_sensor(self) -> int | None:
@@ -235,13 +248,17 @@ class Scenario:
     def initial_mean(self) -> NDArray[np.float64]:
         """initial.state, then each estimated bias's prior mean."""
         extra = [self.sensors[j].bias_prior[0] for j, _ in self.bias_states]  # type: ignore[index]
-        return np.array([*self.initial_state, *extra], dtype=np.float64)
+        turn = [self.motion.turn_bias_prior[0]] if self.motion.turn_bias_prior else []
+        return np.array([*self.initial_state, *turn, *extra], dtype=np.float64)
 
     def initial_covariance(self) -> NDArray[np.float64]:
         """initial.cov, then each estimated bias's prior variance (independent)."""
         n = len(self.initial_state)
         out = np.zeros((len(self.state_names),) * 2)
         out[:n, :n] = self.initial_cov
+        if self.motion.turn_bias_prior is not None:
+            out[n, n] = self.motion.turn_bias_prior[1]
+            n += 1
         for i, (j, _) in enumerate(self.bias_states):
             out[n + i, n + i] = self.sensors[j].bias_prior[1]  # type: ignore[index]
         return out
@@ -314,6 +331,10 @@ class Scenario:
         )
 
     def _augment(self, base: MotionModel) -> MotionModel:
+        if self.motion.turn_bias_prior is not None:
+            from beliefsim.models.turn_bias import TurnBiased
+
+            base = TurnBiased(base, self.motion.turn_bias_walk)  # type: ignore[arg-type]
         if not self.bias_states:
             return base
         names = tuple(name for _, name in self.bias_states)
