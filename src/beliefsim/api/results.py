@@ -111,13 +111,14 @@ class RunRecord(_model.RunRecord):
         over the same truth) drawn together."""
         from beliefsim.viz import plots
 
-        if kind not in plots.FIGURES:
-            raise BeliefsimError(f"plot: expected one of {', '.join(plots.FIGURES)}, got {kind!r}")
         recs = [self, *others]
         names = list(labels) or [plots.label_of(r) for r in recs]
         labelled = list(zip(names, recs, strict=True))
+        figures = plots.figures_for(labelled)
+        if kind not in figures:
+            raise BeliefsimError(f"plot: expected one of {', '.join(figures)}, got {kind!r}")
         plots.same_truth(labelled)
-        return _shown_inline(plots.FIGURES[kind](labelled))
+        return _shown_inline(figures[kind](labelled))
 
     def animate(
         self, fps: float = 10.0, speed: float | None = None, size: tuple[int, int] = (800, 600)
@@ -229,10 +230,13 @@ class MonteCarlo:
         return self.result.scenario
 
     def plot(self, kind: str = "anees") -> Figure:
-        """One of MC_FIGURES: ANEES with its band, ANIS, RMSE over time."""
-        from beliefsim.viz.mc_figures import mc_figure
+        """One of MC_FIGURES: ANEES with its band, ANIS, RMSE over time; a SLAM batch's
+        "anees-map" too (robot and map)."""
+        from beliefsim.viz.mc_figures import map_figure, mc_figure
 
         r = self.result
+        if kind == "anees-map" and "anees_map" in r.arrays:
+            return _shown_inline(map_figure(r.scenario, r.arrays))
         return _shown_inline(mc_figure(kind, r.scenario, r.arrays, r.verdict))
 
     def save(self, out: str | Path) -> Path:

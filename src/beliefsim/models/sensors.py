@@ -259,15 +259,24 @@ class RangeOnly:
         _one_component(self, self.landmark, self.noise_cov)
 
     def h(self, x: Array) -> Array:
-        dx, dy = _offset(self.landmark, x)
+        return self.h_at(x, self.landmark)
+
+    def H(self, x: Array) -> Array:
+        return self.H_at(x, self.landmark)
+
+    # -- the landmark as an argument: SLAM estimates it (beliefsim.filters.slam)
+    def h_at(self, x: Array, M: Array) -> Array:
+        """h for robot states x (..., n) and landmark positions M (..., 2)."""
+        dx, dy = M[..., 0] - x[..., 0], M[..., 1] - x[..., 1]
         b = self.bias if self.bias_state is None else self.bias + x[..., self.bias_state]
         out: Array = np.asarray(np.hypot(dx, dy) + b)[..., None]
         return out
 
-    def H(self, x: Array) -> Array:
-        dx, dy = _offset(self.landmark, x)
+    def H_at(self, x: Array, M: Array) -> Array:
+        """dh/dx (..., 1, n); dh/dM = -dh/dx[..., :2] (h depends on M - p)."""
+        dx, dy = M[..., 0] - x[..., 0], M[..., 1] - x[..., 1]
         r = np.hypot(dx, dy)
-        J = np.zeros((*x.shape[:-1], 1, x.shape[-1]))
+        J = np.zeros((*np.broadcast_shapes(x.shape[:-1], M.shape[:-1]), 1, x.shape[-1]))
         J[..., 0, 0] = -dx / r
         J[..., 0, 1] = -dy / r
         if self.bias_state is not None:

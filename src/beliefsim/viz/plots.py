@@ -377,6 +377,16 @@ FIGURES = {
 }
 
 
+def figures_for(records: Labelled) -> dict[str, Callable[[Labelled], Figure]]:
+    """FIGURES, and "map" (viz/maps.py) where a record estimated its map (SLAM)."""
+    figures: dict[str, Callable[[Labelled], Figure]] = dict(FIGURES)
+    if any(rec.slam is not None for _, rec in records):
+        from beliefsim.viz.maps import map_figure
+
+        figures["map"] = map_figure
+    return figures
+
+
 def same_truth(records: Labelled) -> None:
     """RecordError unless every record has the truth of the first (one seed, one scenario)."""
     base = records[0][1]
@@ -401,12 +411,7 @@ def render_all(
         raise RecordError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
     same_truth(records)
     out = {}
-    figures = dict(FIGURES)
-    if any(rec.slam is not None for _, rec in records):
-        from beliefsim.viz.maps import map_figure
-
-        figures["map"] = map_figure
-    for name, make in figures.items():
+    for name, make in figures_for(records).items():
         fig = covariance_figure(records, scale=scale) if name == "covariance" else make(records)
         out[f"{name}.{fmt}"] = figure_bytes(fig, fmt)
         if on_figure is not None:
