@@ -250,3 +250,21 @@ def test_slam_finding() -> None:
     says(f"With first-estimates Jacobians it sums to {r_f:.1f}.")
     says(f"The whole state's ({dof} dof over the twelve runs) sums to {w_s:.1f} and {w_f:.1f} "
          f"against a bound of {hi:.1f}")  # fmt: skip
+
+
+def test_slam_batches() -> None:
+    """`beliefsim mc slam --runs 200` with and without first-estimates Jacobians."""
+    words = []
+    for over in ([], ['filter.jacobians="first_estimates"']):
+        m = mc("slam", 200, *over)
+        v, w = m.verdict, m.map_summary()["verdict"]
+        words.append((v, w))
+    (std, std_map), (fej, fej_map) = words
+    assert std["verdict"] == "overconfident" and fej["verdict"] == "consistent"
+    assert std_map["verdict"] == fej_map["verdict"] == "overconfident"
+    says(
+        f"the robot is overconfident with the standard EKF ({std['value']:.3f}, 95% interval "
+        f"{std['ci95'][0]:.3f} to {std['ci95'][1]:.3f}, against 3) and consistent with first "
+        f"estimates ({fej['value']:.3f}, {fej['ci95'][0]:.3f} to {fej['ci95'][1]:.3f})"
+    )
+    says(f"(NEES per dof {std_map['value']:.3f} and {fej_map['value']:.3f}, against 1)")

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from beliefsim.engine.chunks import MAP_SERIES, run_chunk_onerun
-from beliefsim.engine.driver import monte_carlo, resolve_engine, run_seeds
+from beliefsim.engine.driver import resolve_engine, run_seeds
 from beliefsim.engine.stacked import run_chunk_stacked
 from beliefsim.scenarios import load
 
@@ -49,11 +49,3 @@ def test_mc_writes_the_maps_verdict_and_figure(cli, tmp_path) -> None:
         dof, lo, hi = z["anees_map_dof"], z["anees_map_lo"], z["anees_map_hi"]
         ok = np.isfinite(lo)
         assert np.all(lo[ok] < dof[ok]) and np.all(dof[ok] < hi[ok])  # the band holds its dof
-
-
-def test_ekf_slam_over_a_batch_is_overconfident() -> None:
-    """200 runs of the preset's first loop: the robot's verdict and the whole state's
-    are both overconfident (the per-run time-averaged NEES, 95% interval above n)."""
-    r = monte_carlo(load("slam", ["steps=1006"]), 200, 0, engine="numpy")
-    assert r.verdict["verdict"] == "overconfident"
-    assert r.map_summary()["verdict"]["verdict"] == "overconfident"

@@ -39,6 +39,8 @@ SW = np.array([[0.1, 0.0], [0.0, 0.01]])  # process noise on [v, omega]
 RN = np.array([[0.01, 0.0], [0.0, 0.0003]])  # range/bearing measurement noise
 MU0 = np.array([10.0, 0.0, 0.0])
 MAX_RANGE = 8.0
+#: the preset's gate: chi-square(2) at 0.999 is -2 ln(0.001) (closed form in 2 dof)
+GATE = -2.0 * math.log(0.001)
 STEPS = 400
 TOL = 1e-9
 
@@ -154,9 +156,11 @@ class Slam:
         mu[2] = wrap(mu[2])
         a = np.eye(n) - k @ hm
         p = a @ self.p @ a.T + k @ RN @ k.T
-        self.p = 0.5 * (p + p.T)
-        self.mu = mu
-        return nu, float(nu @ np.linalg.solve(s, nu))
+        nis = float(nu @ np.linalg.solve(s, nu))
+        if nis <= GATE:  # the gate: a measurement beyond it leaves the belief as it was
+            self.p = 0.5 * (p + p.T)
+            self.mu = mu
+        return nu, nis
 
 
 def fnum(cell: str) -> float:
@@ -205,6 +209,7 @@ def check_constants(root: Path, jacobians: str) -> list[tuple[float, float]]:
     (s,) = sc["sensors"]
     assert s["type"] == "range_bearing" and s["estimate_landmarks"] is True
     assert np.array_equal(s["noise_cov"], RN) and s["max_range"] == MAX_RANGE
+    assert s["gate"] == 0.999
     return [tuple(m) for m in s["landmarks"]]
 
 
@@ -232,15 +237,16 @@ def replay_and_compare(root: Path, fej: bool) -> None:
             assert i == 0
         elif ev == "predict":
             slam.predict(float(row["u_r"]), float(row["u_l"]))
-        elif ev in ("new_landmark", "update"):
-            j = int(row["landmark"])
+        elif ev in ("new_landmark", "update", "rejected"):
+            # a rejected row's landmark is empty (SPEC); its true_landmark says which
+            j = int(row["landmark"] if ev != "rejected" else row["true_landmark"])
+            assert ev != "rejected" or row["landmark"] == ""
             reported.setdefault(int(row["k"]), []).append(j)
             if ev == "new_landmark":
                 slam.place(j, z)
             else:
                 nu_nis = slam.update(j, z)
-        elif ev == "rejected":
-            assert row["landmark"] == ""  # a rejected measurement changes nothing
+                assert (nu_nis[1] > GATE) == (ev == "rejected"), (line, nu_nis[1])
         else:
             pytest.fail(f"line {line}: unexpected event {ev!r}")
         for a, s in enumerate(ROBOT):
@@ -405,10 +411,9 @@ def test_record_reread(tmp_path: Path) -> None:
     pose_at: dict[int, np.ndarray] = {}
     for r in rows:
         if r["event"] in ("update", "new_landmark", "rejected"):
-            assert r["event"] != "rejected"
-            assert r["landmark"] == r["true_landmark"]
+            assert r["landmark"] == (r["true_landmark"] if r["event"] != "rejected" else "")
             k = int(r["k"])
-            by_k.setdefault(k, []).append(int(r["landmark"]))
+            by_k.setdefault(k, []).append(int(r["true_landmark"]))
             pose_at[k] = np.array([float(r["true_x"]), float(r["true_y"])])
     for r in rows:
         k = int(r["k"])

@@ -33,7 +33,12 @@ SLIGHT = 0.10
 Z95 = 1.959963984540054
 
 
-def verdict_of(per_run_mean_nees: Array, dof: int) -> dict[str, Any]:
+def verdict_of(
+    per_run_mean_nees: Array,
+    dof: int,
+    statistic: str = "time-averaged NEES",
+    against: str | None = None,
+) -> dict[str, Any]:
     """Consistent, overconfident or pessimistic, from the per-run time-averaged NEES.
 
     The statistic is its mean over runs; the 95% interval is mean +- 1.96 s/sqrt(N)
@@ -58,7 +63,7 @@ def verdict_of(per_run_mean_nees: Array, dof: int) -> dict[str, Any]:
         why += f" by {100 * abs(ratio - 1.0):.1f}%, a small but detectable mismatch"
     return {
         "verdict": word,
-        "statistic": "time-averaged NEES per run, mean over runs",
+        "statistic": f"{statistic} per run, mean over runs",
         "value": mean,
         "expected": dof,
         "ci95": [lo, hi],
@@ -66,8 +71,8 @@ def verdict_of(per_run_mean_nees: Array, dof: int) -> dict[str, Any]:
         "runs": N,
         "ratio": ratio,
         "words": (
-            f"{word}: time-averaged NEES {mean:.3f} (95% interval {lo:.3f} to {hi:.3f}, "
-            f"{N} runs) against n = {dof}: {why}"
+            f"{word}: {statistic} {mean:.3f} (95% interval {lo:.3f} to {hi:.3f}, "
+            f"{N} runs) against {against or f'n = {dof}'}: {why}"
         ),
     }
 

@@ -76,13 +76,15 @@ def update_effects(record: RunRecord, confidence: float = 0.95) -> list[UpdateEf
         prior_mean, Pm = record.mean[e - 1], record.cov[e - 1]
         Pp = record.cov[e]
         keep: dict[str, Any] = {}
-        try:  # the filters' own update, for its gain
-            update_entries(prior_mean.tolist(), Pm.tolist(), record.z_of(e).tolist(), model,
-                           angular, keep)  # fmt: skip
-        except ModelError:  # a model written in Python, read back without its code
-            K = np.full((len(prior_mean), len(model.names)), math.nan)
-        else:
-            K = np.array(keep["K"], dtype=np.float64)
+        K = np.full((len(prior_mean), len(model.names)), math.nan)
+        if not sc.sensors[j].estimate_landmarks:  # SLAM: the gain spans the map, unrecorded
+            try:  # the filters' own update, for its gain
+                update_entries(prior_mean.tolist(), Pm.tolist(), record.z_of(e).tolist(),
+                               model, angular, keep)  # fmt: skip
+            except ModelError:  # a model written in Python, read back without its code
+                pass
+            else:
+                K = np.array(keep["K"], dtype=np.float64)
         moved = float(np.hypot(*(record.mean[e, :2] - prior_mean[:2])))
         target = implied[e] - prior_mean[:2] if e in implied else np.zeros(2)
         dist = float(np.hypot(*target))

@@ -277,15 +277,9 @@ def _mc_said(result: MonteCarloResult, path: Path) -> None:
         )
     if "map" in s:  # SLAM: the whole state's consistency, and the map's error
         m = s["map"]
-        v = m["verdict"]
-        words = v.get("words", v["verdict"]).split(":")[0]
-        print(
-            f"  robot and map: {words}: time-averaged NEES per dof "
-            f"{v.get('value', float('nan')):.3f} (95% interval "
-            f"{v.get('ci95', [float('nan')] * 2)[0]:.3f} to "
-            f"{v.get('ci95', [float('nan')] * 2)[1]:.3f}) against 1; map RMSE at the end "
-            f"{m['rmse_m_end'] or float('nan'):.3f} m"
-        )
+        print(f"  robot and map: {m['verdict'].get('words', m['verdict']['verdict'])}")
+        if m["rmse_m_end"] is not None:
+            print(f"  map RMSE at the end {m['rmse_m_end']:.3f} m")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

@@ -114,19 +114,27 @@ def place_stack(
     layout: MapLayout, mean: Array, cov: Array, j: int, z: Array, sensor: LandmarkSensor
 ) -> tuple[Array, Array]:
     """Each run's state with landmark slot j placed from its first sighting z (N, m)."""
+    M, Gx, Gz = sensor.place(mean[:, : layout.r], z)
+    R = sensor.noise_cov
+    return insert(layout, mean, cov, j, M, Gx, np.matmul(np.matmul(Gz, R), Gz.swapaxes(1, 2)))
+
+
+def insert(
+    layout: MapLayout, mean: Array, cov: Array, j: int, M: Array, Gx: Array, own: Array
+) -> tuple[Array, Array]:
+    """Each run's state with landmark slot j at M (N, 2): a landmark M = g(x_r, ...) whose
+    error is G_x (N, 2, r) times the robot's plus an independent part of covariance
+    ``own`` (N, 2, 2): P_jj = G_x P_rr G_x^T + own, P_j,* = G_x P_r,*."""
     r = layout.r
     at = layout.at(j)
-    M, Gx, Gz = sensor.place(mean[:, :r], z)
     new_mean = mean.copy()
     new_mean[:, at] = M
     new_cov = cov.copy()
     cross = np.matmul(Gx, cov[:, :r, :])  # (N, 2, n): with the robot, the map, itself
     new_cov[:, at, :] = cross
     new_cov[:, :, at] = cross.swapaxes(1, 2)
-    R = sensor.noise_cov
     new_cov[:, at, at] = symmetrize(
-        np.matmul(np.matmul(Gx, cov[:, :r, :r]), Gx.swapaxes(1, 2))
-        + np.matmul(np.matmul(Gz, R), Gz.swapaxes(1, 2))
+        np.matmul(np.matmul(Gx, cov[:, :r, :r]), Gx.swapaxes(1, 2)) + own
     )
     return new_mean, new_cov
 

@@ -90,7 +90,12 @@ class MonteCarloResult:
                 a["anees_map"], a["anees_map_lo"], a["anees_map_hi"]
             ),
             "rmse_m_end": finite_or_none(a["map_rmse"][-1]),
-            "verdict": verdict_of(a["run_mean_nees_map_per_dof"], 1),
+            "verdict": verdict_of(
+                a["run_mean_nees_map_per_dof"],
+                1,
+                "time-averaged NEES of robot and map per dof",
+                "1",
+            ),
         }
 
 

@@ -369,9 +369,11 @@ def _slam(
     if jac not in JACOBIANS:
         raise fail("filter.jacobians", f"one of {', '.join(JACOBIANS)}", jac)
     if not slam:
-        if "jacobians" in t:
+        if jac != "standard":
             raise ScenarioError(
-                "filter.jacobians", "expected a sensor with estimate_landmarks = true beside it"
+                "filter.jacobians",
+                f"expected standard without a sensor that builds the map (first_estimates is "
+                f"for SLAM: estimate_landmarks = true), got {jac!r}",
             )
         return jac
     if len(slam) > 1:

@@ -17,7 +17,7 @@ from beliefsim.filters import slam
 from beliefsim.filters.base import Belief, Filter, StackUpdate, UpdateInfo
 from beliefsim.filters.ekf import NOT_PD
 from beliefsim.models.sensors import LANDMARK_EPSILON, RangeBearing
-from beliefsim.record.model import NEW_LANDMARK, UPDATE, MapRecord, RunRecord
+from beliefsim.record.model import NEW_LANDMARK, REJECTED, UPDATE, MapRecord, RunRecord
 from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.runner import FilterRun
 from beliefsim.sim.timeline import Timeline
@@ -175,6 +175,8 @@ class SlamRun(FilterRun):
         event[upd[self.new_rows]] = NEW_LANDMARK
         mine = (tl.sensor == self.j) & (tl.event == UPDATE)
         true_landmark = np.where(mine, tl.landmark, -1).astype(np.int64)
+        # a rejected measurement is of no landmark of the filter's (SPEC): its id empty
+        landmark = np.where(mine & (event == REJECTED), -1, rec.landmark)
         lm = scenario.sensors[self.j].landmarks
         truth_map = np.array(lm, dtype=np.float64) if len(lm) == self.layout.slots else None
         L = self.layout.slots
@@ -189,6 +191,7 @@ class SlamRun(FilterRun):
         return replace(
             rec,
             event=event,
+            landmark=landmark,
             slam=MapRecord(
                 true_landmark=true_landmark,
                 nees_map=self._nees_map(rec.truth, truth_map),

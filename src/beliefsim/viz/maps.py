@@ -35,11 +35,11 @@ def draw_true_landmarks(ax: Axes, truth: np.ndarray) -> None:
     """The truth's map, faint and hollow: it simulates and scores, the filter never sees it."""
     ax.plot(
         truth[:, 0], truth[:, 1], marker="*", ms=14, ls="", mfc="none", mec="0.35",
-        alpha=TRUE_ALPHA, label="true landmarks (not given to the filter)", zorder=4,
+        alpha=TRUE_ALPHA, label="true landmarks (not given)", zorder=4,
     )  # fmt: skip
 
 
-def draw_map(ax: Axes, rec: RunRecord, colour: str, label: str) -> None:
+def draw_map(ax: Axes, rec: RunRecord, colour: str, label: str, first: bool = True) -> None:
     """Each landmark ``rec`` placed: its final estimate, 95% ellipse, a line from the
     truth where known, and its id with the time it was placed."""
     mp = rec.slam
@@ -49,17 +49,19 @@ def draw_map(ax: Axes, rec: RunRecord, colour: str, label: str) -> None:
         return
     t = rec.t
     M = mp.mean[placed]
-    for n, j in enumerate(placed.tolist()):
+    for j in placed.tolist():
         e = ellipse_points(mp.mean[j], mp.cov[j], 0.95)
-        name = f"estimated landmarks, 95% ellipses: {label}" if n == 0 else None
-        ax.plot(e[:, 0], e[:, 1], color=colour, lw=1.0, zorder=6, label=name)
+        ax.plot(e[:, 0], e[:, 1], color=colour, lw=1.0, zorder=6)
         if mp.truth is not None:
-            ax.plot(*np.stack([mp.truth[j], mp.mean[j]]).T, color="0.35", lw=0.8, zorder=5)
-        ax.annotate(
-            f"{j} ({t[mp.created[j]]:.0f} s)", tuple(mp.mean[j]), xytext=(6, -12),
-            textcoords="offset points", fontsize=7, color=colour,
-        )  # fmt: skip
-    ax.plot(M[:, 0], M[:, 1], "+", color=colour, ms=8, mew=1.4, ls="", zorder=7)
+            ax.plot(*np.stack([mp.truth[j], mp.mean[j]]).T, color="k", lw=1.0, zorder=5)
+        if first:  # one label per landmark: id (time placed)
+            ax.annotate(
+                f"{j} ({t[mp.created[j]]:.0f} s)", tuple(mp.mean[j]), xytext=(6, -12),
+                textcoords="offset points", fontsize=7, color=colour,
+            )  # fmt: skip
+    ax.plot(M[:, 0], M[:, 1], "+", color=colour, ms=8, mew=1.4, ls="", zorder=7,
+            label=f"its map, 95% ellipses: {label}"
+            + (" (id, time placed)" if first else ""))  # fmt: skip
 
 
 def map_figure(records: Labelled) -> Figure:

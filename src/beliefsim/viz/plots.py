@@ -166,7 +166,7 @@ def trajectory_figure(records: Labelled) -> Figure:
         if rec.slam is not None:
             from beliefsim.viz.maps import draw_map
 
-            draw_map(ax, rec, _colour(i), label)
+            draw_map(ax, rec, _colour(i), label, first=i == 0)
     ax.set_title(_title(records, "trajectory and measurements" if pts else "trajectory"))
     legend_outside(ax, "below", ncol=2)
     return fig
