@@ -45,6 +45,8 @@ demo: $(VENV)/.installed-demo
 	$(BIN)/beliefsim plot $(OUT)/plaza2 $(OUT)/plaza2-dead-reckoning --out $(OUT)/plaza2/figures >/dev/null
 	$(BIN)/beliefsim animate $(OUT)/plaza2 --save $(OUT)/plaza2/plaza2.gif --fps 10 --speed 20 --quiet
 	$(BIN)/beliefsim report $(OUT)/plaza2 $(OUT)/plaza2-dead-reckoning --out $(OUT)/plaza2/report.html
+	$(BIN)/beliefsim run examples/plaza2/data --set 'sensors[0].estimate_landmarks=true' --set name=Plaza2-slam --out $(OUT)/plaza2-slam
+	$(BIN)/beliefsim plot $(OUT)/plaza2-slam --out $(OUT)/plaza2-slam/figures >/dev/null
 	$(BIN)/beliefsim mc q2b --runs 1000 --seed 0 --out $(OUT)/mc-q2b
 	$(BIN)/beliefsim report $(OUT)/mc-q2b --out $(OUT)/mc-q2b/report.html
 	$(BIN)/beliefsim run slam --seed 7 --out $(OUT)/slam

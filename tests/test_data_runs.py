@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import shutil
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -201,10 +202,12 @@ def test_odometry_jacobians_match_finite_differences() -> None:
 
 
 def test_plaza2_import_reproduces_the_committed_conversion(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
-    r = cli("import", "plaza", str(PLAZA / "Plaza2_.mat"), "--out", str(tmp_path / "p"))
-    assert r.code == 0, r.err
-    for name in ("scenario.toml", "controls.csv", "measurements.csv", "truth.csv"):
-        assert (tmp_path / "p" / name).read_bytes() == (PLAZA / "data" / name).read_bytes(), name
+    for root, mat in ((PLAZA, "Plaza2_.mat"), (PLAZA.parent / "plaza1", "Plaza1_.mat")):
+        out = tmp_path / mat
+        r = cli("import", "plaza", str(root / mat), "--out", str(out))
+        assert r.code == 0, r.err
+        for name in ("scenario.toml", "controls.csv", "measurements.csv", "truth.csv"):
+            assert (out / name).read_bytes() == (root / "data" / name).read_bytes(), (mat, name)
     (tmp_path / "bad.mat").write_bytes(b"not a MATLAB file")
     r = cli("import", "plaza", str(tmp_path / "bad.mat"), "--out", str(tmp_path / "q"))
     assert r.code == 2 and "cannot read a MATLAB file" in r.err and len(r.err.splitlines()) == 1
@@ -239,48 +242,54 @@ def test_plaza2_position_rmse_within_the_target(plaza_records) -> None:  # type:
 
 def test_plaza2_bias_is_estimated_from_the_data_and_reads_long(plaza_records) -> None:  # type: ignore[no-untyped-def]
     rec = plaza_records["ekf"]
-    b = rec.mean[-1, 3]
-    assert 2.0 < b < 4.0  # the ranges read 2-4 m long (the data set's README)
-    assert rec.state_names[-1] == "bias_0"
+    assert rec.state_names == ("x", "y", "theta", "turn_bias", "bias_0", "scale_0")
+    # the ranges read long (the data set's README: 2 to 4 m): a scale of about 7% over
+    # the 20-50 m to the beacons, little left for the bias
+    b, k = rec.mean[-1, 4], rec.mean[-1, 5]
+    assert 0.05 < k < 0.09 and abs(b) < 1.5
 
 
 def plaza_ablation(tmp_path: Path) -> tuple[list[float], float]:
-    """The README's ablation on Plaza2 (EKF position RMSE, m): unbiased ranges with a 1 m
-    noise, then the bias as a state, then a 1.5 m noise, then the gate (the import's
-    defaults); and the bias the defaults end with."""
+    """The README's ablation on Plaza2 (EKF position RMSE, m), each step adding to the one
+    before: unbiased ranges with a 1 m noise and the odometry trusted, then the range
+    bias as a state, a 1.5 m noise, the gate, the range scale as a state, and the
+    odometry's heading-rate bias (the import's defaults); and the bias the gate's step
+    ends with (before the scale takes its place)."""
     import tomllib
 
     base = tomllib.loads((PLAZA / "data" / "scenario.toml").read_text())
     for name in ("controls.csv", "measurements.csv", "truth.csv"):
         shutil.copy(PLAZA / "data" / name, tmp_path / name)
+    SENSOR = ("estimate_bias", "bias_prior", "bias_walk", "gate", "estimate_scale",
+              "scale_prior")  # fmt: skip
+    MOTION = ("estimate_turn_bias", "turn_bias_prior", "turn_bias_walk", "turn_bias_still")
 
-    def rmse(change) -> float:  # type: ignore[no-untyped-def]
+    def record(keep: tuple[str, ...], noise: float) -> Any:  # type: ignore[no-untyped-def]
         raw = tomllib.loads(toml_out.dumps(base))
-        change(raw["sensors"][0])
+        for key in SENSOR:
+            if key not in keep:
+                raw["sensors"][0].pop(key)
+        for key in MOTION:
+            if "turn" not in keep:
+                raw["motion"].pop(key)
+        raw["sensors"][0]["noise_cov"] = [[noise]]
         (tmp_path / "s.toml").write_text(toml_out.dumps(raw))
-        return float(summarize(run(load(str(tmp_path / "s.toml"))))["rmse_position_m"])
+        return run(load(str(tmp_path / "s.toml")))
 
-    def unbiased(s: dict) -> None:  # type: ignore[type-arg]
-        for key in ("estimate_bias", "bias_prior", "bias_walk", "gate"):
-            s.pop(key)
-        s["noise_cov"] = [[1.0]]
-
-    def biased_1m(s: dict) -> None:  # type: ignore[type-arg]
-        s.pop("gate")
-        s["noise_cov"] = [[1.0]]
-
-    def biased(s: dict) -> None:  # type: ignore[type-arg]
-        s.pop("gate")
-
-    steps = [rmse(unbiased), rmse(biased_1m), rmse(biased), rmse(lambda s: None)]
-    bias = float(run(load(str(PLAZA / "data"))).mean[-1, 3])
-    return steps, bias
+    bias = ("estimate_bias", "bias_prior", "bias_walk")
+    scale = ("estimate_scale", "scale_prior")
+    kinds = [((), 1.0), (bias, 1.0), (bias, 2.25), ((*bias, "gate"), 2.25),
+             ((*bias, "gate", *scale), 2.25), ((*bias, "gate", *scale, "turn"), 2.25)]  # fmt: skip
+    recs = [record(keep, noise) for keep, noise in kinds]
+    steps = [float(summarize(r)["rmse_position_m"]) for r in recs]
+    return steps, float(recs[3].mean[-1, 3])
 
 
 def test_what_each_step_buys_on_plaza2(tmp_path: Path) -> None:
     steps, bias = plaza_ablation(tmp_path)
     assert 3.5 < steps[0] < 4.5  # trusting the ranges as unbiased: little better than 4 m
     assert steps[1] < 1.2 and steps[2] <= steps[1] and steps[3] <= 1.2
+    assert steps[4] < 0.8 * steps[3] and steps[5] < 0.8 * steps[4]  # each model earns a fifth
     assert 2.0 < bias < 4.0
 
 

@@ -156,6 +156,26 @@ def test_plaza2_table_and_what_each_step_bought(tmp_path: Path) -> None:
     says(f"(it settles near {bias:.1f} m: the ranges read long)")
     says(f"a 1.5 m range noise for their spread, {steps[2]:.3f} m; the gate at 0.999, "
          f"{steps[3]:.3f} m")  # fmt: skip
+    says(f"the range scale as a state, {steps[4]:.3f} m")
+    says(f"the odometry's heading-rate bias as a state, {steps[5]:.3f} m.")
+
+
+def test_plaza_as_slam() -> None:
+    """`beliefsim run examples/plazaN/data` with the beacons given and with
+    `--set 'sensors[0].estimate_landmarks=true'`: issue 20's targets on Plaza2 (RMSE
+    against the GPS at most 1.5 m, beacons at most 2.3 m RMS at the end), and the same
+    import defaults on Plaza1."""
+    for n in (2, 1):
+        data = str(Path(__file__).resolve().parents[1] / "examples" / f"plaza{n}" / "data")
+        known = summarize(run(load(data)))
+        rec = run(load(data, ["sensors[0].estimate_landmarks=true"]))
+        s = summarize(rec)
+        assert rec.slam is not None and s["landmarks_estimated"] == 4
+        assert s["rmse_position_m"] <= 1.5 and s["map_rmse_m"] <= 2.3
+        t0 = rec.scenario.initial_t
+        placed = ", ".join(f"{rec.t[c] - t0:.1f}" for c in rec.slam.created.tolist())
+        says(f"| Plaza{n} | {known['rmse_position_m']:.3f} | {s['rmse_position_m']:.3f} | "
+             f"{s['map_rmse_m']:.3f} | {placed} |")  # fmt: skip
 
 
 def test_tune_a_filter_sweep_of_q2b(tmp_path: Path) -> None:

@@ -35,7 +35,7 @@ def _slam_raw(**sensor: object) -> dict[str, object]:
 @pytest.mark.parametrize(
     ("change", "field", "says"),
     [
-        ({"sensors": [{"type": "range", "every": 8, "landmarks": [[1.0, 2.0]],
+        ({"sensors": [{"type": "bearing", "every": 8, "landmarks": [[1.0, 2.0]],
                        "noise_cov": [[0.1]], "estimate_landmarks": True}]},
          "sensors[0].estimate_landmarks", "delayed initialisation"),
         ({"filter": {"type": "ukf"}}, "filter.type", "expected ekf"),

@@ -65,18 +65,21 @@ def test_jacobians_match_finite_differences() -> None:
 
 
 def test_the_keys_read_back_and_bad_ones_name_the_field(cli, tmp_path) -> None:  # type: ignore[no-untyped-def]
-    sc = load(str(PLAZA / "scenario.toml"), TB)
-    assert sc.state_names == ("x", "y", "theta", "turn_bias", "bias_0")
+    sc = load(str(PLAZA / "scenario.toml"))  # the import's defaults estimate it
+    assert sc.state_names == ("x", "y", "theta", "turn_bias", "bias_0", "scale_0")
     assert sc.initial_mean()[3] == 0.0 and sc.initial_covariance()[3, 3] == 1e-4
+    assert sc.motion.turn_bias_still == 0.05
     back = from_dict(sc.to_dict(), str(PLAZA / "scenario.toml"), PLAZA)
     assert back.motion == sc.motion and back.state_names == sc.state_names
-    res = cli(
-        "run", str(PLAZA), "--set", "motion.turn_bias_walk=1e-8", "--out", str(tmp_path / "o")
-    )
-    assert res.code == 2 and "motion.turn_bias_walk" in res.err and "estimate_turn_bias" in res.err
-    res = cli("run", str(PLAZA), *[a for t in TB[:1] for a in ("--set", t)], "--set",
-              "motion.turn_bias_prior=[0.0, -1.0]", "--out", str(tmp_path / "o"))  # fmt: skip
+    res = cli("run", "q2b", "--set", "motion.turn_bias_walk=1e-8", "--out", str(tmp_path / "o"))
+    assert res.code == 2 and "motion" in res.err and len(res.err.splitlines()) == 1
+    res = cli("run", str(PLAZA), "--set", "motion.turn_bias_prior=[0.0, -1.0]",
+              "--out", str(tmp_path / "o"))  # fmt: skip
     assert res.code == 2 and "motion.turn_bias_prior" in res.err
+    res = cli("run", str(PLAZA), "--set", "motion.estimate_turn_bias=false",
+              "--out", str(tmp_path / "o"))  # fmt: skip
+    assert res.code == 2 and "estimate_turn_bias = true beside it" in res.err
+    assert not (tmp_path / "o").exists()
 
 
 def test_the_engine_equals_the_runs_one_by_one() -> None:

@@ -304,9 +304,14 @@ def test_plaza2s_figures_say_what_they_show_at_a_glance() -> None:
     plt.close(fig)
     fig = errors_figure([("ekf", rec)])
     ylabels = [a.get_ylabel() for a in fig.axes]
-    assert ylabels == ["x error (m)", "y error (m)", "theta error (rad)", "bias_0 error (m)"]
+    assert ylabels[:3] == ["x error (m)", "y error (m)", "theta error (rad)"]
+    assert ylabels[3:] == [
+        "turn_bias error (rad/s)",
+        "bias_0 error (m)",
+        "scale_0 error (fraction)",
+    ]
     assert sum(a.get_legend() is not None for a in fig.axes) == 1
-    assert any("no truth for bias_0" in t.get_text() for t in fig.axes[3].texts)
+    assert any("no truth for bias_0" in t.get_text() for t in fig.axes[4].texts)
     plt.close(fig)
 
 

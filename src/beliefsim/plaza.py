@@ -28,17 +28,25 @@ import numpy as np
 from beliefsim.angles import wrap
 from beliefsim.errors import BeliefsimError
 
-#: The filter's defaults: odometry noise growing with distance and turn, one range bias
-#: per radio estimated online (the ranges read 2-4 m long), a noise of 1.5 m for the
-#: spread of the ranges, and a gate at the 0.999 chi-square quantile against outliers.
+#: The filter's defaults: odometry noise growing with distance and turn, a heading-rate
+#: bias of the odometry estimated online (Plaza2's heading drifts about 0.0053 rad/s;
+#: standing still, the turn read is that bias's alone), a range bias and a range scale
+#: estimated online (the ranges read about 7% long, Plaza1 and Plaza2 alike: a bias alone
+#: trades against the beacons' distance), a noise of 1.5 m for the spread of the ranges,
+#: and a gate at the 0.999 chi-square quantile against outliers. The same defaults serve
+#: both logs, with the beacons given and with them estimated (README, decision 0020).
 DEFAULTS: dict[str, Any] = {
     "distance_noise": 0.05,
     "turn_noise": 0.05,
     "turn_per_metre": 0.01,
     "floor": [1e-4, 1e-3],
+    "turn_bias_prior": [0.0, 1e-4],
+    "turn_bias_walk": 1e-8,
+    "turn_bias_still": 0.05,
     "range_sigma": 1.5,
     "bias_prior": [0.0, 4.0],
     "bias_walk": 1e-4,
+    "scale_prior": [0.0, 0.01],
     "gate": 0.999,
     "initial_sigma": [0.01, 0.01, 0.01],
 }
@@ -117,7 +125,8 @@ def convert(path: Path, name: str | None = None) -> dict[str, bytes]:
         "name": label,
         "description": (
             f"CMU {label} (Djugash et al. 2009): odometry and ranges to {len(ids)} UWB "
-            "beacons, GPS ground truth; EKF with an online range bias and a NIS gate"
+            "beacons, GPS ground truth; EKF with an online range bias and scale, the "
+            "odometry's heading-rate bias, and a NIS gate"
         ),
         "seed": 0,
         "data": {
@@ -131,6 +140,10 @@ def convert(path: Path, name: str | None = None) -> dict[str, bytes]:
             "turn_noise": D["turn_noise"],
             "turn_per_metre": D["turn_per_metre"],
             "floor": D["floor"],
+            "estimate_turn_bias": True,
+            "turn_bias_prior": D["turn_bias_prior"],
+            "turn_bias_walk": D["turn_bias_walk"],
+            "turn_bias_still": D["turn_bias_still"],
         },
         "initial": {
             "t": t0,
@@ -145,6 +158,8 @@ def convert(path: Path, name: str | None = None) -> dict[str, bytes]:
                 "estimate_bias": True,
                 "bias_prior": D["bias_prior"],
                 "bias_walk": D["bias_walk"],
+                "estimate_scale": True,
+                "scale_prior": D["scale_prior"],
                 "gate": D["gate"],
             }
         ],

@@ -229,6 +229,7 @@ def load_record(path: str | Path) -> RunRecord | MonteCarlo:
         return MonteCarlo(MonteCarloResult(
             scenario=sc, seed=int(summary["seed"]), runs=int(summary["runs"]), arrays=arrays,
             verdict=summary["verdict"], engine=str(summary.get("engine", "numpy")),
+            map_verdict=summary["map"]["verdict"] if "map" in summary else None,
         ))  # fmt: skip
     from beliefsim.record.reader import load_run
 

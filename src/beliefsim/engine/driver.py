@@ -282,9 +282,14 @@ def monte_carlo(
     arrays = _arrays(scenario, seeds, totals, slots, per_run, kept)
     _require_finite_runs(scenario, arrays)
     verdict = verdict_of(arrays["run_mean_nees"], len(scenario.state_names))
+    map_verdict = None
+    if "run_mean_nees_map_per_dof" in arrays:  # SLAM: robot and map together
+        map_verdict = verdict_of(arrays["run_mean_nees_map_per_dof"], 1,
+                                 "time-averaged NEES of robot and map per dof", "1")  # fmt: skip
     return MonteCarloResult(
-        scenario=scenario, seed=seed, runs=runs, arrays=arrays, verdict=verdict, engine=path
-    )
+        scenario=scenario, seed=seed, runs=runs, arrays=arrays, verdict=verdict, engine=path,
+        map_verdict=map_verdict,
+    )  # fmt: skip
 
 
 def _require_finite_runs(scenario: Scenario, arrays: dict[str, Array]) -> None:

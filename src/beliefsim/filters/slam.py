@@ -54,6 +54,11 @@ class LandmarkSensor(Protocol):
     def h_at(self, x: Array, M: Array) -> Array: ...
     def H_at(self, x: Array, M: Array) -> Array: ...
     def residual(self, z: Array, z_hat: Array) -> Array: ...
+
+
+class PlacingSensor(LandmarkSensor, Protocol):
+    """A landmark sensor that places a landmark from one sighting (range/bearing)."""
+
     def place(self, x: Array, z: Array) -> tuple[Array, Array, Array]: ...
 
 
@@ -107,11 +112,29 @@ def predict_stack(
     cross = np.matmul(F, cov[:, :r, r:])
     new_cov[:, :r, r:] = cross
     new_cov[:, r:, :r] = cross.swapaxes(1, 2)
+    standing = getattr(motion, "standing", None)
+    if standing is not None and standing(np.asarray(u, dtype=np.float64)):
+        return still_update(layout, new_mean, new_cov, u, motion)
     return new_mean, new_cov
 
 
+def still_update(
+    layout: MapLayout, mean: Array, cov: Array, u: Array, motion: MotionModel
+) -> tuple[Array, Array]:
+    """The turn read while standing still, as a measurement of the odometry's turn bias
+    (models/turn_bias.py, state 3): a scalar Kalman update of each run's whole state."""
+    z, dz_db, var = motion.still_measurement(np.asarray(u, dtype=np.float64))  # type: ignore[attr-defined]
+    N = len(mean)
+    b = mean[:, 3]
+    nu = (z - dz_db * b)[:, None]
+    Hs = np.full((N, 1, 1), dz_db)
+    out = kalman_update_cols(layout, mean, cov, nu, (dz_db * b)[:, None], Hs,
+                             np.array([3], dtype=np.intp), np.array([[var]]))  # fmt: skip
+    return out.mean, out.cov
+
+
 def place_stack(
-    layout: MapLayout, mean: Array, cov: Array, j: int, z: Array, sensor: LandmarkSensor
+    layout: MapLayout, mean: Array, cov: Array, j: int, z: Array, sensor: PlacingSensor
 ) -> tuple[Array, Array]:
     """Each run's state with landmark slot j placed from its first sighting z (N, m)."""
     M, Gx, Gz = sensor.place(mean[:, : layout.r], z)
@@ -210,3 +233,109 @@ def map_nees(layout: MapLayout, err: Array, cov: Array, placed: NDArray[np.bool_
     y = np.linalg.solve(L, err[:, keep, None])[:, :, 0]
     out: Array = np.where(ok, np.sum(y * y, axis=1), math.nan)
     return np.where(np.isfinite(out), out, math.nan)
+
+
+# -- range-only landmarks: a delayed initialisation (decision 0020)
+
+#: When a range-only landmark is placed: after MIN_SIGHTINGS buffered sightings, tried
+#: on every TRY_EVERY-th new one; the robot's positions at them must spread at least
+#: MIN_SPREAD m (standard deviation along their minor axis: not a line, whose mirror
+#: image fits as well); the least-squares fit's best minimum must beat every other one
+#: more than 2 m away by MIRROR_CHI2 (chi-square units), and its largest standard
+#: deviation be at most MAX_SD m. The fit starts from STARTS points on a circle about the
+#: positions (radius: the median range) and uses a Huber loss at HUBER sigmas.
+MIN_SIGHTINGS = 20
+TRY_EVERY = 5
+MIN_SPREAD = 2.0
+MIRROR_CHI2 = 25.0
+MAX_SD = 5.0
+STARTS = 16
+HUBER = 2.0
+
+
+@dataclass(frozen=True)
+class RangeFix:
+    """A landmark located from buffered ranges: M (2,), its least-squares covariance P_LS
+    (2, 2), and dM/d(bias), dM/d(scale) (2,) with the positions held."""
+
+    M: Array
+    cov: Array
+    d_bias: Array
+    d_scale: Array
+
+
+def locate_from_ranges(
+    positions: Array, z: Array, bias: float, scale: float, sigma: float
+) -> RangeFix | str:
+    """Where ranges z (S,) from the robot's estimated positions (S, 2) put a landmark, for
+    a sensor z = (1 + scale) |M - p| + bias + n, n of standard deviation ``sigma``; or why
+    not yet (a string): the rule above."""
+    from scipy.optimize import least_squares
+
+    if len(z) < MIN_SIGHTINGS:
+        return f"{len(z)} sightings, below {MIN_SIGHTINGS}"
+    spread = math.sqrt(max(float(np.linalg.eigvalsh(np.cov(positions.T))[0]), 0.0))
+    if spread < MIN_SPREAD:
+        return f"the positions spread {spread:.2f} m across, below {MIN_SPREAD:g} m"
+    k = 1.0 + scale
+    zc = (z - bias) / k
+    sig = sigma / k
+
+    def res(M: Array) -> Array:
+        out: Array = (np.hypot(M[0] - positions[:, 0], M[1] - positions[:, 1]) - zc) / sig
+        return out
+
+    def jac(M: Array) -> Array:
+        d = M[None, :] - positions
+        r = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
+        out: Array = d / r[:, None] / sig
+        return out
+
+    centre = positions.mean(axis=0)
+    radius = max(float(np.median(zc)), 1.0)
+    fits = []
+    for a in np.linspace(0.0, 2.0 * math.pi, STARTS, endpoint=False):
+        start = centre + radius * np.array([math.cos(a), math.sin(a)])
+        fit = least_squares(res, start, jac=jac, method="trf", loss="huber", f_scale=HUBER)
+        fits.append((2.0 * float(fit.cost), fit.x))
+    fits.sort(key=lambda f: f[0])
+    best, M = fits[0]
+    others = [c for c, x in fits[1:] if np.hypot(*(x - M)) > 2.0]
+    if others and others[0] - best < MIRROR_CHI2:
+        return f"a second solution fits within {others[0] - best:.1f} of chi-square"
+    d = M[None, :] - positions
+    r = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
+    inl = np.abs((k * r + bias - z) / sigma) < 3.0
+    J = k * d[inl] / r[inl, None] / sigma
+    P_ls = np.linalg.inv(J.T @ J)
+    sd = math.sqrt(float(np.linalg.eigvalsh(P_ls)[-1]))
+    if sd > MAX_SD:
+        return f"the fit's standard deviation {sd:.2f} m is above {MAX_SD:g} m"
+    d_bias = -P_ls @ (J.T @ (np.ones(int(inl.sum())) / sigma))
+    d_scale = -P_ls @ (J.T @ (r[inl] / sigma))
+    return RangeFix(M, P_ls, d_bias, d_scale)
+
+
+def place_fix(
+    layout: MapLayout,
+    mean: Array,
+    cov: Array,
+    j: int,
+    fix: RangeFix,
+    bias_state: int | None,
+    scale_state: int | None,
+) -> tuple[Array, Array]:
+    """One run's state (1, n) with landmark slot j placed at a RangeFix: its error is the
+    current position's, plus the rotation a heading error gives it about the robot, plus
+    its sensitivity to the bias and scale estimates, plus the fit's own (P_LS): so the
+    map rides on the current pose, and P_j,* = A P_r,* with A = [I2, J_theta, dM/db, dM/ds]."""
+    x = mean[0]
+    M = fix.M
+    A = np.zeros((1, 2, layout.r))
+    A[0, :, :2] = np.eye(2)
+    A[0, :, 2] = [-(M[1] - x[1]), M[0] - x[0]]
+    if bias_state is not None:
+        A[0, :, bias_state] = fix.d_bias
+    if scale_state is not None:
+        A[0, :, scale_state] = fix.d_scale
+    return insert(layout, mean, cov, j, M[None], A, fix.cov[None])

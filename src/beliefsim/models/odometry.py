@@ -256,6 +256,15 @@ class Augmented(GenericPrior):
         Q: Array = W @ self.noise_cov @ W.swapaxes(-1, -2)
         return Q
 
+    def standing(self, u: Array) -> bool:
+        """base's (models/turn_bias.py): whether the robot stood still over u."""
+        f = getattr(self.base, "standing", None)
+        return bool(f is not None and f(u))
+
+    def still_measurement(self, u: Array) -> tuple[float, float, float]:
+        out: tuple[float, float, float] = self.base.still_measurement(u)  # type: ignore[attr-defined]
+        return out
+
     def residual(self, a: Array, b: Array) -> Array:
         nb = self.base.n
         head = self.base.residual(a[..., :nb].copy(), b[..., :nb].copy())

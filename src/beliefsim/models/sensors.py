@@ -251,6 +251,8 @@ class RangeOnly:
     noise_cov: Array
     bias: float = 0.0
     bias_state: int | None = None
+    #: the index of a state s estimated online that scales the range: (1 + s) r + bias
+    scale_state: int | None = None
     names: tuple[str, ...] = ("range",)
     angular: tuple[bool, ...] = (False,)
     m: int = 1
@@ -269,18 +271,22 @@ class RangeOnly:
         """h for robot states x (..., n) and landmark positions M (..., 2)."""
         dx, dy = M[..., 0] - x[..., 0], M[..., 1] - x[..., 1]
         b = self.bias if self.bias_state is None else self.bias + x[..., self.bias_state]
-        out: Array = np.asarray(np.hypot(dx, dy) + b)[..., None]
+        k = 1.0 if self.scale_state is None else 1.0 + x[..., self.scale_state]
+        out: Array = np.asarray(k * np.hypot(dx, dy) + b)[..., None]
         return out
 
     def H_at(self, x: Array, M: Array) -> Array:
         """dh/dx (..., 1, n); dh/dM = -dh/dx[..., :2] (h depends on M - p)."""
         dx, dy = M[..., 0] - x[..., 0], M[..., 1] - x[..., 1]
         r = np.hypot(dx, dy)
+        k = 1.0 if self.scale_state is None else 1.0 + x[..., self.scale_state]
         J = np.zeros((*np.broadcast_shapes(x.shape[:-1], M.shape[:-1]), 1, x.shape[-1]))
-        J[..., 0, 0] = -dx / r
-        J[..., 0, 1] = -dy / r
+        J[..., 0, 0] = -k * dx / r
+        J[..., 0, 1] = -k * dy / r
         if self.bias_state is not None:
             J[..., 0, self.bias_state] = 1.0
+        if self.scale_state is not None:
+            J[..., 0, self.scale_state] = r
         return J
 
     def measure(self, x: Array, noise: Array) -> Array:
@@ -296,17 +302,23 @@ class RangeOnly:
     def h_entries(self, x: en.Vec) -> en.Vec:
         mx, my = self.landmark.tolist()
         b: en.Entry = self.bias if self.bias_state is None else self.bias + x[self.bias_state]
-        return [en.add(np.hypot(mx - x[0], my - x[1]), b)]
+        r = np.hypot(mx - x[0], my - x[1])
+        if self.scale_state is not None:
+            r = r * (1.0 + x[self.scale_state])
+        return [en.add(r, b)]
 
     def H_entries(self, x: en.Vec) -> en.Mat:
         mx, my = self.landmark.tolist()
         dx = mx - x[0]
         dy = my - x[1]
+        k: en.Entry = 1.0 if self.scale_state is None else 1.0 + x[self.scale_state]
         with np.errstate(divide="ignore", invalid="ignore"):  # masked by singular_entries
             r = np.hypot(dx, dy)
-            row: en.Vec = [-dx / r, -dy / r, *([0.0] * (len(x) - 2))]
+            row: en.Vec = [-k * dx / r, -k * dy / r, *([0.0] * (len(x) - 2))]
         if self.bias_state is not None:
             row[self.bias_state] = 1.0
+        if self.scale_state is not None:
+            row[self.scale_state] = r
         return [row]
 
     def singular_entries(self, x: en.Vec) -> en.Mask:

@@ -12,7 +12,11 @@ turn is the reading minus b dt, and b is a random walk of ``walk`` (rad/s)^2 per
     b_k     = b + sqrt(dt) w_b,            w_b ~ N(0, walk)
 
 The noise input is the odometry's (w_d, w_t) then w_b; s_d, s_t are the odometry's
-standard deviations of the reading as logged.
+standard deviations of the reading as logged. Where the robot stands still (its speed
+below ``still_below``) the turn it reads is the bias's alone: ``still_measurement``
+gives that reading as a measurement of b (z = dtheta = b dt + n, n the turn floor's),
+which the SLAM filter applies after the step (a heading that drifts while the robot
+waits would otherwise build the map rotated).
 """
 
 from __future__ import annotations
@@ -37,6 +41,9 @@ class TurnBiased(GenericPrior):
 
     base: Odometry
     walk: float
+    #: below this speed (m/s) the robot is taken to stand still: the turn it reads over
+    #: the interval is then the bias's alone (0: never)
+    still_below: float = 0.0
 
     def __post_init__(self) -> None:
         if self.walk < 0:
@@ -122,6 +129,15 @@ class TurnBiased(GenericPrior):
         W = self.F_w(x, u)
         Q: Array = W @ self.noise_cov @ W.swapaxes(-1, -2)
         return Q
+
+    def standing(self, u: Array) -> bool:
+        """Whether the interval's input u (2,) says the robot stood still."""
+        return self.still_below > 0.0 and abs(float(u[0])) < self.still_below * self.dt
+
+    def still_measurement(self, u: Array) -> tuple[float, float, float]:
+        """Standing still, the turn read measures the bias: z = dtheta = b dt + n, with
+        n the turn reading's floor: (z, dz/db, var n)."""
+        return float(u[1]), self.dt, float(self.base.floor[1]) ** 2
 
     def residual(self, a: Array, b: Array) -> Array:
         out = a - b

@@ -43,6 +43,8 @@ class MonteCarloResult:
     arrays: dict[str, Array]
     verdict: dict[str, Any]
     engine: str = "numpy"
+    #: a SLAM batch's verdict on robot and map together (analysis.montecarlo), or None
+    map_verdict: dict[str, Any] | None = None
 
     def summary(self) -> dict[str, Any]:
         """The summary.json document."""
@@ -80,8 +82,6 @@ class MonteCarloResult:
         """A SLAM batch's map: the whole state's ANEES (robot and placed landmarks) over
         time against its band, its verdict (the per-run time-averaged NEES per dof
         against 1), and the map's RMSE at the end."""
-        from beliefsim.analysis.montecarlo import verdict_of
-
         a = self.arrays
         return {
             "mean_anees": finite_or_none(np.nanmean(a["anees_map"][1:])),
@@ -90,12 +90,7 @@ class MonteCarloResult:
                 a["anees_map"], a["anees_map_lo"], a["anees_map_hi"]
             ),
             "rmse_m_end": finite_or_none(a["map_rmse"][-1]),
-            "verdict": verdict_of(
-                a["run_mean_nees_map_per_dof"],
-                1,
-                "time-averaged NEES of robot and map per dof",
-                "1",
-            ),
+            "verdict": self.map_verdict or {"verdict": "undetermined"},
         }
 
 

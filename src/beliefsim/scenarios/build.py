@@ -41,7 +41,7 @@ def motion_model(m: MotionSpec, dt: float, noise_cov: np.ndarray) -> MotionModel
 
 
 def sensor_models(
-    s: SensorSpec, noise_cov: np.ndarray, bias_state: int | None
+    s: SensorSpec, noise_cov: np.ndarray, bias_state: int | None, scale_state: int | None = None
 ) -> tuple[MeasurementModel, ...]:
     if s.type == "linear":
         return (LinearSensor(np.array(s.C), noise_cov, names=s.names),)
@@ -49,7 +49,9 @@ def sensor_models(
         return (PySensor(s.model, noise_cov, s.names, s.angular, s.label),)
     if s.type == "range":
         return tuple(
-            RangeOnly(np.array(p), noise_cov, bias=s.bias, bias_state=bias_state)
+            RangeOnly(
+                np.array(p), noise_cov, bias=s.bias, bias_state=bias_state, scale_state=scale_state
+            )
             for p in s.landmarks
         )
     cls = RangeBearing if s.type == "range_bearing" else BearingOnly

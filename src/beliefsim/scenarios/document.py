@@ -45,6 +45,7 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
                 "estimate_turn_bias": True,
                 "turn_bias_prior": m.turn_bias_prior,
                 "turn_bias_walk": m.turn_bias_walk,
+                "turn_bias_still": m.turn_bias_still,
             }
     else:
         motion |= {"wheel_radius": m.wheel_radius, "wheelbase": m.wheelbase}
@@ -66,6 +67,8 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
             d["bias"] = s.bias
         if s.bias_prior is not None:
             d |= {"estimate_bias": True, "bias_prior": s.bias_prior, "bias_walk": s.bias_walk}
+        if s.scale_prior is not None:
+            d |= {"estimate_scale": True, "scale_prior": s.scale_prior, "scale_walk": s.scale_walk}
         if s.gate is not None:
             d["gate"] = s.gate
         if s.estimate_landmarks:

@@ -63,7 +63,7 @@ def parse_motion(raw: Any) -> MotionSpec:
         t = table(
             raw, "motion", ("type",),
             ("noise_cov", "distance_noise", "turn_noise", "turn_per_metre", "floor",
-             "estimate_turn_bias", "turn_bias_prior", "turn_bias_walk"),
+             "estimate_turn_bias", "turn_bias_prior", "turn_bias_walk", "turn_bias_still"),
         )  # fmt: skip
         eye = ((1.0, 0.0), (0.0, 1.0))
         vals = {}
@@ -178,7 +178,12 @@ def parse_sensor(raw: Any, path: str, motion: MotionSpec, data_run: bool = False
             names=names,
             gate=_gate(t["gate"], f"{path}.gate") if "gate" in t else None,
         )
-    extra = ("bias", "estimate_bias", "bias_prior", "bias_walk") if kind == "range" else ()
+    extra = (
+        ("bias", "estimate_bias", "bias_prior", "bias_walk", "estimate_scale", "scale_prior",
+         "scale_walk")
+        if kind == "range"
+        else ()
+    )  # fmt: skip
     t = table(
         raw, path, ("type", "every", "noise_cov"),
         ("landmark", "landmarks", "max_range", "gate", "estimate_landmarks", *extra),
@@ -229,15 +234,32 @@ def parse_sensor(raw: Any, path: str, motion: MotionSpec, data_run: bool = False
         bias=number(t.get("bias", 0.0), f"{path}.bias"),
         bias_prior=prior,
         bias_walk=walk,
+        **_scale(t, path),
         gate=_gate(t["gate"], f"{path}.gate") if "gate" in t else None,
         estimate_landmarks=_estimate_landmarks(t, path, kind),
     )
 
 
+def _scale(t: Mapping[str, Any], path: str) -> dict[str, Any]:
+    """A range sensor's scale estimated online: z = (1 + scale) r + bias."""
+    if not flag(t.get("estimate_scale", False), f"{path}.estimate_scale"):
+        for key in ("scale_prior", "scale_walk"):
+            if key in t:
+                raise ScenarioError(f"{path}.{key}", "expected estimate_scale = true beside it")
+        return {}
+    prior = vector(t.get("scale_prior", [0.0, 0.01]), f"{path}.scale_prior", 2)
+    if prior[1] <= 0:
+        raise fail(f"{path}.scale_prior", "[mean, variance] with a variance > 0", prior)
+    walk = number(t.get("scale_walk", 0.0), f"{path}.scale_walk")
+    if walk < 0:
+        raise fail(f"{path}.scale_walk", "a variance per second >= 0", t["scale_walk"])
+    return {"scale_prior": prior, "scale_walk": walk}
+
+
 def _turn_bias(t: Mapping[str, Any]) -> dict[str, Any]:
     """The odometry's heading-rate bias keys (models/turn_bias.py)."""
     if not flag(t.get("estimate_turn_bias", False), "motion.estimate_turn_bias"):
-        for key in ("turn_bias_prior", "turn_bias_walk"):
+        for key in ("turn_bias_prior", "turn_bias_walk", "turn_bias_still"):
             if key in t:
                 raise ScenarioError(f"motion.{key}", "expected estimate_turn_bias = true beside it")
         return {}
@@ -247,16 +269,19 @@ def _turn_bias(t: Mapping[str, Any]) -> dict[str, Any]:
     walk = number(t.get("turn_bias_walk", 0.0), "motion.turn_bias_walk")
     if walk < 0:
         raise fail("motion.turn_bias_walk", "a variance per second >= 0", t["turn_bias_walk"])
-    return {"turn_bias_prior": prior, "turn_bias_walk": walk}
+    still = number(t.get("turn_bias_still", 0.0), "motion.turn_bias_still")
+    if still < 0:
+        raise fail("motion.turn_bias_still", "a speed >= 0 (m/s)", t["turn_bias_still"])
+    return {"turn_bias_prior": prior, "turn_bias_walk": walk, "turn_bias_still": still}
 
 
 def _estimate_landmarks(t: Mapping[str, Any], path: str, kind: str) -> bool:
     on = flag(t.get("estimate_landmarks", False), f"{path}.estimate_landmarks")
-    if on and kind != "range_bearing":
+    if on and kind == "bearing":
         raise ScenarioError(
             f"{path}.estimate_landmarks",
-            f"expected a range_bearing sensor (a {kind} sensor cannot place a landmark from "
-            f"one sighting; its delayed initialisation is not built yet), got type {kind!r}",
+            "expected a range_bearing or range sensor (a bearing-only sensor's delayed "
+            "initialisation is not built yet), got type 'bearing'",
         )
     return on
 

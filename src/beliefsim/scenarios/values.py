@@ -56,6 +56,8 @@ class MotionSpec:
     #: prior (mean, variance) and random walk ((rad/s)^2 per second); None: not estimated
     turn_bias_prior: Vector | None = None
     turn_bias_walk: float = 0.0
+    #: below this speed (m/s) the turn read is the bias's alone (SLAM applies it; 0: never)
+    turn_bias_still: float = 0.0
     #: linear: the state names (default x, y for two states, else s0, s1, ...), the input
     #: names (default u_r, u_l for a B of two columns), and whether noise_cov is the
     #: per-step covariance itself (``process_cov``) rather than Sigma_w on the velocity
@@ -116,6 +118,10 @@ class SensorSpec:
     #: and random walk (variance per second); None: not estimated
     bias_prior: Vector | None = None
     bias_walk: float = 0.0
+    #: estimate a range scale online: z = (1 + scale_<j>) |M - p| + bias, a state with
+    #: this prior (mean, variance) and random walk (per second); None: not estimated
+    scale_prior: Vector | None = None
+    scale_walk: float = 0.0
     #: reject a measurement whose NIS exceeds the chi-square quantile of this probability
     gate: float | None = None
     #: SLAM: the filter is not given ``landmarks`` (the truth's map, used to simulate and
@@ -146,6 +152,7 @@ class SensorSpec:
             self.gate is None
             and self.bias == 0.0
             and self.bias_prior is None
+            and self.scale_prior is None
             and not self.estimate_landmarks
         )
         one = not self.is_landmark or (len(self.landmarks) == 1 and self.max_range is None)
@@ -155,7 +162,8 @@ class SensorSpec:
         """What the numpy engine runs for every filter: every sensor type (any map,
         max_range, a range bias known or estimated, a gate, a model in Python that is
         there: not one read back from a record, which names it only)."""
-        return self.type != "python" or self.model is not None
+        slam_here = self.estimate_landmarks and self.type != "range_bearing"  # run by run
+        return (self.type != "python" or self.model is not None) and not slam_here
 
 
 @dataclass(frozen=True)
@@ -204,10 +212,23 @@ class Scenario:
 
     @property
     def bias_states(self) -> tuple[tuple[int, str], ...]:
-        """(sensor index, state name) of each online-estimated bias, in sensor order."""
-        return tuple(
-            (j, f"bias_{j}") for j, s in enumerate(self.sensors) if s.bias_prior is not None
-        )
+        """(sensor index, state name) of each state a sensor estimates online, in sensor
+        order: its bias (bias_<j>), then its scale (scale_<j>)."""
+        out: list[tuple[int, str]] = []
+        for j, s in enumerate(self.sensors):
+            if s.bias_prior is not None:
+                out.append((j, f"bias_{j}"))
+            if s.scale_prior is not None:
+                out.append((j, f"scale_{j}"))
+        return tuple(out)
+
+    def _sensor_state(self, name: str) -> tuple[Vector, float]:
+        """The prior and random walk of a sensor's state ``bias_<j>`` or ``scale_<j>``."""
+        kind, j = name.split("_")
+        s = self.sensors[int(j)]
+        if kind == "bias":
+            return s.bias_prior, s.bias_walk  # type: ignore[return-value]
+        return s.scale_prior, s.scale_walk  # type: ignore[return-value]
 
     @property
     def motion_extra(self) -> tuple[str, ...]:
@@ -247,7 +268,7 @@ class Scenario:
 
     def initial_mean(self) -> NDArray[np.float64]:
         """initial.state, then each estimated bias's prior mean."""
-        extra = [self.sensors[j].bias_prior[0] for j, _ in self.bias_states]  # type: ignore[index]
+        extra = [self._sensor_state(name)[0][0] for _, name in self.bias_states]
         turn = [self.motion.turn_bias_prior[0]] if self.motion.turn_bias_prior else []
         return np.array([*self.initial_state, *turn, *extra], dtype=np.float64)
 
@@ -259,8 +280,8 @@ class Scenario:
         if self.motion.turn_bias_prior is not None:
             out[n, n] = self.motion.turn_bias_prior[1]
             n += 1
-        for i, (j, _) in enumerate(self.bias_states):
-            out[n + i, n + i] = self.sensors[j].bias_prior[1]  # type: ignore[index]
+        for i, (_, name) in enumerate(self.bias_states):
+            out[n + i, n + i] = self._sensor_state(name)[0][1]
         return out
 
     @property
@@ -334,11 +355,11 @@ class Scenario:
         if self.motion.turn_bias_prior is not None:
             from beliefsim.models.turn_bias import TurnBiased
 
-            base = TurnBiased(base, self.motion.turn_bias_walk)  # type: ignore[arg-type]
+            base = TurnBiased(base, self.motion.turn_bias_walk, self.motion.turn_bias_still)  # type: ignore[arg-type]
         if not self.bias_states:
             return base
         names = tuple(name for _, name in self.bias_states)
-        walk = tuple(self.sensors[j].bias_walk for j, _ in self.bias_states)
+        walk = tuple(self._sensor_state(name)[1] for _, name in self.bias_states)
         return Augmented(base, names, walk)
 
     def truth_sensors(self) -> tuple[MeasurementModel, ...]:
@@ -349,13 +370,17 @@ class Scenario:
     def truth_models(self) -> tuple[tuple[MeasurementModel, ...], ...]:
         """Per sensor, one measurement model per landmark (a linear sensor: one)."""
         return tuple(
-            sensor_models(s, np.array(s.noise_cov), self._bias_index(j))
+            sensor_models(s, np.array(s.noise_cov), self._bias_index(j), self._scale_index(j))
             for j, s in enumerate(self.sensors)
         )
 
     def _bias_index(self, j: int) -> int | None:
-        names = [name for i, name in self.bias_states if i == j]
-        return self.state_names.index(names[0]) if names else None
+        name = f"bias_{j}"
+        return self.state_names.index(name) if name in self.state_names else None
+
+    def _scale_index(self, j: int) -> int | None:
+        name = f"scale_{j}"
+        return self.state_names.index(name) if name in self.state_names else None
 
     def filter_motion(self, dt: float | None = None) -> MotionModel:
         """The motion model the filter assumes (its own, possibly mistuned, Sigma_w)."""
@@ -380,7 +405,12 @@ class Scenario:
         """Per sensor, the filter's model of each landmark (its own R)."""
         f = self.filter
         return tuple(
-            sensor_models(s, f.measurement_noise_scale * np.array(R), self._bias_index(j))
+            sensor_models(
+                s,
+                f.measurement_noise_scale * np.array(R),
+                self._bias_index(j),
+                self._scale_index(j),
+            )
             for j, (s, R) in enumerate(zip(self.sensors, f.measurement_noise_cov, strict=True))
         )
 

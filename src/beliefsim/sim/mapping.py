@@ -16,8 +16,15 @@ import numpy as np
 from beliefsim.filters import slam
 from beliefsim.filters.base import Belief, Filter, StackUpdate, UpdateInfo
 from beliefsim.filters.ekf import NOT_PD
-from beliefsim.models.sensors import LANDMARK_EPSILON, RangeBearing
-from beliefsim.record.model import NEW_LANDMARK, REJECTED, UPDATE, MapRecord, RunRecord
+from beliefsim.models.sensors import LANDMARK_EPSILON, RangeBearing, RangeOnly
+from beliefsim.record.model import (
+    DEFERRED,
+    NEW_LANDMARK,
+    REJECTED,
+    UPDATE,
+    MapRecord,
+    RunRecord,
+)
 from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.runner import FilterRun
 from beliefsim.sim.timeline import Timeline
@@ -45,7 +52,24 @@ class SlamRun(FilterRun):
         R = scenario.filter.measurement_noise_scale * np.array(
             scenario.filter.measurement_noise_cov[j]
         )
-        self.sensor = RangeBearing(np.zeros(2), R)
+        spec = scenario.sensors[j]
+        self.bias_state = scenario._bias_index(j)
+        self.scale_state = scenario._scale_index(j)
+        self.sensor: RangeBearing | RangeOnly = (
+            RangeBearing(np.zeros(2), R)
+            if spec.type == "range_bearing"
+            else RangeOnly(
+                np.zeros(2),
+                R,
+                bias=spec.bias,
+                bias_state=self.bias_state,
+                scale_state=self.scale_state,
+            )
+        )
+        self.sigma = math.sqrt(float(R[0, 0]))
+        #: range-only: each unplaced landmark's sightings (position estimate, range)
+        self.pending: dict[int, list[tuple[Array, float]]] = {}
+        self.deferred_rows: list[int] = []  # which updates (in order) were kept for later
         self.fej = scenario.filter.jacobians == "first_estimates"
         self.first_pose = self.mean[:, :2].copy()
         self.first_robot = self.mean[:, :r].copy()
@@ -82,8 +106,18 @@ class SlamRun(FilterRun):
             return
         z = np.asarray(z, dtype=np.float64)
         if not self.placed[landmark]:
-            mean, cov = slam.place_stack(self.layout, self.mean, self.cov, landmark, z[None],
-                                         self.sensor)  # fmt: skip
+            if isinstance(self.sensor, RangeBearing):  # placed from its first sighting
+                mean, cov = slam.place_stack(self.layout, self.mean, self.cov, landmark,
+                                             z[None], self.sensor)  # fmt: skip
+            else:  # range only: kept until its sightings place it (decision 0020)
+                placed = self._delayed(landmark, float(z[0]))
+                if placed is None:
+                    self.deferred_rows.append(len(self.infos))
+                    self.infos.append(UpdateInfo(z, None, None, None, None, math.nan))
+                    self._set(self.mean, self.cov)
+                    self._keep_map(k)
+                    return
+                mean, cov = placed
             self.placed[landmark] = True
             self.created[landmark] = len(self.mean_l)  # the row this update writes
             self.first_landmark[landmark] = mean[0, self.layout.at(landmark)]
@@ -96,12 +130,32 @@ class SlamRun(FilterRun):
         rho = float(np.hypot(*(self.mean[0, at] - self.mean[0, :2])))
         if rho < LANDMARK_EPSILON:
             self._skip(k, j, z, f"estimate within {LANDMARK_EPSILON:g} m of landmark "
-                       f"{landmark}'s estimate (range {rho:.3g} m): bearing undefined")  # fmt: skip
+                       f"{landmark}'s estimate (range {rho:.3g} m): not linearisable")  # fmt: skip
             return
         first = (self.first_robot, self.first_landmark[landmark][None]) if self.fej else None
         out = slam.landmark_update(self.layout, self.mean, self.cov, landmark, z[None],
                                    self.sensor, first)  # fmt: skip
         self._apply(k, j, z, out, landmark)
+
+    def _delayed(self, landmark: int, z: float) -> tuple[Array, Array] | None:
+        """Buffer a range-only sighting; the state with the landmark placed once its
+        sightings locate it (filters/slam.locate_from_ranges), else None."""
+        seen = self.pending.setdefault(landmark, [])
+        seen.append((self.mean[0, :2].copy(), z))
+        if len(seen) < slam.MIN_SIGHTINGS or (len(seen) - slam.MIN_SIGHTINGS) % slam.TRY_EVERY:
+            return None
+        x = self.mean[0]
+        known = self.sensor.bias if isinstance(self.sensor, RangeOnly) else 0.0
+        bias = known + (0.0 if self.bias_state is None else float(x[self.bias_state]))
+        scale = 0.0 if self.scale_state is None else float(x[self.scale_state])
+        positions = np.array([p for p, _ in seen])
+        ranges = np.array([r for _, r in seen])
+        fix = slam.locate_from_ranges(positions, ranges, bias, scale, self.sigma)
+        if isinstance(fix, str):
+            return None
+        del self.pending[landmark]  # their information is in the fix
+        return slam.place_fix(self.layout, self.mean, self.cov, landmark, fix,
+                              self.bias_state, self.scale_state)  # fmt: skip
 
     def _update_robot(self, k: int, j: int, z: np.ndarray, landmark: int) -> None:
         """A sensor of the robot alone (a linear sensor, a landmark sensor with its map)."""
@@ -173,6 +227,7 @@ class SlamRun(FilterRun):
         event = rec.event.copy()
         upd = np.flatnonzero(tl.event == UPDATE)
         event[upd[self.new_rows]] = NEW_LANDMARK
+        event[upd[self.deferred_rows]] = DEFERRED
         mine = (tl.sensor == self.j) & (tl.event == UPDATE)
         true_landmark = np.where(mine, tl.landmark, -1).astype(np.int64)
         # a rejected measurement is of no landmark of the filter's (SPEC): its id empty

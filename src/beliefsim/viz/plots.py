@@ -41,7 +41,7 @@ if TYPE_CHECKING:
 
 Labelled = Sequence[tuple[str, RunRecord]]
 
-UNITS = {"x": "m", "y": "m", "theta": "rad"}
+UNITS = {"x": "m", "y": "m", "theta": "rad", "turn_bias": "rad/s"}
 
 
 def label_of(record: RunRecord) -> str:
@@ -246,6 +246,8 @@ def _unit(name: str) -> str:
     """' (m)', ' (rad)' or '' (a state of unknown unit: no empty brackets)."""
     if name.startswith("bias_"):  # a range sensor's bias (models/sensors.RangeOnly)
         return " (m)"
+    if name.startswith("scale_"):  # its scale: a fraction of the range
+        return " (fraction)"
     return f" ({UNITS[name]})" if name in UNITS else ""
 
 
