@@ -194,3 +194,26 @@ def test_reader_rejects_something_that_is_not_a_record(tmp_path: Path) -> None:
         load_run(tmp_path / "nope")
     with pytest.raises(RecordError, match=r"missing scenario\.toml"):
         load_run(tmp_path)
+
+
+def test_a_record_of_a_model_with_one_input_reads_back(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The reader took two input columns whatever the model's (a bug until 2026-12-17):
+    a linear model with one input reads back to the same arrays and bytes."""
+    import numpy as np
+
+    from beliefsim.record.reader import load_run
+    from beliefsim.record.writer import steps_csv, write_run
+    from beliefsim.scenarios import from_dict, read_preset
+    from beliefsim.sim.runner import run
+
+    raw = read_preset("q1")
+    raw["motion"]["B"] = [[0.1], [0.0]]  # type: ignore[index]
+    raw["motion"]["inputs"] = ["push"]  # type: ignore[index]
+    raw["control"] = {"push": 1.0}
+    rec = run(from_dict(raw))
+    assert rec.u.shape[1] == 1
+    write_run(rec, tmp_path / "r")
+    back = load_run(tmp_path / "r")
+    np.testing.assert_array_equal(back.u, rec.u)
+    np.testing.assert_array_equal(back.mean, rec.mean)
+    assert steps_csv(back) == (tmp_path / "r" / "steps.csv").read_text()

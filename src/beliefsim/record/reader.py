@@ -135,8 +135,9 @@ def load_run(path: Path | str) -> RunRecord:
         raise RecordError(f"{csv_path}: expected one init row then events in time order")
 
     c = 0
-    u = data[:, c : c + 2]
-    c += 2
+    p = len(scenario.input_names)  # a model's own inputs: none, one, two...
+    u = data[:, c : c + p]
+    c += p
     truth = data[:, c : c + n]
     c += n
     mean = data[:, c : c + n]
