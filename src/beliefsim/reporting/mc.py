@@ -73,10 +73,19 @@ def build_mc(p: Path) -> tuple[str, list[Section]]:
                 "—",
             ]
         )
+    said = [v.get("words", v["verdict"])]
+    m = summary.get("map")
+    if m is not None and "value" in m["verdict"]:  # SLAM: robot and map together
+        mv = m["verdict"]
+        vt.rows.append([mv["statistic"], mv["value"], mv["expected"], mv["ci95"][0],
+                        mv["ci95"][1], mv["runs"], mv["verdict"]])  # fmt: skip
+        said.append(f"Robot and map together: {mv.get('words', mv['verdict'])}.")
+        if m.get("rmse_m_end") is not None:
+            said.append(f"The map's RMSE at the end: {m['rmse_m_end']:.3g} m.")
     sections = [
         Section("Scenario", tables=[scenario_table([(scenario.filter.type, scenario)])]),
         Section("Summary", tables=[t]),
-        Section("Verdict", text=[v.get("words", v["verdict"])], tables=[vt]),
+        Section("Verdict", text=said, tables=[vt]),
         Section("Figures", figures=list(mc_figures(scenario, arrays, v).items())),
     ]
     return title, sections

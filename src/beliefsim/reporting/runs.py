@@ -183,6 +183,12 @@ def _state_verdict(rec: RunRecord, path: Path, runs: int, quiet: bool) -> tuple[
         f"--seed {sc.seed}` gives the same numbers), not from this one run: one run's NEES "
         "(its mean here in the summary) is correlated in time and has no chi-square band."
     )
+    m = result.map_verdict
+    if m is not None:  # SLAM: the robot and its map together (record/mc.py)
+        lo, hi = m.get("ci95", (None, None))
+        t.rows.append(["time-averaged NEES of robot and map per dof", m.get("value"), 1, lo, hi,
+                       runs, m["verdict"]])  # fmt: skip
+        words += f" Robot and map together: **{m['verdict']}** ({m.get('words', '')})."
     return t, words
 
 
