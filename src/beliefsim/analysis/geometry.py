@@ -80,7 +80,14 @@ def measurement_points(record: RunRecord) -> list[MeasurementPoint]:
             continue
         if not spec.is_landmark:
             continue  # a model written in Python: no point it implies that we know of
-        M = np.array(spec.landmarks[int(record.landmark[e])])
+        if spec.estimate_landmarks and record.slam is not None:  # the filter's own map
+            mp = record.slam
+            t = int(np.searchsorted(mp.trace_k, record.k[e], side="left")) - 1
+            M = mp.trace_mean[t, int(record.landmark[e])] if t >= 0 else np.full(2, np.nan)
+            if not np.isfinite(M).all():
+                continue
+        else:
+            M = np.array(spec.landmarks[int(record.landmark[e])])
         th = float(prior[2])
         to_m = M - prior[:2]
         seen = float(np.hypot(*to_m))
