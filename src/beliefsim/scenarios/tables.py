@@ -4,7 +4,7 @@ and calls these."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
 from beliefsim.errors import ScenarioError
@@ -23,6 +23,12 @@ from beliefsim.scenarios.checks import (
     string,
     table,
     vector,
+)
+from beliefsim.scenarios.estimated import (
+    estimate_landmarks_key,
+    scale_keys,
+    slam_filter,
+    turn_bias_keys,
 )
 from beliefsim.scenarios.values import (
     LANDMARK_PARTS,
@@ -81,7 +87,7 @@ def parse_motion(raw: Any) -> MotionSpec:
             distance_noise=vals["distance_noise"],
             turn_noise=vals["turn_noise"],
             turn_per_metre=vals["turn_per_metre"],
-            **_turn_bias(t),
+            **turn_bias_keys(t),
         )
     if kind == "linear":
         t = table(raw, "motion", ("type", "A"), ("B", "inputs", "names", "noise_cov",
@@ -194,7 +200,9 @@ def parse_sensor(raw: Any, path: str, motion: MotionSpec, data_run: bool = False
             f"expected a motion model with a heading (diff_drive, odometry) for {kind}",
         )
     mapless = (
-        data_run and _estimate_landmarks(t, path, kind) and not ({"landmark", "landmarks"} & set(t))
+        data_run
+        and estimate_landmarks_key(t, path, kind)
+        and not ({"landmark", "landmarks"} & set(t))
     )
     if mapless:  # SLAM on recorded data: the data's labels name the landmarks
         landmarks: tuple[Vector, ...] = ()
@@ -234,56 +242,10 @@ def parse_sensor(raw: Any, path: str, motion: MotionSpec, data_run: bool = False
         bias=number(t.get("bias", 0.0), f"{path}.bias"),
         bias_prior=prior,
         bias_walk=walk,
-        **_scale(t, path),
+        **scale_keys(t, path),
         gate=_gate(t["gate"], f"{path}.gate") if "gate" in t else None,
-        estimate_landmarks=_estimate_landmarks(t, path, kind),
+        estimate_landmarks=estimate_landmarks_key(t, path, kind),
     )
-
-
-def _scale(t: Mapping[str, Any], path: str) -> dict[str, Any]:
-    """A range sensor's scale estimated online: z = (1 + scale) r + bias."""
-    if not flag(t.get("estimate_scale", False), f"{path}.estimate_scale"):
-        for key in ("scale_prior", "scale_walk"):
-            if key in t:
-                raise ScenarioError(f"{path}.{key}", "expected estimate_scale = true beside it")
-        return {}
-    prior = vector(t.get("scale_prior", [0.0, 0.01]), f"{path}.scale_prior", 2)
-    if prior[1] <= 0:
-        raise fail(f"{path}.scale_prior", "[mean, variance] with a variance > 0", prior)
-    walk = number(t.get("scale_walk", 0.0), f"{path}.scale_walk")
-    if walk < 0:
-        raise fail(f"{path}.scale_walk", "a variance per second >= 0", t["scale_walk"])
-    return {"scale_prior": prior, "scale_walk": walk}
-
-
-def _turn_bias(t: Mapping[str, Any]) -> dict[str, Any]:
-    """The odometry's heading-rate bias keys (models/turn_bias.py)."""
-    if not flag(t.get("estimate_turn_bias", False), "motion.estimate_turn_bias"):
-        for key in ("turn_bias_prior", "turn_bias_walk", "turn_bias_still"):
-            if key in t:
-                raise ScenarioError(f"motion.{key}", "expected estimate_turn_bias = true beside it")
-        return {}
-    prior = vector(t.get("turn_bias_prior", [0.0, 1e-4]), "motion.turn_bias_prior", 2)
-    if prior[1] <= 0:
-        raise fail("motion.turn_bias_prior", "[mean, variance] with a variance > 0 (rad/s)", prior)
-    walk = number(t.get("turn_bias_walk", 0.0), "motion.turn_bias_walk")
-    if walk < 0:
-        raise fail("motion.turn_bias_walk", "a variance per second >= 0", t["turn_bias_walk"])
-    still = number(t.get("turn_bias_still", 0.0), "motion.turn_bias_still")
-    if still < 0:
-        raise fail("motion.turn_bias_still", "a speed >= 0 (m/s)", t["turn_bias_still"])
-    return {"turn_bias_prior": prior, "turn_bias_walk": walk, "turn_bias_still": still}
-
-
-def _estimate_landmarks(t: Mapping[str, Any], path: str, kind: str) -> bool:
-    on = flag(t.get("estimate_landmarks", False), f"{path}.estimate_landmarks")
-    if on and kind == "bearing":
-        raise ScenarioError(
-            f"{path}.estimate_landmarks",
-            "expected a range_bearing or range sensor (a bearing-only sensor's delayed "
-            "initialisation is not built yet), got type 'bearing'",
-        )
-    return on
 
 
 def _gate(value: Any, path: str) -> float:
@@ -379,52 +341,8 @@ def parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...]) 
         ),
         params=tuple(params),
         smooth=_smooth(t.get("smooth", False), kind),
-        jacobians=_slam(t, kind, motion, sensors),
+        jacobians=slam_filter(t, kind, motion, sensors),
     )
-
-
-def _slam(
-    t: Mapping[str, Any], kind: str, motion: MotionSpec, sensors: Sequence[SensorSpec]
-) -> str:
-    """``filter.jacobians``, and what SLAM needs of the filter (filters/slam.py)."""
-    from beliefsim.filters.slam import JACOBIANS
-
-    slam = [i for i, s in enumerate(sensors) if s.estimate_landmarks]
-    jac = string(t.get("jacobians", "standard"), "filter.jacobians")
-    if jac not in JACOBIANS:
-        raise fail("filter.jacobians", f"one of {', '.join(JACOBIANS)}", jac)
-    if not slam:
-        if jac != "standard":
-            raise ScenarioError(
-                "filter.jacobians",
-                f"expected standard without a sensor that builds the map (first_estimates is "
-                f"for SLAM: estimate_landmarks = true), got {jac!r}",
-            )
-        return jac
-    if len(slam) > 1:
-        raise ScenarioError(
-            f"sensors[{slam[1]}].estimate_landmarks",
-            f"expected one sensor that builds the map, got sensors {slam[0]} and {slam[1]}",
-        )
-    if kind != "ekf":
-        raise ScenarioError(
-            "filter.type",
-            f"expected ekf with sensors[{slam[0]}].estimate_landmarks (the UKF on the "
-            f"augmented state and FastSLAM are not built yet), got {kind!r}",
-        )
-    if flag(t.get("smooth", False), "filter.smooth"):
-        raise ScenarioError(
-            "filter.smooth",
-            "expected false with estimate_landmarks (the full-SLAM smoother is not built yet)",
-        )
-    if jac == "first_estimates" and motion.type not in ("diff_drive", "odometry"):
-        raise ScenarioError(
-            "filter.jacobians",
-            "expected standard for motion of type "
-            f"{motion.type!r} (first_estimates needs p' = p + R(theta) d(u): diff_drive or "
-            "odometry)",
-        )
-    return jac
 
 
 def _smooth(value: Any, kind: str) -> bool:
