@@ -312,7 +312,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"  {s['updates_rejected']} measurement(s) rejected by the gate (NIS above it)")
     if s.get("smoother"):
         sm = s["smoother"]
-        print(f"  smoothed (RTS, smoothed.csv): rmse position {sm['rmse_position_m']:.4g} m")
+        kind = "full SLAM, smoothed.csv, smoothed_map.csv" if sm["type"] == "full_slam" else (
+            "RTS, smoothed.csv")  # fmt: skip
+        said = [f"rmse position {sm['rmse_position_m']:.4g} m"] if sm.get("rmse_position_m") else []
+        if sm.get("map_rmse_m") is not None:
+            said.append(f"map {sm['map_rmse_m']:.4g} m")
+        print(f"  smoothed ({kind}): {', '.join(said) or 'no truth: no errors'}")
     if s.get("filter_notes"):
         print(f"  {len(s['filter_notes'])} filter note(s): see {path}/summary.json")
     if args.animate:

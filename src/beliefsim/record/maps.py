@@ -58,6 +58,36 @@ def map_trace_csv(record: RunRecord) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: smoothed_map.csv: the full-SLAM smoother's estimate of each placed landmark
+SMOOTHED_COLUMNS = ("landmark", "x", "y", "P_x_x", "P_x_y", "P_y_y")
+
+
+def smoothed_map_csv(record: RunRecord) -> str:
+    """smoothed_map.csv: each placed landmark as the full-SLAM smoother has it."""
+    mp = record.slam
+    assert mp is not None and mp.smoothed is not None
+    M, C = mp.smoothed
+    lines = [",".join(SMOOTHED_COLUMNS)]
+    for j in np.flatnonzero(mp.placed).tolist():
+        (x, y), P = M[j].tolist(), C[j].tolist()
+        lines.append(f"{j},{x!r},{y!r},{P[0][0]!r},{P[0][1]!r},{P[1][1]!r}")
+    return "\n".join(lines) + "\n"
+
+
+def read_smoothed_map(path: Path, L: int) -> tuple[Array, Array]:
+    """The smoothed map of smoothed_map.csv: means (L, 2), covariances (L, 2, 2)."""
+    M = np.full((L, 2), math.nan)
+    C = np.full((L, 2, 2), math.nan)
+    for i, r in enumerate(_rows(path, SMOOTHED_COLUMNS)):
+        where = f"{path}: line {i + 2}"
+        j = _index(r[0], f"{where}: landmark", L)
+        x, y, pxx, pxy, pyy = (_number(c, f"{where}: {n}") for c, n in
+                                zip(r[1:], SMOOTHED_COLUMNS[1:], strict=True))  # fmt: skip
+        M[j] = (x, y)
+        C[j] = ((pxx, pxy), (pxy, pyy))
+    return M, C
+
+
 def _rows(path: Path, want: tuple[str, ...]) -> list[list[str]]:
     if not path.is_file():
         raise RecordError(f"{path.parent}: not a SLAM run record: missing {path.name}")
@@ -140,4 +170,7 @@ def read_map(
         created=created,
         updates=updates,
         truth=np.array(lm, dtype=np.float64) if len(lm) == L else None,
+        smoothed=read_smoothed_map(root / "smoothed_map.csv", L)
+        if (root / "smoothed_map.csv").is_file()
+        else None,
     )

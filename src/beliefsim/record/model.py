@@ -41,6 +41,8 @@ class MapRecord:
     created: NDArray[np.int64]
     updates: NDArray[np.int64]
     truth: Array | None
+    #: the full-SLAM smoother's map: means (L, 2), covariances (L, 2, 2), or None
+    smoothed: tuple[Array, Array] | None = None
 
     @property
     def mean(self) -> Array:

@@ -215,7 +215,7 @@ RUN = OutputKind(
     _run_summary,
     frozenset(
         {"scenario.toml", "steps.csv", "summary.json", "smoothed.csv", "particles.npz"}
-        | {"map.csv", "map_trace.csv"}  # a SLAM run's map
+        | {"map.csv", "map_trace.csv", "smoothed_map.csv"}  # a SLAM run's map
         | set(DATA_FILES.values())  # a data run's files, carried so that it reruns
     ),
 )

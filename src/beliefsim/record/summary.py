@@ -53,8 +53,19 @@ def _smoother_summary(record: RunRecord) -> dict[str, Any] | None:
     err = sc.filter_motion().residual(truth, ms)[1:]
     e = nees(err, Ps[1:])
     ok = np.isfinite(e)
-    return {
-        "type": "rts",
+    extra: dict[str, Any] = {}
+    mp = record.slam
+    if mp is not None and mp.smoothed is not None and mp.truth is not None:
+        placed = mp.placed
+        d = mp.smoothed[0][placed] - mp.truth[placed]
+        extra["map_rmse_m"] = math.sqrt(float(np.mean(np.sum(d * d, axis=1))))
+    if mp is not None:  # a data run's truth may not cover every step: score where it does
+        known = np.isfinite(err[:, :2]).all(axis=1)
+        err, e, ok = err[known], e[known], ok[known]
+        if not len(err):
+            return {"type": "full_slam", "file": "smoothed.csv"} | extra
+    return extra | {
+        "type": "full_slam" if mp is not None else "rts",
         "rmse_position_m": math.sqrt(float(np.mean(np.sum(err[:, :2] ** 2, axis=1)))),
         "rmse_heading_rad": math.sqrt(float(np.mean(err[:, 2] ** 2)))
         if "theta" in sc.state_names

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from beliefsim.record.maps import map_csv, map_trace_csv
+from beliefsim.record.maps import map_csv, map_trace_csv, smoothed_map_csv
 from beliefsim.record.model import EVENTS, RunRecord
 from beliefsim.record.outputs import RUN, check_dir, write_dir
 from beliefsim.record.schema import columns, cov_pairs
@@ -150,6 +150,8 @@ def write_run(record: RunRecord, out: Path | str) -> Path:
     if record.slam is not None:
         files["map.csv"] = map_csv(record)
         files["map_trace.csv"] = map_trace_csv(record)
+        if record.slam.smoothed is not None:
+            files["smoothed_map.csv"] = smoothed_map_csv(record)
     if record.particles is not None:
         from beliefsim.record.npz import npz_bytes
 

@@ -87,11 +87,6 @@ def slam_filter(
             f"expected ekf with sensors[{slam[0]}].estimate_landmarks (the UKF on the "
             f"augmented state and FastSLAM are not built yet), got {kind!r}",
         )
-    if flag(t.get("smooth", False), "filter.smooth"):
-        raise ScenarioError(
-            "filter.smooth",
-            "expected false with estimate_landmarks (the full-SLAM smoother is not built yet)",
-        )
     if jac == "first_estimates" and motion.type not in ("diff_drive", "odometry"):
         raise ScenarioError(
             "filter.jacobians",

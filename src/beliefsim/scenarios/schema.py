@@ -183,7 +183,8 @@ def _parse_data(
                 f"expected rows {dt!r} s apart (a linear model's fixed step), got "
                 f"{float(steps_t[i])!r} s before line {i + 2}",
             )
-    if filt.smooth and motion.type != "linear":
+    slam = any(s.estimate_landmarks for s in sensors)  # the full-SLAM smoother: any step
+    if filt.smooth and motion.type != "linear" and not slam:
         raise ScenarioError(
             "filter.smooth",
             "expected false for a data run of a nonlinear model (its steps differ in length; "

@@ -29,6 +29,10 @@ from beliefsim.sim.truth import Simulation, simulate
 
 def run(scenario: Scenario) -> RunRecord:
     """Simulate ``scenario`` from its seed (or read its data) and run its filter."""
+    if scenario.filter.smooth and scenario.slam_sensor is not None:
+        from beliefsim.sim.full_slam import require_gtsam
+
+        require_gtsam()  # before the filter runs: a missing extra is said at once
     streams = make_streams(scenario.seed, len(scenario.sensors))
     filt = registry.make(scenario.filter.type, streams.filter, scenario.filter_params)
     if scenario.data is not None:
@@ -45,6 +49,11 @@ def smoothed(record: RunRecord) -> RunRecord:
     from beliefsim.filters.smoother import rts
 
     sc = record.scenario
+    if record.slam is not None:  # the full-SLAM smoother (GTSAM: the slam extra)
+        from beliefsim.sim.full_slam import smooth_map
+
+        steps, lm = smooth_map(record)
+        return replace(record, smoothed=steps, slam=replace(record.slam, smoothed=lm))
     ends = record.step_end()
     pred = np.flatnonzero(record.event == PREDICT)  # the prior of step k is pred[k - 1]
     post = (record.mean[ends], record.cov[ends])
