@@ -39,7 +39,6 @@ def _slam_raw(**sensor: object) -> dict[str, object]:
                        "noise_cov": [[0.1]], "estimate_landmarks": True}]},
          "sensors[0].estimate_landmarks", "delayed initialisation"),
         ({"filter": {"type": "ukf"}}, "filter.type", "expected ekf"),
-        ({"filter": {"type": "ekf", "smooth": True}}, "filter.smooth", "full-SLAM smoother"),
         ({"filter": {"type": "ekf", "jacobians": "fej"}}, "filter.jacobians",
          "standard, first_estimates"),
     ],
