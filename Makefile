@@ -54,6 +54,9 @@ demo: $(VENV)/.installed-demo
 	$(BIN)/beliefsim plot $(OUT)/slam $(OUT)/slam-first-estimates --out $(OUT)/slam/figures >/dev/null
 	$(BIN)/beliefsim report $(OUT)/slam $(OUT)/slam-first-estimates --out $(OUT)/slam/report.html
 	$(BIN)/beliefsim mc slam --runs 200 --seed 0 --out $(OUT)/mc-slam
+	$(BIN)/beliefsim run slam-clutter --seed 7 --out $(OUT)/slam-clutter
+	$(BIN)/beliefsim plot $(OUT)/slam-clutter --out $(OUT)/slam-clutter/figures >/dev/null
+	$(BIN)/beliefsim animate $(OUT)/slam-clutter --save $(OUT)/slam-clutter/slam-clutter.gif --fps 10 --quiet
 	@echo "wrote:"; find $(OUT) -maxdepth 2 -type f \( -name '*.gif' -o -name '*.mp4' -o -name '*.html' -o -name '*.json' -o -name '*.png' \) | sort
 	@echo "building the compiled Monte Carlo engine once (numba's cache; about a minute the first time)"
 	$(BIN)/beliefsim compile

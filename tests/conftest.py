@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from functools import cache
+from pathlib import Path
 
 import pytest
 
@@ -38,6 +39,16 @@ def cli(capsys: pytest.CaptureFixture[str]):
         return CliResult(code, cap.out, cap.err)
 
     return _run
+
+
+def assert_refused(res: CliResult, field: str, says: str, out: Path | None = None) -> None:
+    """A bad input's contract: exit 2, one line on stderr naming the field and saying what
+    was expected, and nothing written to ``out``."""
+    assert res.code == 2, res.err
+    lines = res.err.strip().splitlines()
+    assert len(lines) == 1, res.err
+    assert field in lines[0] and says in lines[0], lines[0]
+    assert out is None or not out.exists()
 
 
 @cache

@@ -125,7 +125,7 @@ def test_run_with_another_filter_keeps_the_noise_model() -> None:
 
 
 def test_report_and_presets_from_python(tmp_path: Path) -> None:
-    assert bs.presets() == ("q1", "q2a", "q2b", "slam")
+    assert bs.presets() == ("q1", "q2a", "q2b", "slam", "slam-clutter")
     rec = bs.run("q2b", seed=2)
     other = bs.run("q2b", seed=2, filter_type="ukf")
     written = bs.report([rec, other], tmp_path / "r.html")

@@ -19,7 +19,7 @@ def test_presets_lists_one_line_each(cli) -> None:
     r = cli("presets")
     assert r.code == 0
     lines = r.out.strip().splitlines()
-    assert [ln.split()[0] for ln in lines] == ["q1", "q2a", "q2b", "slam"]
+    assert [ln.split()[0] for ln in lines] == ["q1", "q2a", "q2b", "slam", "slam-clutter"]
 
 
 def test_run_writes_a_record_and_reports(cli, tmp_path: Path) -> None:

@@ -288,3 +288,27 @@ def test_slam_batches() -> None:
         f"estimates ({fej['value']:.3f}, {fej['ci95'][0]:.3f} to {fej['ci95'][1]:.3f})"
     )
     says(f"(NEES per dof {std_map['value']:.3f} and {fej_map['value']:.3f}, against 1)")
+
+
+def test_unknown_association() -> None:
+    """`beliefsim run slam-clutter --seed 7` and `beliefsim mc slam-clutter --runs 20`."""
+    s = summarize(run(load("slam-clutter", seed=7)))
+    a = s["association"]
+    real = a["measurements"] - a["clutter"]
+    says(
+        f"Seed 7: {a['correct']} of the {real} measurements of landmarks paired right, "
+        f"{a['wrong']} wrong, {a['missed']} missed; {a['clutter_rejected']} of {a['clutter']} "
+        f"false reports rejected, {a['new_from_clutter']} landmarks from them, "
+        f"{a['duplicates']} duplicates; {s['landmarks_estimated']} landmarks mapped, map RMSE "
+        f"{s['map_rmse_m']:.3f} m, position RMSE {s['rmse_position_m']:.3f} m."
+    )
+    m = mc("slam-clutter", 20)
+    b = m.map_summary()["association"]
+    worst = int(np.argmax(m.arrays["run_association_duplicates"]))
+    assert b["duplicates"] == int(m.arrays["run_association_duplicates"][worst])  # one run's
+    says(
+        f"Over 20 runs: {100 * b['fraction_correct']:.2f}% of the measurements of landmarks "
+        f"paired right, {b['duplicates']} duplicates, {b['new_from_clutter']} landmark from "
+        f"clutter; all {b['duplicates']} duplicates are one run's, whose loop closes on the "
+        f"wrong landmarks (its robot NEES averages {m.arrays['run_mean_nees'][worst]:.0f})."
+    )

@@ -22,7 +22,7 @@ def test_resolved_toml_parses_back_to_the_same_scenario(name: str) -> None:
 
 
 def test_presets_hold_the_spec_numbers() -> None:
-    assert preset_names() == ("q1", "q2a", "q2b", "slam")
+    assert preset_names() == ("q1", "q2a", "q2b", "slam", "slam-clutter")
     q1 = load("q1")
     m = q1.filter_motion()
     T = 0.125

@@ -22,6 +22,7 @@ from beliefsim.record.model import NEW_LANDMARK, UPDATE
 from beliefsim.record.reader import load_run
 from beliefsim.scenarios import from_dict, load, read_preset
 from beliefsim.sim.runner import run
+from conftest import assert_refused
 
 FEJ = 'filter.jacobians="first_estimates"'
 
@@ -48,11 +49,7 @@ def test_bad_slam_settings_name_the_field(change: dict, field: str, says: str, c
     path = tmp_path / "bad.toml"
     path.write_text(_toml(raw))
     res = cli("run", str(path), "--out", str(tmp_path / "out"))
-    assert res.code == 2
-    lines = res.err.strip().splitlines()
-    assert len(lines) == 1, res.err
-    assert field in lines[0] and says in lines[0], lines[0]
-    assert not (tmp_path / "out").exists()
+    assert_refused(res, field, says, tmp_path / "out")
 
 
 def _toml(raw: dict) -> str:

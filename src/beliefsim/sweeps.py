@@ -234,6 +234,8 @@ def _on_dask(address: str, todo: list[Cell], jobs: list[Any], take: Any) -> None
 
 
 COLUMNS = ["anees", "anees_lo", "anees_hi", "anis", "rmse_position_m", "verdict", "error"]
+#: a sweep of an unknown association adds its counts (summary.json map.association)
+ASSOCIATION = ("fraction_correct", "duplicates", "new_from_clutter", "missed", "wrong")
 
 
 def _row(c: Cell, summary: dict[str, Any] | None, err: str) -> dict[str, Any]:
@@ -243,6 +245,9 @@ def _row(c: Cell, summary: dict[str, Any] | None, err: str) -> dict[str, Any]:
         return row | dict.fromkeys(COLUMNS[:-2]) | {"verdict": "failed", "error": err, "n": None}
     v = summary["verdict"]
     lo, hi = v.get("ci95") or (None, None)
+    a = summary.get("map", {}).get("association")
+    if a is not None:
+        row |= {f"association_{k}": a[k] for k in ASSOCIATION}
     return row | {
         "anees": v.get("value"),
         "anees_lo": lo,
@@ -264,15 +269,16 @@ def _write_index(
 
     keys = [k for k, _ in grid]
     rows = [_row(c, *results[c.index]) for c in cells]
+    extra = [f"association_{k}" for k in ASSOCIATION if any(f"association_{k}" in r for r in rows)]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow([*keys, "filter", *COLUMNS, "cell"])
+    w.writerow([*keys, "filter", *COLUMNS, *extra, "cell"])
     for c, r in zip(cells, rows, strict=True):
         w.writerow(
             [_toml(r[k]) for k in keys]
             + [r["filter"]]
-            + ["" if r[k] is None else (repr(r[k]) if isinstance(r[k], float) else r[k])
-               for k in COLUMNS]
+            + ["" if r.get(k) is None else (repr(r[k]) if isinstance(r[k], float) else r[k])
+               for k in (*COLUMNS, *extra)]
             + [f"{CELLS}/{c.name}"]
         )  # fmt: skip
     failed = [c.index for c, r in zip(cells, rows, strict=True) if r["verdict"] == "failed"]

@@ -126,9 +126,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if r["verdict"] == "failed":
             print(f"  {vals}, {r['filter']}: failed: {r['error']}")
         else:
+            pairs = ""
+            if r.get("association_fraction_correct") is not None:
+                pairs = (f", paired right {100 * r['association_fraction_correct']:.2f}%, "
+                         f"{r['association_duplicates']} duplicate(s)")  # fmt: skip
             print(f"  {vals}, {r['filter']}: ANEES {r['anees']:.3f} "
                   f"({r['anees_lo']:.3f}-{r['anees_hi']:.3f}) {r['verdict']}, "
-                  f"RMSE {r['rmse_position_m']:.4g} m")  # fmt: skip
+                  f"RMSE {r['rmse_position_m']:.4g} m{pairs}")  # fmt: skip
     return 1 if s["failed"] else 0
 
 
@@ -280,6 +284,13 @@ def _mc_said(result: MonteCarloResult, path: Path) -> None:
         print(f"  robot and map: {m['verdict'].get('words', m['verdict']['verdict'])}")
         if m["rmse_m_end"] is not None:
             print(f"  map RMSE at the end {m['rmse_m_end']:.3f} m")
+        if "association" in m:
+            a = m["association"]
+            print(
+                f"  association: {100 * (a['fraction_correct'] or 0):.2f}% of the measurements of "
+                f"landmarks paired right, {a['missed']} missed; {a['duplicates']} duplicate(s), "
+                f"{a['new_from_clutter']} landmark(s) from clutter in {s['runs']} runs"
+            )
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -306,6 +317,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"{s['updates_applied']}/{s['updates']} updates -> {path}"
     )
     print("  " + (", ".join(parts) or "no truth: no errors"))
+    if "landmarks_estimated" in s:
+        _say_map(s)
     if s["updates_skipped"]:
         print(f"  {s['updates_skipped']} update(s) skipped: see {path}/summary.json")
     if s.get("updates_rejected"):
@@ -325,6 +338,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
                                 keys="", screenshots=".", quiet=False)  # fmt: skip
         return _animate(_load_records([str(path)]), ns)
     return 0
+
+
+def _say_map(s: dict[str, Any]) -> None:
+    """A SLAM run's map, and with an unknown association how its measurements went."""
+    rmse = s.get("map_rmse_m")
+    print(f"  map: {s['landmarks_estimated']} landmarks"
+          + (f", RMSE {rmse:.3f} m against the truth" if rmse is not None else ""))  # fmt: skip
+    a = s.get("association")
+    if a:
+        real = a["measurements"] - a["clutter"]
+        print(
+            f"  association: {a['correct']}/{real} measurements of landmarks paired right, "
+            f"{a['wrong']} wrong, {a['missed']} missed; {a['clutter_rejected']}/{a['clutter']} "
+            f"false reports rejected, {a['new_from_clutter']} landmark(s) from them, "
+            f"{a['duplicates']} duplicate(s)"
+        )
 
 
 def _describe(scenario: object) -> str:

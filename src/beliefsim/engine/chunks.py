@@ -114,13 +114,23 @@ def run_chunk_onerun(
     slam = scenario.slam_sensor is not None
     per = PerRun.empty(len(seeds), K, len(slot_k), len(scenario.state_names), keep, slam)
     nees, nis, sq_pos, sq_head, kept = per.nees, per.nis, per.sq_pos, per.sq_head, per.kept
+    assoc: dict[str, list[int]] = {}  # an unknown association: each run's counts
+    unlabelled = [j for j, s in enumerate(scenario.sensors) if s.association != "known"]
     for r, seed in enumerate(seeds.tolist()):
         rec = run(scenario.with_seed(int(seed)))
         ends = rec.step_end()
         err = errors(rec)[ends]
         nees[r] = rec.nees[ends]
         up = rec.updates()  # each in its slot (a landmark out of view leaves one empty)
-        at = (rec.k[up] * len(scenario.sensors) + rec.sensor[up]) * width + rec.landmark[up] + 1
+        lm = rec.landmark[up]
+        if unlabelled and rec.true_landmark is not None:
+            # an unknown association: a measurement's slot is its true landmark's, and a
+            # false report (no true landmark) has none: its NIS is left out of the ANIS
+            mine = np.isin(rec.sensor[up], unlabelled)
+            truly = rec.true_landmark[up]
+            real = ~mine | (truly >= 0)
+            up, lm = up[real], np.where(mine, truly, lm)[real]
+        at = (rec.k[up] * len(scenario.sensors) + rec.sensor[up]) * width + lm + 1
         nis[r, np.searchsorted(key, at)] = rec.nis[up]
         sq_pos[r] = err[:, 0] ** 2 + err[:, 1] ** 2
         if heading:
@@ -131,7 +141,14 @@ def run_chunk_onerun(
             kept["truth"][r] = rec.truth[ends]
         if per.map is not None:
             _map_of_record(rec, ends, [a[r] for a in per.map])
-    return per.stats(seeds, first_run, heading)
+        if unlabelled:
+            from beliefsim.record.association import association_counts
+
+            for name, count in association_counts(rec).items():
+                assoc.setdefault(f"run_association_{name}", []).append(count)
+    out = per.stats(seeds, first_run, heading)
+    out.runs_extra |= {key: np.array(v, dtype=np.int64) for key, v in assoc.items()}
+    return out
 
 
 def _map_of_record(rec: Any, ends: NDArray[np.intp], out: list[Array]) -> None:

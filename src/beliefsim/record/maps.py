@@ -34,7 +34,10 @@ def map_csv(record: RunRecord) -> str:
     lines = [",".join(MAP_COLUMNS)]
     for j in np.flatnonzero(mp.placed).tolist():
         (x, y), P = mp.mean[j].tolist(), mp.cov[j].tolist()
-        true = str(j) if mp.truth is not None else ""  # known correspondences: j itself
+        if mp.stands_for is not None:  # an unknown association: matched to the truth
+            true = str(mp.stands_for[j]) if mp.stands_for[j] >= 0 else ""
+        else:
+            true = str(j) if mp.truth is not None else ""  # known correspondences: j itself
         lines.append(
             f"{j},{x!r},{y!r},{P[0][0]!r},{P[0][1]!r},{P[1][1]!r},"
             f"{float(t[mp.created[j]])!r},{int(mp.updates[j])},{true}"
@@ -122,12 +125,13 @@ def read_map(
     k: NDArray[np.int64],
     event: NDArray[np.int8],
     landmark: NDArray[np.int64],
-    true_landmark: NDArray[np.int64],
     nees_map: Array,
 ) -> MapRecord:
     """The MapRecord of the SLAM record in ``root`` (its steps.csv already read: the
-    rows' k, events, landmark ids, true_landmark and nees_map)."""
-    L = scenario.map_slots()
+    rows' k, events, landmark ids and nees_map)."""
+    spec = scenario.sensors[scenario.slam_sensor or 0]
+    unknown = spec.association != "known"
+    L = int(np.sum(event == NEW_LANDMARK)) if unknown else scenario.map_slots()
     created = np.full(L, -1, dtype=np.int64)
     for e in np.flatnonzero(event == NEW_LANDMARK).tolist():
         j = int(landmark[e])
@@ -138,6 +142,8 @@ def read_map(
             )
         created[j] = e
     updates = np.zeros(L, dtype=np.int64)
+    stands = np.full(L, -1, dtype=np.int64)
+    lm = np.array(spec.landmarks, dtype=np.float64).reshape(-1, 2)
     path = root / "map.csv"
     for i, r in enumerate(_rows(path, MAP_COLUMNS)):
         where = f"{path}: line {i + 2}"
@@ -145,6 +151,9 @@ def read_map(
         if created[j] < 0:
             raise RecordError(f"{where}: landmark {j} has no new_landmark row in steps.csv")
         updates[j] = int(_number(r[7], f"{where}: updates"))
+        if unknown and r[8]:
+            below = len(lm) if len(lm) else 2**62  # a data run: its own labels
+            stands[j] = _index(r[8], f"{where}: true_landmark", below)
     trace_path = root / "map_trace.csv"
     rows = _rows(trace_path, TRACE_COLUMNS)
     ks = sorted({int(_number(r[0], f"{trace_path}: line {i + 2}: k")) for i, r in enumerate(rows)})
@@ -160,16 +169,18 @@ def read_map(
                                 zip(r[3:], TRACE_COLUMNS[3:], strict=True))  # fmt: skip
         mean[t_i, j] = (x, y)
         cov[t_i, j] = ((pxx, pxy), (pxy, pyy))
-    lm = scenario.sensors[scenario.slam_sensor or 0].landmarks
+    truth = lm if len(lm) == L and not unknown else None
+    if unknown and len(lm):
+        truth = np.where((stands >= 0)[:, None], lm[np.maximum(stands, 0)], math.nan)
     return MapRecord(
-        true_landmark=true_landmark,
         nees_map=nees_map,
         trace_k=np.array(ks or [0], dtype=np.int64),
         trace_mean=mean,
         trace_cov=cov,
         created=created,
         updates=updates,
-        truth=np.array(lm, dtype=np.float64) if len(lm) == L else None,
+        truth=truth,
+        stands_for=stands if unknown else None,
         smoothed=read_smoothed_map(root / "smoothed_map.csv", L)
         if (root / "smoothed_map.csv").is_file()
         else None,

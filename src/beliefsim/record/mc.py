@@ -91,7 +91,23 @@ class MonteCarloResult:
             ),
             "rmse_m_end": finite_or_none(a["map_rmse"][-1]),
             "verdict": self.map_verdict or {"verdict": "undetermined"},
+            **({"association": self.association()} if "run_association_correct" in a else {}),
         }
+
+    def association(self) -> dict[str, Any]:
+        """An unknown association's counts (one run's summary.json ``association``) summed
+        over the runs, with the share of the true landmarks' measurements paired right and
+        the landmarks duplicated per run."""
+        a = self.arrays
+        pre = "run_association_"
+        out: dict[str, Any] = {
+            k[len(pre) :]: int(a[k].sum()) for k in sorted(a) if k.startswith(pre)
+        }
+        real = out["measurements"] - out["clutter"]
+        out["fraction_correct"] = out["correct"] / real if real else None
+        out["duplicates_per_run"] = out["duplicates"] / len(a[pre + "correct"])
+        out["new_from_clutter_per_run"] = out["new_from_clutter"] / len(a[pre + "correct"])
+        return out
 
 
 #: Per-run arrays --keep-runs adds beyond the statistics (the engine's trace is for tests).

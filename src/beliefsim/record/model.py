@@ -26,14 +26,12 @@ INIT, PREDICT, UPDATE, REJECTED, NEW_LANDMARK, DEFERRED = 0, 1, 2, 3, 4, 5
 @dataclass(frozen=True, eq=False)
 class MapRecord:
     """What a SLAM run adds to its record (SPEC, "Build the map"), over its L landmark
-    slots (the truth's map, or the data's labels): per row, ``true_landmark`` (E,) the
-    truth's index of what was measured (-1: none or unknown) and ``nees_map`` (E,) the
-    NEES of the whole state (robot and placed landmarks; NaN without a truth); the
-    map after each report (``trace_k`` (T,), means (T, L, 2), covariances (T, L, 2, 2),
-    NaN for a landmark not placed yet); per landmark, the row that placed it
-    (``created``, -1: never), its updates, and the truth's map (L, 2) where known."""
+    slots (the truth's map, or the data's labels): per row ``nees_map`` (E,) the NEES of
+    the whole state (robot and placed landmarks; NaN without a truth); the map after
+    each report (``trace_k`` (T,), means (T, L, 2), covariances (T, L, 2, 2), NaN for a
+    landmark not placed yet); per landmark, the row that placed it (``created``, -1:
+    never), its updates, and the truth's map (L, 2) where known."""
 
-    true_landmark: NDArray[np.int64]
     nees_map: Array
     trace_k: NDArray[np.int64]
     trace_mean: Array
@@ -43,6 +41,9 @@ class MapRecord:
     truth: Array | None
     #: the full-SLAM smoother's map: means (L, 2), covariances (L, 2, 2), or None
     smoothed: tuple[Array, Array] | None = None
+    #: an unknown association: the truth's landmark each of the filter's stands for (L,)
+    #: (-1: none; ``truth`` then holds its position, NaN for none); None: slot j is j
+    stands_for: NDArray[np.int64] | None = None
 
     @property
     def mean(self) -> Array:
@@ -104,6 +105,9 @@ class RunRecord:
     times: Array | None = None
     #: SLAM: the estimated map (MapRecord), or None
     slam: MapRecord | None = None
+    #: SLAM or an unknown association: the truth's (or the data's) landmark of each row's
+    #: measurement, -1 where none (clutter, or not a measurement of that sensor)
+    true_landmark: NDArray[np.int64] | None = None
 
     @property
     def t(self) -> Array:

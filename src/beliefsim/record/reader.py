@@ -73,9 +73,10 @@ def load_run(path: Path | str) -> RunRecord:
     rows = list(csv.reader(io.StringIO(text)))
     labelled = scenario.labelled
     slam = scenario.slam_sensor is not None
+    truly = scenario.truly_labelled
     want = columns(scenario.state_names, scenario.measurement_names, labelled,
-                   scenario.input_names, slam)  # fmt: skip
-    head = (5 + slam) if labelled else 3  # k, t, event[, sensor, landmark[, true_landmark]]
+                   scenario.input_names, slam, truly)  # fmt: skip
+    head = (5 + truly) if labelled else 3  # k, t, event[, sensor, landmark[, true_landmark]]
     if not rows:
         raise RecordError(f"{csv_path}: empty file, expected the header {','.join(want[:3])},...")
     header = rows[0]
@@ -194,7 +195,7 @@ def load_run(path: Path | str) -> RunRecord:
     if nees_map is not None:
         from beliefsim.record.maps import read_map
 
-        mp = read_map(root, scenario, k, event, landmark, ids[:, 2].copy(), nees_map)
+        mp = read_map(root, scenario, k, event, landmark, nees_map)
     return RunRecord(
         scenario=scenario,
         k=k,
@@ -215,6 +216,7 @@ def load_run(path: Path | str) -> RunRecord:
         smoothed=smoothed,
         times=times if scenario.data is not None else None,
         slam=mp,
+        true_landmark=ids[:, 2].copy() if truly else None,
     )
 
 

@@ -34,12 +34,14 @@ def columns(
     labelled: bool = False,
     input_names: Sequence[str] = ("u_r", "u_l"),
     slam: bool = False,
+    truly: bool | None = None,
 ) -> list[str]:
     """The steps.csv header for these state and measurement names (``labelled``: with
-    the sensor and landmark columns; ``slam``: with true_landmark and nees_map)."""
+    the sensor and landmark columns; ``slam``: with nees_map; ``truly`` (default: as
+    ``slam``): with true_landmark, which an unknown association has too)."""
     s = list(state_names)
     cols = ["k", "t", "event"] + (["sensor", "landmark"] if labelled else [])
-    cols += ["true_landmark"] if slam else []
+    cols += ["true_landmark"] if (slam if truly is None else truly) else []
     cols += list(input_names)
     cols += [f"true_{x}" for x in s]
     cols += [f"est_{x}" for x in s]

@@ -56,7 +56,7 @@ def _smoother_summary(record: RunRecord) -> dict[str, Any] | None:
     extra: dict[str, Any] = {}
     mp = record.slam
     if mp is not None and mp.smoothed is not None and mp.truth is not None:
-        placed = mp.placed
+        placed = mp.placed & np.isfinite(mp.truth[:, 0])
         d = mp.smoothed[0][placed] - mp.truth[placed]
         extra["map_rmse_m"] = math.sqrt(float(np.mean(np.sum(d * d, axis=1))))
     if mp is not None:  # a data run's truth may not cover every step: score where it does
@@ -160,6 +160,10 @@ def summarize(record: RunRecord) -> dict[str, Any]:
         out["truth"] = _truth_note(record, known, defined)
     if record.slam is not None:
         out |= _map_summary(record)
+    if any(s.association != "known" for s in sc.sensors):
+        from beliefsim.record.association import association_counts
+
+        out["association"] = association_counts(record)
     return out
 
 
@@ -171,10 +175,13 @@ def _map_summary(record: RunRecord) -> dict[str, Any]:
     assert mp is not None
     out: dict[str, Any] = {"landmarks_estimated": int(mp.placed.sum())}
     rmse = None
-    if mp.truth is not None and mp.placed.any():
-        e = mp.mean[mp.placed] - mp.truth[mp.placed]
-        rmse = math.sqrt(float(np.mean(np.sum(e * e, axis=1))))
+    if mp.truth is not None:
+        matched = mp.placed & np.isfinite(mp.truth[:, 0])
+        if matched.any():
+            e = mp.mean[matched] - mp.truth[matched]
+            rmse = math.sqrt(float(np.mean(np.sum(e * e, axis=1))))
     out["map_rmse_m"] = rmse
+
     nm = mp.nees_map[record.step_end()[1:]]
     ok = np.isfinite(nm)
     out["mean_nees_map"] = _finite_or_none(float(np.mean(nm[ok]))) if ok.any() else None

@@ -38,7 +38,7 @@ def steps_csv(record: RunRecord) -> str:
     mp = record.slam
     header = ",".join(
         columns(record.state_names, record.measurement_names, sc.labelled, sc.input_names,
-                mp is not None)
+                mp is not None, record.true_landmark is not None)
     )  # fmt: skip
     # One float block per row: u, truth, mean, P upper triangle, z, nu, nis, nees[, nees_map].
     block = np.concatenate(
@@ -66,8 +66,8 @@ def steps_csv(record: RunRecord) -> str:
             f"{cell(j)},{cell(lm)},"
             for j, lm in zip(record.sensor.tolist(), record.landmark.tolist(), strict=True)
         ]
-        if mp is not None:
-            labels = [f"{a}{cell(t)}," for a, t in zip(labels, mp.true_landmark.tolist(),
+        if record.true_landmark is not None:
+            labels = [f"{a}{cell(t)}," for a, t in zip(labels, record.true_landmark.tolist(),
                                                        strict=True)]  # fmt: skip
     else:
         labels = [""] * len(t)

@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from beliefsim.filters import registry
+from beliefsim.scenarios.sensing import sensing_table
 
 if TYPE_CHECKING:
     from beliefsim.scenarios.values import Scenario
@@ -73,6 +74,8 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
             d["gate"] = s.gate
         if s.estimate_landmarks:
             d["estimate_landmarks"] = True
+        if s.is_landmark:
+            d |= sensing_table(s)
         if sc.data is not None:
             del d["every"]
         d["noise_cov"] = s.noise_cov

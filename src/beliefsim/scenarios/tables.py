@@ -30,6 +30,7 @@ from beliefsim.scenarios.estimated import (
     slam_filter,
     turn_bias_keys,
 )
+from beliefsim.scenarios.sensing import KEYS, sensing_keys
 from beliefsim.scenarios.values import (
     LANDMARK_PARTS,
     MOTION_TYPES,
@@ -38,6 +39,8 @@ from beliefsim.scenarios.values import (
     MotionSpec,
     SensorSpec,
 )
+
+SENSING_KEYS = tuple(KEYS)
 
 
 def parse_motion(raw: Any) -> MotionSpec:
@@ -192,7 +195,8 @@ def parse_sensor(raw: Any, path: str, motion: MotionSpec, data_run: bool = False
     )  # fmt: skip
     t = table(
         raw, path, ("type", "every", "noise_cov"),
-        ("landmark", "landmarks", "max_range", "gate", "estimate_landmarks", *extra),
+        ("landmark", "landmarks", "max_range", "gate", "estimate_landmarks", *extra,
+         *SENSING_KEYS),
     )  # fmt: skip
     if not motion.heading:
         raise ScenarioError(
@@ -245,6 +249,7 @@ def parse_sensor(raw: Any, path: str, motion: MotionSpec, data_run: bool = False
         **scale_keys(t, path),
         gate=_gate(t["gate"], f"{path}.gate") if "gate" in t else None,
         estimate_landmarks=estimate_landmarks_key(t, path, kind),
+        **sensing_keys(t, path, kind, data_run, estimate_landmarks_key(t, path, kind)),
     )
 
 

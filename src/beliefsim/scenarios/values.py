@@ -127,6 +127,21 @@ class SensorSpec:
     #: SLAM: the filter is not given ``landmarks`` (the truth's map, used to simulate and
     #: to score) and places each landmark in its state from its own measurements
     estimate_landmarks: bool = False
+    #: which landmark a measurement is of (scenarios/sensing.py, filters/association.py):
+    #: known (the simulator's or the data's labels), nearest or jcbb, gated at the
+    #: chi-square quantile of association_gate; with SLAM a measurement that fits no
+    #: landmark even at new_landmark_gate starts a tentative landmark, placed once it is
+    #: seen confirm_sightings times within confirm_within reports (decision 0022)
+    association: str = "known"
+    association_gate: float = 0.99
+    new_landmark_gate: float = 0.9999
+    confirm_sightings: int = 3
+    confirm_within: int = 5
+    #: simulated imperfections: the probability that a landmark in view is reported, the
+    #: mean number of false reports per report (Poisson), the bearings seen [lo, hi] (rad)
+    detection: float = 1.0
+    clutter: float = 0.0
+    field_of_view: Vector | None = None
     #: python: the user's model object (None when read back), its angles and its name
     model: Any = field(default=None, compare=False)
     angular: tuple[bool, ...] = ()
@@ -145,11 +160,23 @@ class SensorSpec:
         """The first (for the seed's sensors: the only) landmark."""
         return self.landmarks[0]
 
+    @property
+    def perfect(self) -> bool:
+        """Every landmark in view reported, labelled, and nothing else (no detection,
+        clutter, field_of_view or unknown association): what the numpy engine draws."""
+        return (
+            self.association == "known"
+            and self.detection == 1.0
+            and self.clutter == 0.0
+            and self.field_of_view is None
+        )
+
     def simple(self) -> bool:
         """One measurement model whenever it reports: a linear sensor, or one landmark
         always in view, with no gate and no bias (the layouts the compiled path runs)."""
         plain = (
-            self.gate is None
+            self.perfect
+            and self.gate is None
             and self.bias == 0.0
             and self.bias_prior is None
             and self.scale_prior is None
@@ -163,7 +190,8 @@ class SensorSpec:
         max_range, a range bias known or estimated, a gate, a model in Python that is
         there: not one read back from a record, which names it only)."""
         slam_here = self.estimate_landmarks and self.type != "range_bearing"  # run by run
-        return (self.type != "python" or self.model is not None) and not slam_here
+        there = self.type != "python" or self.model is not None
+        return there and not slam_here and self.perfect  # imperfect sensors: run by run
 
 
 @dataclass(frozen=True)
@@ -252,8 +280,8 @@ class Scenario:
         """SLAM: how many landmarks the state has room for: the truth's map, or the
         data's labels of the SLAM sensor (0 without a SLAM sensor)."""
         j = self.slam_sensor
-        if j is None:
-            return 0
+        if j is None or self.sensors[j].association != "known":
+            return 0  # an unknown association: the filter makes room as it finds them
         n = len(self.sensors[j].landmarks)
         d = self.data
         if d is not None:
@@ -301,8 +329,16 @@ class Scenario:
     @property
     def labelled(self) -> bool:
         """Whether the record has ``sensor`` and ``landmark`` columns (SPEC): more than
-        one sensor, or a landmark list."""
-        return len(self.sensors) > 1 or any(s.listed or s.estimate_landmarks for s in self.sensors)
+        one sensor, a landmark list, SLAM or an unknown association."""
+        return len(self.sensors) > 1 or self.truly_labelled or any(s.listed for s in self.sensors)
+
+    @property
+    def truly_labelled(self) -> bool:
+        """Whether the record has a ``true_landmark`` column beside the filter's
+        ``landmark``: SLAM (the filter numbers its own landmarks) or an unknown
+        association (the filter says which landmark; the truth or the data's label is
+        kept to score it)."""
+        return any(s.estimate_landmarks or s.association != "known" for s in self.sensors)
 
     def simple(self) -> bool:
         """Every sensor one model when it reports (SensorSpec.simple), a simulated run of

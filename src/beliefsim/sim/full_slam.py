@@ -91,7 +91,9 @@ def smooth_map(record: RunRecord) -> tuple[tuple[Array, Array], tuple[Array, Arr
     R = f.measurement_noise_scale * np.array(f.measurement_noise_cov[j_map])
     huber = gtsam.noiseModel.mEstimator.Huber.Create(HUBER)
     sighted = (record.sensor == j_map) & (record.event >= UPDATE)
-    lm_of = np.where(mp.true_landmark >= 0, mp.true_landmark, record.landmark)
+    truly = record.true_landmark
+    assert truly is not None
+    lm_of = np.where(truly >= 0, truly, record.landmark)
     if spec.type == "range":
         b_i, s_i = sc._bias_index(j_map), sc._scale_index(j_map)
         bias = spec.bias + (0.0 if b_i is None else float(final[b_i]))

@@ -21,7 +21,7 @@ from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.finite import step_failed
 from beliefsim.sim.runner import filter_run
 from beliefsim.sim.streams import make_streams
-from beliefsim.sim.truth import SensorTrack, Simulation, sensor_track
+from beliefsim.sim.truth import SensorTrack, Simulation, imperfections, sensor_track
 
 
 class LiveSession:
@@ -68,10 +68,11 @@ class LiveSession:
                         L, m = len(models), models[0].m
                         e = self.streams.sensors[j].standard_normal((L, m))
                         noise = (e @ self._Lz[j].T).reshape(1, L, m)
-                        track = sensor_track(spec, models, np.array([k]), x[None, :], noise)
+                        detect, clutter = imperfections(spec, self.streams, j, 1, L)
+                        track = sensor_track(spec, models, np.array([k]), x[None, :], noise,
+                                             detect, clutter)  # fmt: skip
                         self.tracks[j].append(track)
-                        for z, lm in zip(track.z, track.landmark.tolist(), strict=True):
-                            self.filter.update(k, j, z, lm)
+                        self.filter.report(k, j, track.z, track.landmark)
             except (ArithmeticError, ValueError) as err:
                 raise step_failed(k, f"the {self.scenario.filter.type} filter", err) from None
 

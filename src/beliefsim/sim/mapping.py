@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from beliefsim.filters import slam
 from beliefsim.filters.base import Belief, Filter, StackUpdate, UpdateInfo
@@ -26,6 +27,7 @@ from beliefsim.record.model import (
     RunRecord,
 )
 from beliefsim.scenarios.values import Scenario
+from beliefsim.sim.associate import Associator, stands_for
 from beliefsim.sim.runner import FilterRun
 from beliefsim.sim.timeline import Timeline
 
@@ -78,14 +80,21 @@ class SlamRun(FilterRun):
         self.created = np.full(L, -1, dtype=np.int64)
         self.n_updates = np.zeros(L, dtype=np.int64)
         self.new_rows: list[int] = []  # which updates (in order) placed a landmark
-        self.full: list[tuple[Array, Array]] = [(self.mean[0], self.cov[0])]
+        self.keep_full = len(spec.landmarks) > 0
+        self.full: list[tuple[Array, Array]] = (
+            [(self.mean[0], self.cov[0])] if self.keep_full else []
+        )
         self.trace: list[tuple[int, Array, Array]] = []
+        self.associator: Associator | None = None
+        if spec.association != "known":
+            self.associator = Associator(spec, self.sensor)
 
     def _set(self, mean: Array, cov: Array) -> None:
         self.mean, self.cov = mean, cov
         r = self.layout.r
         self.belief = Belief.of(mean[0, :r], cov[0, :r, :r], self.belief.angular)
-        self.full.append((mean[0], cov[0]))
+        if self.keep_full:  # the whole state's NEES needs it (a map without truth: not)
+            self.full.append((mean[0], cov[0]))
 
     def predict(self, k: int, u: np.ndarray, dt: float | None = None) -> None:
         motion = self.motion
@@ -107,25 +116,73 @@ class SlamRun(FilterRun):
         z = np.asarray(z, dtype=np.float64)
         if not self.placed[landmark]:
             if isinstance(self.sensor, RangeBearing):  # placed from its first sighting
-                mean, cov = slam.place_stack(self.layout, self.mean, self.cov, landmark,
-                                             z[None], self.sensor)  # fmt: skip
-            else:  # range only: kept until its sightings place it (decision 0020)
-                placed = self._delayed(landmark, float(z[0]))
-                if placed is None:
-                    self.deferred_rows.append(len(self.infos))
-                    self.infos.append(UpdateInfo(z, None, None, None, None, math.nan))
-                    self._set(self.mean, self.cov)
-                    self._keep_map(k)
-                    return
-                mean, cov = placed
-            self.placed[landmark] = True
-            self.created[landmark] = len(self.mean_l)  # the row this update writes
-            self.first_landmark[landmark] = mean[0, self.layout.at(landmark)]
-            self.new_rows.append(len(self.infos))
-            self.infos.append(UpdateInfo(z, None, None, None, None, math.nan))
-            self._set(mean, cov)
-            self._keep_map(k)
+                self.place(k, landmark, z)
+                return
+            placed = self._delayed(landmark, float(z[0]))  # range only: decision 0020
+            if placed is None:
+                self.defer(k, z)
+            else:
+                self._placed(k, landmark, z, *placed)
             return
+        self.update_landmark(k, j, z, landmark)
+
+    def report(self, k: int, j: int, zs: np.ndarray, labels: np.ndarray) -> None:
+        if j != self.j or self.associator is None:
+            super().report(k, j, zs, labels)
+        else:  # which landmark each is: the associator's (sim/associate.py)
+            self.associator.report(self, k, np.asarray(zs, dtype=np.float64))
+
+    def place(self, k: int, landmark: int, z: Array) -> None:
+        """An update row that places slot ``landmark`` from its sighting z (range/bearing)."""
+        if landmark >= self.layout.slots:
+            self._grow(landmark + 1)
+        assert isinstance(self.sensor, RangeBearing)
+        mean, cov = slam.place_stack(self.layout, self.mean, self.cov, landmark, z[None],
+                                     self.sensor)  # fmt: skip
+        self._placed(k, landmark, z, mean, cov)
+
+    def _placed(self, k: int, landmark: int, z: Array, mean: Array, cov: Array) -> None:
+        self.placed[landmark] = True
+        self.created[landmark] = len(self.mean_l)  # the row this update writes
+        self.first_landmark[landmark] = mean[0, self.layout.at(landmark)]
+        self.new_rows.append(len(self.infos))
+        self.infos.append(UpdateInfo(z, None, None, None, None, math.nan))
+        self._set(mean, cov)
+        self._keep_map(k)
+
+    def defer(self, k: int, z: Array) -> None:
+        """An update row kept for later (a landmark not placed yet, a tentative one)."""
+        self.deferred_rows.append(len(self.infos))
+        self.infos.append(UpdateInfo(z, None, None, None, None, math.nan))
+        self._set(self.mean, self.cov)
+        self._keep_map(k)
+
+    def reject(self, k: int, j: int, z: Array) -> None:
+        """An update row of a measurement of no landmark (ambiguous, or clutter)."""
+        self.rejected.append(len(self.infos))
+        self.infos.append(UpdateInfo(z, None, None, None, None, math.nan))
+        self._set(self.mean, self.cov)
+        self._keep_map(k)
+
+    def _grow(self, slots: int) -> None:
+        """Room for at least ``slots`` landmarks (an unknown association finds them as it
+        goes): the padded state doubles, its new slots unplaced (zero)."""
+        old = self.layout
+        L = max(slots, 2 * old.slots, 8)
+        self.layout = slam.MapLayout(old.r, L, old.angular)
+        n = self.layout.n
+        mean, cov = np.zeros((1, n)), np.zeros((1, n, n))
+        mean[:, : old.n] = self.mean
+        cov[:, : old.n, : old.n] = self.cov
+        self.mean, self.cov = mean, cov
+        extra = L - old.slots
+        self.first_landmark = np.concatenate([self.first_landmark, np.zeros((extra, 2))])
+        self.placed = np.concatenate([self.placed, np.zeros(extra, dtype=bool)])
+        self.created = np.concatenate([self.created, np.full(extra, -1, dtype=np.int64)])
+        self.n_updates = np.concatenate([self.n_updates, np.zeros(extra, dtype=np.int64)])
+
+    def update_landmark(self, k: int, j: int, z: Array, landmark: int) -> None:
+        """An update row of placed slot ``landmark`` (the gate may reject it)."""
         at = self.layout.at(landmark)
         rho = float(np.hypot(*(self.mean[0, at] - self.mean[0, :2])))
         if rho < LANDMARK_EPSILON:
@@ -223,6 +280,15 @@ class SlamRun(FilterRun):
     def record_rows(self, scenario: Scenario, tl: Timeline) -> RunRecord:
         from dataclasses import replace
 
+        if self.associator is not None and self.associator.order:
+            # a report's rows in the order the associator processed its measurements
+            upd = np.flatnonzero(tl.event == UPDATE)
+            perm = np.arange(len(upd))
+            for row, own in self.associator.order.items():
+                perm[row] = own
+            z, labels = tl.z.copy(), tl.landmark.copy()
+            z[upd], labels[upd] = tl.z[upd[perm]], tl.landmark[upd[perm]]
+            tl = replace(tl, z=z, landmark=labels)
         rec = super().record_rows(scenario, tl)
         event = rec.event.copy()
         upd = np.flatnonzero(tl.event == UPDATE)
@@ -230,51 +296,82 @@ class SlamRun(FilterRun):
         event[upd[self.deferred_rows]] = DEFERRED
         mine = (tl.sensor == self.j) & (tl.event == UPDATE)
         true_landmark = np.where(mine, tl.landmark, -1).astype(np.int64)
+        lm = np.array(scenario.sensors[self.j].landmarks, dtype=np.float64).reshape(-1, 2)
+        if self.associator is None:
+            L = self.layout.slots
+            landmark = rec.landmark.copy()
+        else:  # the associator's ids; the data's or the truth's labels are true_landmark
+            L = int(self.placed.sum())  # ids 0..L-1, in the order it placed them
+            landmark = np.where(mine, -1, rec.landmark)
+            ids = self.associator.ids
+            if ids:
+                landmark[upd[np.array(list(ids))]] = list(ids.values())
         # a rejected measurement is of no landmark of the filter's (SPEC): its id empty
-        landmark = np.where(mine & (event == REJECTED), -1, rec.landmark)
-        lm = scenario.sensors[self.j].landmarks
-        truth_map = np.array(lm, dtype=np.float64) if len(lm) == self.layout.slots else None
-        L = self.layout.slots
-        if self.trace:
-            trace_k = np.array([t[0] for t in self.trace], dtype=np.int64)
-            trace_mean = np.array([t[1] for t in self.trace])
-            trace_cov = np.array([t[2] for t in self.trace])
+        landmark[mine & (event == REJECTED)] = -1
+        trace_k, trace_mean, trace_cov = self._trace(L)
+        stands = None
+        if self.associator is None:
+            truth_map = lm if len(lm) == L else None
         else:
-            trace_k = np.zeros(1, dtype=np.int64)
-            trace_mean = np.full((1, L, 2), math.nan)
-            trace_cov = np.full((1, L, 2, 2), math.nan)
+            stands = stands_for(trace_mean[-1], trace_cov[-1], lm if len(lm) else None,
+                                landmark[mine], true_landmark[mine])  # fmt: skip
+            truth_map = None
+            if len(lm):
+                truth_map = np.where((stands >= 0)[:, None], lm[np.maximum(stands, 0)], math.nan)
         return replace(
             rec,
             event=event,
             landmark=landmark,
+            true_landmark=true_landmark,
             slam=MapRecord(
-                true_landmark=true_landmark,
-                nees_map=self._nees_map(rec.truth, truth_map),
+                nees_map=self._nees_map(rec.truth, truth_map, L),
                 trace_k=trace_k,
                 trace_mean=trace_mean,
                 trace_cov=trace_cov,
-                created=self.created.copy(),
-                updates=self.n_updates.copy(),
+                created=self.created[:L].copy(),
+                updates=self.n_updates[:L].copy(),
                 truth=truth_map,
+                stands_for=stands,
             ),
         )
 
-    def _nees_map(self, truth: Array, truth_map: Array | None) -> Array:
-        """The NEES of the whole state at each row (NaN where the truth is unknown): the
-        rows between two placements share a layout, so each such span is one stack."""
-        E = len(self.full)
+    def _trace(self, L: int) -> tuple[NDArray[np.int64], Array, Array]:
+        """The map after each report, over L slots (a grown state's earlier reports had
+        fewer: their later slots unplaced, NaN)."""
+        if not self.trace:
+            return (np.zeros(1, dtype=np.int64), np.full((1, L, 2), math.nan),
+                    np.full((1, L, 2, 2), math.nan))  # fmt: skip
+        T = len(self.trace)
+        mean, cov = np.full((T, L, 2), math.nan), np.full((T, L, 2, 2), math.nan)
+        for i, (_, m, c) in enumerate(self.trace):
+            a = min(L, len(m))
+            mean[i, :a], cov[i, :a] = m[:a], c[:a]
+        return np.array([t[0] for t in self.trace], dtype=np.int64), mean, cov
+
+    def _nees_map(self, truth: Array, truth_map: Array | None, L: int) -> Array:
+        """The NEES of the whole state at each row (NaN where the truth is unknown), over
+        the robot and the placed landmarks the truth has (with an unknown association:
+        those matched to one): the rows between two placements share a layout, so each
+        such span is one stack."""
+        E = len(self.mean_l)
         out = np.full(E, math.nan)
-        if truth_map is None:
+        if truth_map is None or not self.full:
             return out
-        lay = self.layout
-        mean = np.array([m for m, _ in self.full])
-        cov = np.array([c for _, c in self.full])
+        lay = slam.MapLayout(self.layout.r, L, self.layout.angular)
+        mean = np.zeros((E, lay.n))
+        cov = np.zeros((E, lay.n, lay.n))
+        for e, (m, c) in enumerate(self.full):
+            a = min(lay.n, len(m))
+            mean[e, :a], cov[e, :a, :a] = m[:a], c[:a, :a]
+        known = np.isfinite(truth_map[:, 0])
+        truth_map = np.where(known[:, None], truth_map, 0.0)
+        created = self.created[:L]
         err = np.empty_like(mean)
         err[:, : lay.r] = self.motion.residual(truth, mean[:, : lay.r])
         # truth - estimate, as the robot's error
         err[:, lay.r :] = (truth_map[None] - mean[:, lay.r :].reshape(E, -1, 2)).reshape(E, -1)
-        starts = sorted({0, *(int(c) for c in self.created if c >= 0)})
+        starts = sorted({0, *(int(c) for c in created if c >= 0)})
         for a, b in zip(starts, [*starts[1:], E], strict=True):
-            placed = (self.created >= 0) & (self.created <= a)
+            placed = (created >= 0) & (created <= a) & known
             out[a:b] = slam.map_nees(lay, err[a:b], cov[a:b], placed)
         return out

@@ -8,6 +8,7 @@ RunRecord. The filter never sees the truth; the truth is the same whatever filte
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,6 +26,9 @@ from beliefsim.sim.timeline import event_table
 
 __all__ = ["FilterRun", "event_table", "filter_rows", "run", "run_filter", "smoothed"]
 from beliefsim.sim.truth import Simulation, simulate
+
+if TYPE_CHECKING:
+    from beliefsim.sim.associate import KnownMapAssociator
 
 
 def run(scenario: Scenario) -> RunRecord:
@@ -70,19 +74,17 @@ def run_filter(scenario: Scenario, sim: Simulation, filt: Filter) -> RunRecord:
 def filter_rows(scenario: Scenario, tl: timeline.Timeline, filt: Filter) -> RunRecord:
     """Run ``filt`` over the rows of ``tl`` (a simulation's or a data run's)."""
     run = filter_run(scenario, filt)
-    predict, update = run.predict, run.update
+    predict = run.predict
     cols = [np.array(scenario.measurement_columns(j)) for j in range(len(scenario.sensors))]
     k = 0
     with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported, below
         try:
-            for e, (k, ev, j, lm) in enumerate(
-                zip(tl.k.tolist(), tl.event.tolist(), tl.sensor.tolist(), tl.landmark.tolist(),
-                    strict=True)
-            ):  # fmt: skip
-                if ev == PREDICT:
-                    predict(k, tl.u[e], float(tl.dts[k - 1]))
-                elif ev == UPDATE:
-                    update(k, j, tl.z[e, cols[j]], max(lm, 0))
+            for a, b in timeline.reports(tl):
+                k, j = int(tl.k[a]), int(tl.sensor[a])
+                if tl.event[a] == PREDICT:
+                    predict(k, tl.u[a], float(tl.dts[k - 1]))
+                elif tl.event[a] == UPDATE:
+                    run.report(k, j, tl.z[a:b, cols[j]], tl.landmark[a:b])
         except (ArithmeticError, ValueError) as err:
             raise step_failed(k, f"the {scenario.filter.type} filter", err) from None
     return run.record_rows(scenario, tl)
@@ -136,6 +138,12 @@ class FilterRun:
             [] if belief.particles is None else [_cloud(belief.particles, self.keep)]
         )
         self.pairs = [f"P_{a}_{b}" for a in scenario.state_names for b in scenario.state_names]
+        self.associators: dict[int, KnownMapAssociator] = {}
+        if scenario.slam_sensor is None:  # SLAM's own: sim/mapping.py
+            from beliefsim.sim.associate import KnownMapAssociator
+
+            self.associators = {j: KnownMapAssociator(s) for j, s in enumerate(scenario.sensors)
+                                if s.association != "known"}  # fmt: skip
 
     def _keep(self, k: int) -> None:
         belief = self.belief
@@ -153,6 +161,22 @@ class FilterRun:
                 dt, self.scenario.filter_motion(dt)
             )
         self.belief, _ = self.filt.predict(self.belief, u, motion)
+        self._keep(k)
+
+    def report(self, k: int, j: int, zs: np.ndarray, labels: np.ndarray) -> None:
+        """One report of sensor j at step k: its measurements zs (M, m) in order, each
+        with its landmark label (-1: none), one update row each; a sensor with an
+        unknown association pairs them with its map itself (sim/associate.py)."""
+        if j in self.associators:
+            self.associators[j].report(self, k, j, np.asarray(zs, dtype=np.float64))
+            return
+        for z, lm in zip(zs, labels.tolist(), strict=True):
+            self.update(k, j, z, max(lm, 0))
+
+    def reject(self, k: int, j: int, z: np.ndarray) -> None:
+        """An update row of a measurement paired with no landmark: the belief stays."""
+        self.rejected.append(len(self.infos))
+        self.infos.append(UpdateInfo(np.asarray(z), None, None, None, None, math.nan))
         self._keep(k)
 
     def update(self, k: int, j: int, z: np.ndarray, landmark: int = 0) -> None:
@@ -217,12 +241,21 @@ class FilterRun:
         require_finite(nu, k_rows, "the innovation", mnames, allow_nan=True)
         require_finite(nis[:, None], k_rows, "the", ["NIS"], allow_nan=True)
         require_finite(nees[:, None], k_rows, "the", ["NEES"], allow_nan=True)
+        landmark, true_landmark = tl.landmark, None
+        if self.associators:  # the filter's ids; the truth's (or the data's) kept beside
+            mine = np.isin(tl.sensor, list(self.associators)) & (tl.event == UPDATE)
+            true_landmark = np.where(mine, tl.landmark, -1).astype(np.int64)
+            landmark = np.where(mine, -1, tl.landmark)
+            for a in self.associators.values():
+                if a.ids:
+                    landmark[upd[np.array(list(a.ids))]] = list(a.ids.values())
         return RunRecord(
             scenario=scenario,
             k=k_rows,
             event=ev_rows,
             sensor=tl.sensor,
-            landmark=tl.landmark,
+            landmark=landmark,
+            true_landmark=true_landmark,
             u=tl.u,
             truth=truth,
             mean=mean,

@@ -41,6 +41,20 @@ class Timeline:
     times: Array | None = None
 
 
+def reports(tl: Timeline) -> list[tuple[int, int]]:
+    """The rows of ``tl`` as spans [a, b): the init row, each predict row alone, and each
+    report (a sensor's consecutive update rows at one step and one time) together."""
+    E = len(tl.k)
+    same = np.zeros(E, dtype=bool)  # row e belongs to row e - 1's report
+    up = tl.event == UPDATE
+    same[1:] = up[1:] & up[:-1] & (tl.sensor[1:] == tl.sensor[:-1]) & (tl.k[1:] == tl.k[:-1])
+    if tl.times is not None:
+        same[1:] &= tl.times[1:] == tl.times[:-1]
+    starts = np.flatnonzero(~same)
+    ends = np.append(starts[1:], E)
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
 def event_table(
     steps: int, sensor_steps: tuple[Ints, ...]
 ) -> tuple[Ints, NDArray[np.int8], Ints, Ints]:

@@ -29,6 +29,9 @@ Labelled = Sequence[tuple[str, RunRecord]]
 
 #: How faint the truth's landmarks are drawn beside the estimated map
 TRUE_ALPHA = 0.45
+#: A measurement paired with the wrong landmark, and a false report (clutter)
+WRONG = "#c000c0"
+CLUTTER = "0.55"
 
 
 def draw_true_landmarks(ax: Axes, truth: np.ndarray) -> None:
@@ -62,6 +65,42 @@ def draw_map(ax: Axes, rec: RunRecord, colour: str, label: str, first: bool = Tr
     ax.plot(M[:, 0], M[:, 1], "+", color=colour, ms=8, mew=1.4, ls="", zorder=7,
             label=f"its map, 95% ellipses: {label}"
             + (" (id, time placed)" if first else ""))  # fmt: skip
+
+
+def draw_associations(ax: Axes, rec: RunRecord) -> None:
+    """With an unknown association: every false report where it puts its landmark (seen
+    from the estimate before it), and each measurement paired with the wrong landmark
+    as a ray in its own colour (record/association.py says which are wrong)."""
+    from matplotlib.collections import LineCollection
+
+    from beliefsim.record.association import association_rows
+
+    sc = rec.scenario
+    j = next((i for i, s in enumerate(sc.sensors) if s.association != "known"), None)
+    if j is None or rec.true_landmark is None:
+        return
+    rows = association_rows(rec)
+    idx = np.flatnonzero(rows["measured"])
+    if not len(idx):
+        return
+    cols = list(sc.measurement_columns(j))  # range, bearing
+    z = rec.z[idx][:, cols]
+    prior = rec.mean[idx - 1]
+    a = prior[:, 2] + z[:, 1]
+    pts = prior[:, :2] + z[:, :1] * np.stack([np.cos(a), np.sin(a)], axis=1)
+    false, wrong = rows["clutter"][idx], rows["wrong"][idx]
+    rejected = int(np.sum(false & (rec.landmark[idx] < 0)))
+    if false.any():
+        said = f"false reports (clutter): {int(false.sum())}, {rejected} rejected"
+        ax.plot(pts[false, 0], pts[false, 1], ".", color=CLUTTER, ms=3, ls="", zorder=3,
+                label=said)  # fmt: skip
+    if wrong.any():
+        rays = np.stack([prior[wrong, :2], pts[wrong]], axis=1)
+        ax.add_collection(
+            LineCollection(list(rays), colors=WRONG, linewidths=0.7, alpha=0.7, zorder=8)
+        )
+        ax.plot(pts[wrong, 0], pts[wrong, 1], "x", color=WRONG, ms=6, mew=1.5, ls="", zorder=8,
+                label=f"paired with the wrong landmark: {int(wrong.sum())}")  # fmt: skip
 
 
 def map_figure(records: Labelled) -> Figure:

@@ -24,6 +24,7 @@ from beliefsim.viz.view import (
     SERIES,
     TEXT_SIZE,
     TRUTH,
+    WRONG,
     Layout,
     View,
     ViewState,
@@ -48,6 +49,7 @@ class Panels:
     c: float
     landmarks: Sequence[Any]
     t_disp: Any
+    tally: dict[str, Any] | None  # an unknown association's running counts
 
     def font(self, size: int) -> Any:
         raise NotImplementedError
@@ -60,7 +62,8 @@ class Panels:
 
     def hud_lines_max(self) -> int:
         """The most lines the HUD shows: title, keys, [status], three per record at an update."""
-        return 1 + int(bool(self.keys_help)) + int(self.status_line) + 3 * len(self.records)
+        return (1 + int(bool(self.keys_help)) + int(self.status_line) + 3 * len(self.records)
+                + int(self.tally is not None))  # fmt: skip
 
     def _hud_width(self, f: Any) -> int:
         """The widest HUD line the records can produce (a template at the widest numbers)."""
@@ -80,6 +83,9 @@ class Panels:
             "95% area 0.0000 -> 0.0000 m^2 (-00.0%)",
             "innovation range +0.000, bearing +0.000   NIS 00.000",
         ]
+        if self.tally is not None:
+            n = len(self.base.k)
+            widest.append(self.tally_line(n - 1) + "  ")
         return int(max(f.size(t)[0] for t in widest)) + 2 * PAD
 
     def fit(self, size: tuple[int, int]) -> Layout:
@@ -167,7 +173,16 @@ class Panels:
         ]
         if self.keys_help:
             lines.append(self.keys_help)
+        if self.tally is not None:
+            lines.append(self.tally_line(e))
         return lines
+
+    def tally_line(self, e: int) -> str:
+        """An unknown association's outcomes up to row e (record/association.py)."""
+        assert self.tally is not None
+        c = {key: int(v[e]) for key, v in self.tally.items()}
+        return (f"paired right {c['correct']}, wrong {c['wrong']}, missed {c['missed']};  "
+                f"false reports {c['clutter']}, {c['rejected']} rejected")  # fmt: skip
 
     def _hud(self, surf: pygame.Surface, e: int, state: ViewState) -> None:
         f = self.font(TEXT_SIZE)
@@ -224,6 +239,8 @@ class Panels:
         for i, (label, rec) in enumerate(self.records):
             if rec.slam is not None:
                 items.append((SERIES[i % len(SERIES)], f"its map, {pct}: {label}", "cross"))
+        if self.tally is not None:
+            items.append((WRONG, "paired with the wrong landmark", "cross"))
         return items
 
     def _legend(self, surf: pygame.Surface, state: ViewState) -> None:

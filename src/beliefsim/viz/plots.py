@@ -167,6 +167,10 @@ def trajectory_figure(records: Labelled) -> Figure:
             from beliefsim.viz.maps import draw_map
 
             draw_map(ax, rec, _colour(i), label, first=i == 0)
+    if rec0.true_landmark is not None:
+        from beliefsim.viz.maps import draw_associations
+
+        draw_associations(ax, rec0)
     ax.set_title(_title(records, "trajectory and measurements" if pts else "trajectory"))
     legend_outside(ax, "below", ncol=2)
     return fig

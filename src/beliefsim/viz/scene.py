@@ -37,6 +37,7 @@ from beliefsim.viz.view import (
     TICK_SIZE,
     TRUTH,
     WINDOW_KEYS,
+    WRONG,
     Array,
     View,
     ViewState,
@@ -105,9 +106,20 @@ class Scene(Panels):
         self.landmark_ids = [j for s in sc.sensors for j in range(len(s.landmarks))]
         # each update row's landmark as an index into self.landmarks (-1: none)
         first = np.cumsum([0] + [len(s.landmarks) for s in sc.sensors])
-        self.used = np.where(
-            base.landmark >= 0, first[np.maximum(base.sensor, 0)] + base.landmark, -1
-        )
+        used = base.landmark
+        if base.slam is not None and base.slam.stands_for is not None:  # the filter's ids
+            stands = np.append(base.slam.stands_for, -1)  # -> the truth's (-1: none)
+            used = np.where(used >= 0, stands[np.minimum(used, len(stands) - 1)], -1)
+        self.used = np.where(used >= 0, first[np.maximum(base.sensor, 0)] + used, -1)
+        #: an unknown association: the running counts of its outcomes (the HUD's line)
+        self.tally: dict[str, Any] | None = None
+        if base.true_landmark is not None and any(s.association != "known" for s in sc.sensors):
+            from beliefsim.record.association import association_rows
+
+            rows = association_rows(base)
+            rows["rejected"] = rows["clutter"] & (base.landmark < 0)
+            self.tally = {key: np.cumsum(v) for key, v in rows.items()}
+            self.wrong = rows["wrong"]
         pts = [base.truth[:, :2]] + [r.mean[:, :2] for _, r in records]
         if self.meas:
             pts.append(np.array([p for p, _ in self.meas.values()]))
@@ -296,7 +308,7 @@ class Scene(Panels):
         for n, u in enumerate(shown[::-1]):
             p, origin = self.meas[u]
             a = max(0.18, 1.0 - 0.12 * n)
-            col = _mix(MEASURE, BG, a)
+            col = _mix(WRONG if self.tally is not None and self.wrong[u] else MEASURE, BG, a)
             c = self.view.px(float(p[0]), float(p[1]))
             s = 5 if n else 7
             pygame.draw.line(surf, col, (c[0] - s, c[1] - s), (c[0] + s, c[1] + s), 2)

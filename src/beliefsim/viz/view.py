@@ -40,6 +40,7 @@ GRID_TEXT: RGB = (70, 70, 70)
 PANEL: RGB = (240, 240, 236)
 TRUTH: RGB = (34, 34, 34)
 MEASURE: RGB = (214, 39, 40)
+WRONG: RGB = (192, 0, 192)  # a measurement paired with the wrong landmark
 PRIOR: RGB = (255, 127, 14)
 LANDMARK: RGB = (230, 180, 0)
 SERIES: tuple[RGB, ...] = tuple(rgb(c) for c in _mpl.SERIES)  # the figures' estimate colours
