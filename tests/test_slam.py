@@ -181,3 +181,19 @@ def test_a_data_run_builds_the_map_from_labelled_sightings(tmp_path, cli):
     np.testing.assert_allclose(rec.slam.mean[placed], sim.slam.mean[placed], rtol=1e-12)
     assert np.isnan(rec.slam.nees_map).all()
     assert Path(tmp_path / "out" / "map.csv").read_text().count("\n") == placed.sum() + 1
+
+
+def test_a_large_map_keeps_its_whole_states_within_a_budget(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """nees_map needs each row's whole state; past the budget every other kept row goes
+    (a map of hundreds of landmarks kept gigabytes): the rows kept give the same NEES."""
+    from beliefsim.sim import map_nees
+
+    sc = load("slam", ["steps=300"])
+    full = run(sc).slam
+    monkeypatch.setattr(map_nees, "BUDGET", 200_000)
+    thin = run(sc).slam
+    assert full is not None and thin is not None
+    kept = np.isfinite(thin.nees_map)
+    assert 0 < kept.sum() < np.isfinite(full.nees_map).sum()
+    np.testing.assert_array_equal(thin.nees_map[kept], full.nees_map[kept])
+    assert np.isnan(thin.nees_map[~kept]).all()

@@ -28,6 +28,7 @@ from beliefsim.record.model import (
 )
 from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.associate import Associator, stands_for
+from beliefsim.sim.map_nees import WholeStates
 from beliefsim.sim.runner import FilterRun
 from beliefsim.sim.timeline import Timeline
 
@@ -81,9 +82,9 @@ class SlamRun(FilterRun):
         self.n_updates = np.zeros(L, dtype=np.int64)
         self.new_rows: list[int] = []  # which updates (in order) placed a landmark
         self.keep_full = len(spec.landmarks) > 0
-        self.full: list[tuple[Array, Array]] = (
-            [(self.mean[0], self.cov[0])] if self.keep_full else []
-        )
+        self.full = WholeStates()
+        if self.keep_full:
+            self.full.keep(self.mean[0], self.cov[0])
         self.trace: list[tuple[int, Array, Array]] = []
         self.associator: Associator | None = None
         if spec.association != "known":
@@ -94,7 +95,7 @@ class SlamRun(FilterRun):
         r = self.layout.r
         self.belief = Belief.of(mean[0, :r], cov[0, :r, :r], self.belief.angular)
         if self.keep_full:  # the whole state's NEES needs it (a map without truth: not)
-            self.full.append((mean[0], cov[0]))
+            self.full.keep(mean[0], cov[0])
 
     def predict(self, k: int, u: np.ndarray, dt: float | None = None) -> None:
         motion = self.motion
@@ -324,7 +325,15 @@ class SlamRun(FilterRun):
             landmark=landmark,
             true_landmark=true_landmark,
             slam=MapRecord(
-                nees_map=self._nees_map(rec.truth, truth_map, L),
+                nees_map=self.full.nees_map(
+                    len(self.mean_l),
+                    self.layout,
+                    self.motion,
+                    self.created[:L],
+                    rec.truth,
+                    truth_map,
+                    L,
+                ),
                 trace_k=trace_k,
                 trace_mean=trace_mean,
                 trace_cov=trace_cov,
@@ -347,31 +356,3 @@ class SlamRun(FilterRun):
             a = min(L, len(m))
             mean[i, :a], cov[i, :a] = m[:a], c[:a]
         return np.array([t[0] for t in self.trace], dtype=np.int64), mean, cov
-
-    def _nees_map(self, truth: Array, truth_map: Array | None, L: int) -> Array:
-        """The NEES of the whole state at each row (NaN where the truth is unknown), over
-        the robot and the placed landmarks the truth has (with an unknown association:
-        those matched to one): the rows between two placements share a layout, so each
-        such span is one stack."""
-        E = len(self.mean_l)
-        out = np.full(E, math.nan)
-        if truth_map is None or not self.full:
-            return out
-        lay = slam.MapLayout(self.layout.r, L, self.layout.angular)
-        mean = np.zeros((E, lay.n))
-        cov = np.zeros((E, lay.n, lay.n))
-        for e, (m, c) in enumerate(self.full):
-            a = min(lay.n, len(m))
-            mean[e, :a], cov[e, :a, :a] = m[:a], c[:a, :a]
-        known = np.isfinite(truth_map[:, 0])
-        truth_map = np.where(known[:, None], truth_map, 0.0)
-        created = self.created[:L]
-        err = np.empty_like(mean)
-        err[:, : lay.r] = self.motion.residual(truth, mean[:, : lay.r])
-        # truth - estimate, as the robot's error
-        err[:, lay.r :] = (truth_map[None] - mean[:, lay.r :].reshape(E, -1, 2)).reshape(E, -1)
-        starts = sorted({0, *(int(c) for c in created if c >= 0)})
-        for a, b in zip(starts, [*starts[1:], E], strict=True):
-            placed = (created >= 0) & (created <= a) & known
-            out[a:b] = slam.map_nees(lay, err[a:b], cov[a:b], placed)
-        return out
