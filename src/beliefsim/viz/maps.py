@@ -32,6 +32,8 @@ TRUE_ALPHA = 0.45
 #: A measurement paired with the wrong landmark, and a false report (clutter)
 WRONG = "#c000c0"
 CLUTTER = "0.55"
+#: Past this many landmarks their labels hide the map: none is drawn (the legend says so)
+MAX_LABELS = 40
 
 
 def draw_true_landmarks(ax: Axes, truth: np.ndarray) -> None:
@@ -52,6 +54,7 @@ def draw_map(ax: Axes, rec: RunRecord, colour: str, label: str, first: bool = Tr
         return
     t = rec.t
     M = mp.mean[placed]
+    first = first and len(placed) <= MAX_LABELS
     for j in placed.tolist():
         e = ellipse_points(mp.mean[j], mp.cov[j], 0.95)
         ax.plot(e[:, 0], e[:, 1], color=colour, lw=1.0, zorder=6)
@@ -63,7 +66,7 @@ def draw_map(ax: Axes, rec: RunRecord, colour: str, label: str, first: bool = Tr
                 textcoords="offset points", fontsize=7, color=colour,
             )  # fmt: skip
     ax.plot(M[:, 0], M[:, 1], "+", color=colour, ms=8, mew=1.4, ls="", zorder=7,
-            label=f"its map, 95% ellipses: {label}"
+            label=f"its map ({len(placed)}), 95% ellipses: {label}"
             + (" (id, time placed)" if first else ""))  # fmt: skip
 
 
@@ -139,5 +142,11 @@ def map_figure(records: Labelled) -> Figure:
     sc = records[0][1].scenario
     top.set_title(f"{sc.name} (seed {sc.seed}): the map, its error and its consistency")
     legend_outside(top, "right")
+    if not any(np.isfinite(rec.slam.nees_map).any() for _, _, rec in mapped if rec.slam):
+        bottom.cla()  # no truth to score the state against: say so, not an empty band
+        bottom.text(0.5, 0.5, "no truth: the NEES of robot and map cannot be computed",
+                    ha="center", va="center", transform=bottom.transAxes, color="0.35")  # fmt: skip
+        bottom.set(xlabel="t (s)", yticks=[])
+        return fig
     legend_outside(bottom, "right")
     return fig

@@ -104,8 +104,10 @@ def _world_axes(fig: Figure, records: Labelled) -> Axes:
 
 def _truth(ax: Axes, rec: RunRecord) -> None:
     ends = rec.step_end()
-    ax.plot(rec.truth[ends, 0], rec.truth[ends, 1], color=TRUTH, lw=1.6, label="ground truth")
-    ax.plot(*rec.truth[0, :2], "o", color=TRUTH, ms=5, label="start")
+    if np.isfinite(rec.truth[ends, :2]).any():  # a data run without a truth draws none
+        ax.plot(rec.truth[ends, 0], rec.truth[ends, 1], color=TRUTH, lw=1.6, label="ground truth")
+    start = rec.truth[0, :2] if np.isfinite(rec.truth[0, :2]).all() else rec.mean[0, :2]
+    ax.plot(*start, "o", color=TRUTH, ms=5, label="start")
 
 
 def _landmark_label(sc: Scenario) -> str:
