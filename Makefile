@@ -57,6 +57,10 @@ demo: $(VENV)/.installed-demo
 	$(BIN)/beliefsim run slam-clutter --seed 7 --out $(OUT)/slam-clutter
 	$(BIN)/beliefsim plot $(OUT)/slam-clutter --out $(OUT)/slam-clutter/figures >/dev/null
 	$(BIN)/beliefsim animate $(OUT)/slam-clutter --save $(OUT)/slam-clutter/slam-clutter.gif --fps 10 --quiet
+	$(BIN)/beliefsim run examples/victoria-park/data --out $(OUT)/victoria-park
+	$(BIN)/beliefsim plot $(OUT)/victoria-park --out $(OUT)/victoria-park/figures >/dev/null
+	$(BIN)/beliefsim run examples/victoria-park/data/hidden-ids.toml --out $(OUT)/victoria-park-hidden
+	$(BIN)/beliefsim plot $(OUT)/victoria-park-hidden --out $(OUT)/victoria-park-hidden/figures >/dev/null
 	@echo "wrote:"; find $(OUT) -maxdepth 2 -type f \( -name '*.gif' -o -name '*.mp4' -o -name '*.html' -o -name '*.json' -o -name '*.png' \) | sort
 	@echo "building the compiled Monte Carlo engine once (numba's cache; about a minute the first time)"
 	$(BIN)/beliefsim compile
@@ -118,6 +122,8 @@ bench: $(VENV)/.installed-bench
 	$(BIN)/python bench/readme_figures.py
 	$(BIN)/python bench/bench_sweep.py
 	$(BIN)/python bench/bench_slam.py
+	$(BIN)/python bench/bench_association.py
+	$(BIN)/python bench/bench_victoria.py
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache .mypy_cache .ruff_cache

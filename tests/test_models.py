@@ -165,3 +165,46 @@ def test_the_compiled_prior_is_the_models_own_formula() -> None:
     np.testing.assert_array_equal(lanes(args), want)  # bit for bit
     batch = np.array(diff_drive_prior(*args.T))  # the numpy batch: arrays in, arrays out
     np.testing.assert_array_equal(batch.T, want)
+
+
+def _se2_matrix(x: float, y: float, th: float) -> np.ndarray:
+    c, s = math.cos(th), math.sin(th)
+    return np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
+
+
+@settings(max_examples=200, deadline=None)
+@given(coord, coord, heading, rate, rate, st.floats(-0.5, 0.5), st.integers(0, 2**32 - 1))
+def test_increments_compose_poses_and_their_jacobians(
+    x: float, y: float, th: float, dx: float, dy: float, dth: float, seed: int
+) -> None:
+    """The SE(2) increment model against an independent oracle (the product of the two
+    poses' homogeneous matrices, the pose graph's own composition), its Jacobians
+    against central differences, and its batch prior against the one-run formula."""
+    from beliefsim.models.increments import Increments
+
+    rng = np.random.default_rng(seed)
+    S = _random_cov(rng, 3)
+    m = Increments(1.0, S)
+    s, u = np.array([x, y, th]), np.array([dx, dy, dth])
+    T = _se2_matrix(x, y, th) @ _se2_matrix(dx, dy, dth)
+    want = np.array([T[0, 2], T[1, 2], math.atan2(T[1, 0], T[0, 0])])
+    got = m.f(s, u)
+    np.testing.assert_allclose(got[:2], want[:2], rtol=1e-12, atol=1e-9)
+    assert abs(math.remainder(got[2] - want[2], 2 * math.pi)) < 1e-12
+    F = m.F_x(s, u)
+    np.testing.assert_allclose(F, num_jac(lambda v: m.f(v, u), s), rtol=1e-6, atol=1e-7)
+    W = m.F_w(s, u)
+    np.testing.assert_allclose(W, num_jac(lambda w: m.f(s, u, w), np.zeros(3)), atol=1e-7)
+    P = _random_cov(rng, 3)
+    mean, cov = m.predict_moments(s, P, u)
+    np.testing.assert_allclose(cov, F @ P @ F.T + W @ S @ W.T, rtol=1e-12, atol=1e-12)
+    bm, bP = m.moments_entries(
+        [np.array([x]), np.array([y]), np.array([th])],
+        [[np.array([P[i, j]]) for j in range(3)] for i in range(3)],
+        (dx, dy, dth),
+    )
+    first = np.array([float(np.asarray(v).ravel()[0]) for v in bm])
+    np.testing.assert_allclose(first, mean, rtol=1e-13, atol=1e-12)
+    got_P = np.array([[float(np.asarray(bP[i][j]).ravel()[0]) for j in range(3)]
+                      for i in range(3)])  # fmt: skip
+    np.testing.assert_allclose(got_P, cov, rtol=1e-12, atol=1e-12 * np.abs(cov).max())

@@ -19,7 +19,6 @@ chosen on Plaza1 and Plaza2 alike (README, "Your own world").
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +26,7 @@ import numpy as np
 
 from beliefsim.angles import wrap
 from beliefsim.errors import BeliefsimError
+from beliefsim.scenarios.data import csv_bytes
 
 #: The filter's defaults: odometry noise growing with distance and turn, a heading-rate
 #: bias of the odometry estimated online (Plaza2's heading drifts about 0.0053 rad/s;
@@ -83,14 +83,6 @@ def read_mat(path: Path) -> dict[str, np.ndarray]:
     return out
 
 
-def _csv(header: list[str], rows: list[list[str]]) -> bytes:
-    buf = io.StringIO()
-    buf.write(",".join(header) + "\n")
-    for r in rows:
-        buf.write(",".join(r) + "\n")
-    return buf.getvalue().encode("utf-8")
-
-
 def convert(path: Path, name: str | None = None) -> dict[str, bytes]:
     """The files of the data run of ``path``: scenario.toml and its three CSVs."""
     from beliefsim.scenarios import toml_out
@@ -106,15 +98,15 @@ def convert(path: Path, name: str | None = None) -> dict[str, bytes]:
         raise ImportError_(f"{path}: TD: beacon {unknown[0]} is not in TL (the beacon map)")
     TD = TD[np.argsort(TD[:, 0], kind="stable")]  # Plaza1's ranges are not all in time order
     dr = DR[DR[:, 0] > t0]
-    controls = _csv(
+    controls = csv_bytes(
         ["t", "distance", "turn"], [[_fmt(t), _fmt(d), _fmt(a)] for t, d, a in dr.tolist()]
     )
-    meas = _csv(
+    meas = csv_bytes(
         ["t", "sensor", "landmark", "range"],
         [[_fmt(t), "0", str(by_id[int(b)]), _fmt(r)] for t, _, b, r in TD.tolist()],
     )
 
-    truth = _csv(
+    truth = csv_bytes(
         ["t", "x", "y", "theta"],
         [[_fmt(t), _fmt(x), _fmt(y), _fmt(wrap(h + offset))] for t, x, y, h in GT.tolist()],
     )

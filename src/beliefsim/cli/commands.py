@@ -139,11 +139,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_import(args: argparse.Namespace) -> int:
     import json
 
-    from beliefsim import plaza
+    from beliefsim import plaza, victoria
     from beliefsim.record.outputs import IMPORT, MARK, check_dir, write_dir
 
     check_dir(Path(args.out), IMPORT)
-    files: dict[str, str | bytes] = dict(plaza.convert(Path(args.file)))
+    convert = plaza.convert if args.format == "plaza" else victoria.convert
+    files: dict[str, str | bytes] = dict(convert(Path(args.file)))
     files["import.json"] = (
         json.dumps(
             {"kind": "import", "format": args.format, "source": str(args.file), "written_by": MARK},
@@ -152,7 +153,9 @@ def _cmd_import(args: argparse.Namespace) -> int:
         + "\n"
     )
     path = write_dir(Path(args.out), files, IMPORT)
-    print(f"{args.file} -> {path} (run it: beliefsim run {path})")
+    also = (f"; ids hidden: beliefsim run {Path(path) / 'hidden-ids.toml'}"
+            if "hidden-ids.toml" in files else "")  # fmt: skip
+    print(f"{args.file} -> {path} (run it: beliefsim run {path}{also})")
     return 0
 
 

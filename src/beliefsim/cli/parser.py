@@ -334,15 +334,23 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
     im = sub.add_parser(
         "import",
-        help="convert a recorded data set into a data-run scenario (CMU Plaza range-only)",
+        help="convert a recorded data set into a data-run scenario (CMU Plaza range-only, "
+        "Victoria Park)",
         description="Write DIR/scenario.toml and the CSV files of a data run (SPEC, "
         "'Recorded data') from a data set's own files; `beliefsim run DIR` is the experiment.",
         epilog="examples:\n  beliefsim import plaza Plaza2_.mat --out plaza2\n"
-        "  beliefsim run plaza2 --out out/plaza2\n",
+        "  beliefsim run plaza2 --out out/plaza2\n"
+        "  beliefsim import victoria victoria_park.txt --out vp\n"
+        "  beliefsim run vp --out out/vp            (the trees' ids known)\n"
+        "  beliefsim run vp/hidden-ids.toml --out out/vp-hidden\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    im.add_argument("format", choices=["plaza"], help="the data set's format")
-    im.add_argument("file", help="the data set's file (Plaza: the .mat, e.g. Plaza2_.mat)")
+    im.add_argument("format", choices=["plaza", "victoria"], help="the data set's format")
+    im.add_argument(
+        "file",
+        help="the data set's file (Plaza: the .mat, e.g. Plaza2_.mat; Victoria Park: gtsam's "
+        "victoria_park.txt)",
+    )
     im.add_argument("--out", required=True, help="the directory to write")
 
     rp.add_argument("records", nargs="+", help="run record or Monte Carlo record directories")

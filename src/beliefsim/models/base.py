@@ -13,6 +13,18 @@ if TYPE_CHECKING:
 Array = NDArray[np.float64]
 
 
+def freeze_noise(model: object, shape: tuple[int, int]) -> None:
+    """Replace a frozen dataclass model's ``noise_cov`` by a read-only float64 copy of
+    ``shape`` (a one-line ModelError naming the class otherwise)."""
+    from beliefsim.errors import ModelError
+
+    S = np.array(model.noise_cov, dtype=np.float64)  # type: ignore[attr-defined]
+    if S.shape != shape:
+        raise ModelError(f"{type(model).__name__}.noise_cov: expected shape {shape}, got {S.shape}")
+    S.setflags(write=False)
+    object.__setattr__(model, "noise_cov", S)
+
+
 class MotionModel(Protocol):
     """x_k = f(x_{k-1}, u_k, w_k), w_k ~ N(0, noise_cov), one step of ``dt`` seconds."""
 

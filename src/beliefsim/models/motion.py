@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from beliefsim import entries as en
 from beliefsim.angles import wrap
 from beliefsim.errors import ModelError
+from beliefsim.models.base import freeze_noise
 
 Array = NDArray[np.float64]
 
@@ -199,10 +200,7 @@ class DiffDrive:
     angular: tuple[bool, ...] = (False, False, True)
 
     def __post_init__(self) -> None:
-        S = _frozen(self.noise_cov)
-        if S.shape != (2, 2):
-            raise ModelError(f"DiffDrive.noise_cov: expected shape (2, 2), got {S.shape}")
-        object.__setattr__(self, "noise_cov", S)
+        freeze_noise(self, (2, 2))
 
     @property
     def n(self) -> int:

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from beliefsim import entries as en
 from beliefsim.angles import wrap
 from beliefsim.errors import ModelError
-from beliefsim.models.base import MotionModel
+from beliefsim.models.base import MotionModel, freeze_noise
 
 Array = NDArray[np.float64]
 
@@ -39,8 +39,32 @@ class GenericPrior:
         return generic_moments(self, mean, cov, u)
 
 
+class PoseMotion(GenericPrior):
+    """What a motion model of the pose [x, y, theta] with noise w ~ N(0, noise_cov)
+    shares: Q = F_w noise_cov F_w^T, and the residual with the heading wrapped."""
+
+    noise_cov: Array
+
+    def F_w(self, x: Array, u: Array) -> Array:
+        raise NotImplementedError
+
+    @property
+    def n(self) -> int:
+        return 3
+
+    def Q(self, x: Array, u: Array) -> Array:
+        W = self.F_w(x, u)
+        Q: Array = W @ self.noise_cov @ W.swapaxes(-1, -2)
+        return Q
+
+    def residual(self, a: Array, b: Array) -> Array:
+        out = a - b
+        out[..., 2] = wrap(np.asarray(out[..., 2]))
+        return out
+
+
 @dataclass(frozen=True, eq=False)
-class Odometry(GenericPrior):
+class Odometry(PoseMotion):
     """State [x, y, theta]; input [distance, turn] of the interval; noise as above."""
 
     dt: float
@@ -53,15 +77,7 @@ class Odometry(GenericPrior):
     angular: tuple[bool, ...] = (False, False, True)
 
     def __post_init__(self) -> None:
-        S = np.array(self.noise_cov, dtype=np.float64)
-        if S.shape != (2, 2):
-            raise ModelError(f"Odometry.noise_cov: expected shape (2, 2), got {S.shape}")
-        S.setflags(write=False)
-        object.__setattr__(self, "noise_cov", S)
-
-    @property
-    def n(self) -> int:
-        return 3
+        freeze_noise(self, (2, 2))
 
     @property
     def nw(self) -> int:
@@ -113,16 +129,6 @@ class Odometry(GenericPrior):
         W[..., 1, 1] = 0.5 * d * c * s_t
         W[..., 2, 1] = s_t
         return W
-
-    def Q(self, x: Array, u: Array) -> Array:
-        W = self.F_w(x, u)
-        Q: Array = W @ self.noise_cov @ W.swapaxes(-1, -2)
-        return Q
-
-    def residual(self, a: Array, b: Array) -> Array:
-        out = a - b
-        out[..., 2] = wrap(np.asarray(out[..., 2]))
-        return out
 
     # -- batch forms (one array per entry, beliefsim.entries): the numpy engine
     def f_entries(self, x: en.Vec, u: tuple[float, ...], w: en.Vec | None) -> en.Vec:

@@ -239,7 +239,7 @@ IMPORT = OutputKind(
     "an imported data set",
     "import.json",
     lambda s: s.get("kind") == "import" and str(s.get("written_by", "")).startswith(MARK),
-    frozenset({"import.json", "scenario.toml", *DATA_FILES.values()}),
+    frozenset({"import.json", "scenario.toml", "hidden-ids.toml", *DATA_FILES.values()}),
 )
 SWEEP = OutputKind(
     "a sweep",

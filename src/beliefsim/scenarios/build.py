@@ -16,6 +16,7 @@ from beliefsim.models import (
     RangeOnly,
 )
 from beliefsim.models.base import MeasurementModel, MotionModel
+from beliefsim.models.increments import Increments
 from beliefsim.models.odometry import Odometry
 from beliefsim.models.python import PyMotion, PySensor
 
@@ -26,6 +27,8 @@ if TYPE_CHECKING:
 def motion_model(m: MotionSpec, dt: float, noise_cov: np.ndarray) -> MotionModel:
     if m.type == "python":
         return PyMotion(m.model, dt, noise_cov, m.names, m.angular, m.label)
+    if m.type == "se2":
+        return Increments(dt, noise_cov)
     if m.type == "odometry":
         return Odometry(
             dt, noise_cov, m.distance_noise, m.turn_noise, m.turn_per_metre,

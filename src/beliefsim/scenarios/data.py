@@ -29,6 +29,12 @@ Array = NDArray[np.float64]
 FILES = {"controls": "controls.csv", "measurements": "measurements.csv", "truth": "truth.csv"}
 
 
+def csv_bytes(header: list[str], rows: list[list[str]]) -> bytes:
+    """A data file as an import writes it: a header line, then one line per row (LF)."""
+    lines = [",".join(header), *(",".join(r) for r in rows)]
+    return ("\n".join(lines) + "\n").encode("utf-8")
+
+
 class DataError(BeliefsimError):
     """A data file that cannot be used: ``file: line L, column C (name): expected ..., got ...``."""
 

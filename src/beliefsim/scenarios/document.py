@@ -48,7 +48,7 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
                 "turn_bias_walk": m.turn_bias_walk,
                 "turn_bias_still": m.turn_bias_still,
             }
-    else:
+    elif m.type == "diff_drive":
         motion |= {"wheel_radius": m.wheel_radius, "wheelbase": m.wheelbase}
     motion["process_cov" if m.per_step else "noise_cov"] = m.noise_cov
     sensors = []

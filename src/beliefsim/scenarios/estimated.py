@@ -87,11 +87,11 @@ def slam_filter(
             f"expected ekf with sensors[{slam[0]}].estimate_landmarks (the UKF on the "
             f"augmented state and FastSLAM are not built yet), got {kind!r}",
         )
-    if jac == "first_estimates" and motion.type not in ("diff_drive", "odometry"):
+    if jac == "first_estimates" and motion.type not in ("diff_drive", "odometry", "se2"):
         raise ScenarioError(
             "filter.jacobians",
             "expected standard for motion of type "
-            f"{motion.type!r} (first_estimates needs p' = p + R(theta) d(u): diff_drive or "
-            "odometry)",
+            f"{motion.type!r} (first_estimates needs p' = p + R(theta) d(u): diff_drive, "
+            "odometry or se2)",
         )
     return jac

@@ -141,6 +141,8 @@ def _motion_shape(raw: Any) -> MotionSpec | None:
     zero2 = ((0.0, 0.0), (0.0, 0.0))
     if raw["type"] in ("diff_drive", "odometry"):
         return MotionSpec(type=raw["type"], noise_cov=zero2, wheel_radius=1.0, wheelbase=1.0)
+    if raw["type"] == "se2":
+        return MotionSpec(type="se2", noise_cov=((0.0,) * 3,) * 3)
     A = raw.get("A")
     if not isinstance(A, list) or not A or not all(isinstance(r, list) for r in A):
         return None

@@ -92,6 +92,9 @@ def parse_motion(raw: Any) -> MotionSpec:
             turn_per_metre=vals["turn_per_metre"],
             **turn_bias_keys(t),
         )
+    if kind == "se2":  # SE(2) increments (models/increments.py): their covariance, 3x3
+        t = table(raw, "motion", ("type", "noise_cov"))
+        return MotionSpec(type=kind, noise_cov=covariance(t["noise_cov"], "motion.noise_cov", 3))
     if kind == "linear":
         t = table(raw, "motion", ("type", "A"), ("B", "inputs", "names", "noise_cov",
                                                  "process_cov"))  # fmt: skip
@@ -201,7 +204,7 @@ def parse_sensor(raw: Any, path: str, motion: MotionSpec, data_run: bool = False
     if not motion.heading:
         raise ScenarioError(
             f"{path}.type",
-            f"expected a motion model with a heading (diff_drive, odometry) for {kind}",
+            f"expected a motion model with a heading (diff_drive, odometry, se2) for {kind}",
         )
     mapless = (
         data_run
@@ -312,9 +315,7 @@ def parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...]) 
                     f"expected a filter for nonlinear models ({nonlinear}) with "
                     f"sensors[{i}] of type {s.type!r}, got {kind!r}",
                 )
-    nw = motion.n if motion.type == "linear" else 2
-    if motion.type == "python":
-        nw = len(motion.noise_cov)
+    nw = len(motion.noise_cov)  # the motion's noise input w: its own covariance's size
     q_cov = (
         covariance(t["process_noise_cov"], "filter.process_noise_cov", nw)
         if "process_noise_cov" in t

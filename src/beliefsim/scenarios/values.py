@@ -18,13 +18,14 @@ from beliefsim.models.odometry import Augmented
 from beliefsim.scenarios.build import motion_model, sensor_models
 from beliefsim.scenarios.checks import Matrix, Vector, seed_value
 
-MOTION_TYPES = ("linear", "diff_drive", "odometry", "python")
+MOTION_TYPES = ("linear", "diff_drive", "odometry", "se2", "python")
 #: Each motion type's inputs: the keys of ``[control]``, the columns of a controls CSV
 #: and (prefixed u_ where they are not already) of the record.
 INPUTS = {
     "linear": ("u_r", "u_l"),
     "diff_drive": ("u_r", "u_l"),
     "odometry": ("distance", "turn"),
+    "se2": ("dx", "dy", "dtheta"),
     "python": (),
 }
 SENSOR_TYPES = ("linear", "range_bearing", "range", "bearing", "python")
@@ -81,7 +82,7 @@ class MotionSpec:
         """The state is a pose [x, y, theta]."""
         if self.type == "python":
             return self.names[:3] == ("x", "y", "theta")
-        return self.type in ("diff_drive", "odometry")
+        return self.type in ("diff_drive", "odometry", "se2")
 
     @property
     def state_names(self) -> tuple[str, ...]:
@@ -348,11 +349,11 @@ class Scenario:
 
     def mapped(self) -> bool:
         """What the numpy engine runs, for the KF, EKF, UKF and PF alike: a simulated run
-        of a linear, diff-drive or odometry model (a schedule allowed) whose sensors are batched
-        (SensorSpec.batched: landmark maps with max_range, range-only, bearing-only);
+        of a linear, diff-drive, odometry or se2 model (a schedule allowed) whose sensors are
+        batched (SensorSpec.batched: landmark maps with max_range, range-only, bearing-only);
         anything else runs run by run."""
         m = self.motion
-        motion = m.type in ("diff_drive", "odometry", "linear") or (
+        motion = m.type in ("diff_drive", "odometry", "se2", "linear") or (
             m.type == "python" and m.model is not None
         )
         return self.data is None and motion and all(s.batched() for s in self.sensors)

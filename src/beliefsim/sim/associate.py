@@ -145,8 +145,8 @@ class Associator:
         ids = np.flatnonzero(run.placed)
         pos = mean[lay.r :].reshape(-1, 2)[ids]
         if len(ids) and self.max_range is not None:
-            spread = np.sqrt(np.trace(P[:2, :2]) + np.array(
-                [np.trace(P[lay.at(j), lay.at(j)]) for j in ids.tolist()]))  # fmt: skip
+            var = np.diagonal(P)[lay.r :].reshape(-1, 2).sum(axis=1)[ids]
+            spread = np.sqrt(np.trace(P[:2, :2]) + var)
             reach = self.max_range + 3.0 * float(spread.max())
             near = cKDTree(pos).query_ball_point(mean[:2], reach)
             ids = ids[np.sort(np.asarray(near, dtype=np.intp))]
