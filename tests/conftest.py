@@ -55,3 +55,15 @@ def assert_refused(res: CliResult, field: str, says: str, out: Path | None = Non
 def preset_run(name: str, seed: int = 0) -> RunRecord:
     """A cached run of a preset (records are immutable by convention: do not modify)."""
     return run(load(name, seed=seed))
+
+
+#: Test modules that compile the engine's numba kernels (minutes on a fresh clone, where
+#: numba's cache is empty): one xdist worker runs them all (``--dist loadgroup``), so the
+#: kernels compile once per run, not once per worker.
+COMPILING = ("test_engine.py", "test_montecarlo.py")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        if item.path.name in COMPILING:
+            item.add_marker(pytest.mark.xdist_group("numba"))
