@@ -76,7 +76,7 @@ def main() -> None:
     print("association per report (JCBB), the map's landmarks L at the end; k-d tree against")
     print("every placed landmark a candidate:")
     print("       L   candidates   search: k-d   every one   association: k-d   every one")
-    for L in (100, 200, 400, 800):
+    for L in (100, 200, 400):  # 800: EKF-SLAM itself takes tens of minutes (O(n^2) a step)
         a, b, c = timed(L, True)
         d, e, f = timed(L, False)
         print(
