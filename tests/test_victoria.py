@@ -91,6 +91,10 @@ def test_import_of_a_small_file_field_by_field(tmp_path: Path, cli) -> None:  # 
     assert summarize(run(load(str(out / "scenario.toml"))))["landmarks_estimated"] == 2
     a = summarize(run(load(str(out / "hidden-ids.toml"))))["association"]
     assert a["measurements"] == 4 and a["correct"] + a["wrong"] + a["missed"] == 4
+    r = cli("run", str(out / "hidden-ids.toml"), "--out", str(tmp_path / "rec"))
+    assert r.code == 0, r.err
+    line = next(ln for ln in r.out.splitlines() if "association:" in ln)
+    assert "paired right" in line and "false reports" not in line  # the log has no clutter
 
 
 BAD = {

@@ -351,11 +351,15 @@ def _say_map(s: dict[str, Any]) -> None:
     a = s.get("association")
     if a:
         real = a["measurements"] - a["clutter"]
+        clutter = (
+            f"{a['clutter_rejected']}/{a['clutter']} false reports rejected, "
+            f"{a['new_from_clutter']} landmark(s) from them, "
+            if a["clutter"]
+            else ""  # recorded data, or a sensor without clutter: nothing to say
+        )
         print(
             f"  association: {a['correct']}/{real} measurements of landmarks paired right, "
-            f"{a['wrong']} wrong, {a['missed']} missed; {a['clutter_rejected']}/{a['clutter']} "
-            f"false reports rejected, {a['new_from_clutter']} landmark(s) from them, "
-            f"{a['duplicates']} duplicate(s)"
+            f"{a['wrong']} wrong, {a['missed']} missed; {clutter}{a['duplicates']} duplicate(s)"
         )
 
 
