@@ -57,16 +57,14 @@ def preset_run(name: str, seed: int = 0) -> RunRecord:
     return run(load(name, seed=seed))
 
 
-#: Tests that compile the engine's numba kernels (minutes on a fresh clone, where numba's
-#: cache is empty), by module or by function: one xdist worker runs them all (``--dist
-#: loadgroup``), so the kernels compile once per run (the notebooks' kernels, separate
-#: processes, read numba's cache on disk), not once per worker.
-COMPILING = ("test_engine.py", "test_montecarlo.py", "test_notebooks.py")
-COMPILING_TESTS = ("test_a_schedule_runs_batched_on_numpy_equal_to_run_by_run",)
+#: Test modules that compile the engine's numba kernels (minutes on a fresh clone, where
+#: numba's cache is empty): one xdist worker runs them all (``--dist loadgroup``), so the
+#: kernels compile once per run, not once per worker. (The notebooks in the group too
+#: made the run slower: 11m48s against 10m45s.)
+COMPILING = ("test_engine.py", "test_montecarlo.py")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     for item in items:
-        name = getattr(item, "originalname", item.name)
-        if item.path.name in COMPILING or name in COMPILING_TESTS:
+        if item.path.name in COMPILING:
             item.add_marker(pytest.mark.xdist_group("numba"))
