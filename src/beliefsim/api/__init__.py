@@ -108,8 +108,7 @@ def build_scenario(
     """
     from dataclasses import replace
 
-    from beliefsim.models.python import check_motion, check_sensor
-    from beliefsim.scenarios import from_dict
+    from beliefsim.scenarios import from_dict, usercode
 
     inputs = tuple(getattr(motion, "input_names", ()))
     names = tuple(motion.state_names)
@@ -142,14 +141,7 @@ def build_scenario(
             replace(spec, model=m) for spec, (m, _) in zip(sc.sensors, sensors, strict=True)
         ),
     )
-    rng = np.random.default_rng(0)
-    m0, P0 = sc.initial_mean(), sc.initial_covariance()
-    L = np.linalg.cholesky(P0 + 1e-2 * np.eye(len(m0)))
-    states = [m0] + [m0 + L @ rng.standard_normal(len(m0)) for _ in range(4)]
-    u0 = sc.controls()[0] if steps else np.zeros(len(inputs))
-    check_motion(sc.truth_motion(), states, u0)  # type: ignore[arg-type]
-    for model in sc.filter_sensors():
-        check_sensor(model, states)  # type: ignore[arg-type]
+    usercode.check_jacobians(sc)
     return sc
 
 

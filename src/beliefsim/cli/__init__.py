@@ -1,7 +1,8 @@
 """The `beliefsim` command: parses, calls the library, maps errors to exit codes.
 
 Exit codes: 0 success; 2 bad input (one line on stderr naming the problem, no
-traceback unless --debug); 130 interrupted. No output is left behind on failure.
+traceback unless --debug; an error raised inside a user's model shows the traceback
+of the user's own code only); 130 interrupted. No output is left behind on failure.
 """
 
 from __future__ import annotations
@@ -58,3 +59,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("beliefsim: interrupted", file=sys.stderr)
         return 130
+    except Exception as e:  # raised in a user's model: their frames, not ours
+        from beliefsim.scenarios.usercode import render, user_frames
+
+        if args.debug or not user_frames(e):
+            raise
+        print(render(e), end="", file=sys.stderr)
+        return 2

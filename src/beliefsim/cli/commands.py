@@ -308,7 +308,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     s = record.summary
     parts = []
     if s["rmse_position_m"] is not None:
-        parts.append(f"rmse position {s['rmse_position_m']:.4g} m")
+        parts.append(f"rmse {_position(scenario)} {s['rmse_position_m']:.4g}{_unit(scenario)}")
     if s["rmse_heading_rad"] is not None:
         parts.append(f"heading {s['rmse_heading_rad']:.4g} rad")
     if s["mean_nees"] is not None:
@@ -330,7 +330,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         sm = s["smoother"]
         kind = "full SLAM, smoothed.csv, smoothed_map.csv" if sm["type"] == "full_slam" else (
             "RTS, smoothed.csv")  # fmt: skip
-        said = [f"rmse position {sm['rmse_position_m']:.4g} m"] if sm.get("rmse_position_m") else []
+        said = (
+            [f"rmse {_position(scenario)} {sm['rmse_position_m']:.4g}{_unit(scenario)}"]
+            if sm.get("rmse_position_m")
+            else []
+        )
         if sm.get("map_rmse_m") is not None:
             said.append(f"map {sm['map_rmse_m']:.4g} m")
         print(f"  smoothed ({kind}): {', '.join(said) or 'no truth: no errors'}")
@@ -380,6 +384,16 @@ def _describe(scenario: object) -> str:
         else f"{scenario.steps} steps of {scenario.dt:g} s"
     )
     return f"{scenario.motion.type} motion, {sensors}, {scenario.filter.type}, {steps}"
+
+
+def _position(scenario: Scenario) -> str:
+    """What rmse_position_m is over: the position, or the first two states of a state
+    without x and y (a pendulum's angle and rate)."""
+    return "position" if scenario.planar else "(" + ", ".join(scenario.state_names[:2]) + ")"
+
+
+def _unit(scenario: Scenario) -> str:
+    return " m" if scenario.planar else ""
 
 
 def _warn_about(scenario: Scenario) -> None:

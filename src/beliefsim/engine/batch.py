@@ -169,7 +169,7 @@ def filter_chunk(
     models = scenario.filter_models()
     n = motion.n
     N = truth.x.shape[2]
-    heading = "theta" in scenario.state_names
+    heading = scenario.pose
     angular = motion.angular
     mean: en.Vec = [float(v) for v in scenario.initial_mean()]
     P: en.Mat = en.const_mat(scenario.initial_covariance())

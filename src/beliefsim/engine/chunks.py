@@ -107,7 +107,7 @@ def run_chunk_onerun(
     from beliefsim.sim.runner import run
 
     K = scenario.steps
-    heading = "theta" in scenario.state_names
+    heading = scenario.pose
     slot_k, slot_j, slot_l = update_slots(scenario)
     width = 1 + max([len(s.landmarks) for s in scenario.sensors] + [1])
     key = (slot_k * len(scenario.sensors) + slot_j) * width + slot_l + 1  # ascending

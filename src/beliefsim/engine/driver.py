@@ -373,9 +373,7 @@ def _arrays(
         "anees_lo": anees_lo,
         "anees_hi": anees_hi,
         "rmse_position": np.sqrt(t.sq_pos_sum / N),
-        "rmse_heading": np.sqrt(t.sq_head_sum / N)
-        if "theta" in scenario.state_names
-        else np.full(K + 1, np.nan),
+        "rmse_heading": np.sqrt(t.sq_head_sum / N) if scenario.pose else np.full(K + 1, np.nan),
         "update_k": update_k,  # type: ignore[dict-item]
         "update_sensor": update_sensor,  # type: ignore[dict-item]
         "nis_dof": dofs,  # type: ignore[dict-item]

@@ -162,7 +162,7 @@ def run_chunk_stacked(
     models = scenario.filter_models()
     gates = gate_bounds(scenario)
     K, N = scenario.steps, len(seeds)
-    heading = "theta" in scenario.state_names
+    heading = scenario.pose
     due: dict[int, list[tuple[int, int]]] = {}
     for j, ks in enumerate(truth.steps):
         for i, k in enumerate(ks.tolist()):

@@ -15,7 +15,7 @@ covariance go in smoothed.csv beside steps.csv (steps.csv stays the SPEC's).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -48,7 +48,7 @@ def _cross_unscented(motion, m: Array, P: Array, u: Array, params: Mapping[str, 
 
 def rts(
     kind: str,
-    motion: MotionModel,
+    motion: MotionModel | Sequence[MotionModel],
     params: Mapping[str, float],
     post: tuple[Array, Array],
     prior: tuple[Array, Array],
@@ -60,14 +60,19 @@ def rts(
     and covariances (K + 1, n, n); ``prior``: its prediction of each step k = 1..K,
     (K, n) and (K, n, n); ``controls`` (K, p) the inputs of those predictions;
     ``kind`` the filter (kf, ekf, ukf) and ``params`` its options (the UKF's spread).
+    ``motion``: the filter's motion model, or one per step k = 1..K (a data run's steps
+    have their own lengths); each step is relinearised at its own filtered estimate.
     """
     if kind not in SMOOTHABLE:
         raise ModelError(
             f"--smooth: expected filter.type one of {', '.join(SMOOTHABLE)}, got {kind!r}"
         )
+    K = len(post[0]) - 1
+    motions: list[MotionModel] = (
+        list(motion) if isinstance(motion, list | tuple) else [motion] * K  # type: ignore[list-item]
+    )
     means, covs = post
     prior_means, prior_covs = prior
-    K = len(means) - 1
     ms = np.empty_like(means)
     Ps = np.empty_like(covs)
     ms[K] = means[K]
@@ -76,14 +81,15 @@ def rts(
         m, P = means[k], covs[k]
         mp, Pp = prior_means[k], prior_covs[k]
         u = controls[k]
+        step = motions[k]
         D = (
-            _cross_unscented(motion, m, P, u, params)
+            _cross_unscented(step, m, P, u, params)
             if kind == "ukf"
-            else _cross_linear(motion, m, P, u)
+            else _cross_linear(step, m, P, u)
         )
         C = np.linalg.lstsq(Pp, D.T, rcond=1e-12)[0].T  # D Pp^+ (Pp symmetric)
-        dm = motion.residual(ms[k + 1][None, :], mp[None, :])[0]
-        ms[k] = wrap_components(m + C @ dm, motion.angular)
+        dm = step.residual(ms[k + 1][None, :], mp[None, :])[0]
+        ms[k] = wrap_components(m + C @ dm, step.angular)
         Pk = P + C @ (Ps[k + 1] - Pp) @ C.T
         Ps[k] = 0.5 * (Pk + Pk.T)
     return ms, Ps

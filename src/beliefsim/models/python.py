@@ -11,6 +11,9 @@ A motion model is any object with
     F_x(x, u)    df/dx at w = 0, (n, n) for one state x (n,)
     F_w(x, u)    df/dw at w = 0, (n, nw)
 
+(``f``, ``F_x`` and ``F_w`` may take a keyword ``dt``: each step's own length is passed,
+as a data run's steps may differ; without it every step is the scenario's dt)
+
 and a measurement model any object with
 
     names        tuple of the measurement components' names
@@ -27,7 +30,9 @@ f and h on the stack of runs, the Jacobians state by state.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -86,8 +91,12 @@ class PyMotion(GenericPrior):
             raise _unavailable(self.label)
         return self.user
 
+    def _call(self, method: str, *args: Any) -> Any:
+        fn = getattr(self._model(), method)
+        return fn(*args, dt=self.dt) if _takes_dt(fn) else fn(*args)
+
     def f(self, x: Array, u: Array, w: Array | None = None) -> Array:
-        out = np.asarray(self._model().f(x, u, w), dtype=np.float64)
+        out = np.asarray(self._call("f", x, u, w), dtype=np.float64)
         lead = (
             np.shape(x)[:-1]
             if w is None
@@ -99,11 +108,11 @@ class PyMotion(GenericPrior):
 
     def F_x(self, x: Array, u: Array) -> Array:
         n = self.n
-        return _per_state(lambda xi: self._model().F_x(xi, u), x, self.label, "F_x", (n, n))
+        return _per_state(lambda xi: self._call("F_x", xi, u), x, self.label, "F_x", (n, n))
 
     def F_w(self, x: Array, u: Array) -> Array:
         shape = (self.n, self.nw)
-        return _per_state(lambda xi: self._model().F_w(xi, u), x, self.label, "F_w", shape)
+        return _per_state(lambda xi: self._call("F_w", xi, u), x, self.label, "F_w", shape)
 
     def Q(self, x: Array, u: Array) -> Array:
         W = self.F_w(x, u)
@@ -179,6 +188,23 @@ class PySensor:
         return np.array([self.singularity(xi) is not None for xi in X])
 
 
+def _takes_dt(fn: Any) -> bool:
+    """Whether the user's method takes a keyword ``dt`` (by name or ``**kwargs``)."""
+    return _signature_takes_dt(getattr(fn, "__func__", fn))
+
+
+@lru_cache(maxsize=256)
+def _signature_takes_dt(fn: Any) -> bool:
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+    p = params.get("dt")
+    if p is not None:
+        return p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
+    return any(q.kind == q.VAR_KEYWORD for q in params.values())
+
+
 def _shape(label: str, method: str, got: tuple[int, ...], want: tuple[int, ...], what: str) -> None:
     """ModelError naming the user's model and method when it returned the wrong shape."""
     if tuple(got) != tuple(want):
@@ -232,10 +258,17 @@ def _compare(label: str, method: str, J: Any, num: Array, where: str) -> None:
         )
 
 
+def _require(label: str, user: Any, methods: dict[str, str]) -> None:
+    for name, call in methods.items():
+        if not callable(getattr(user, name, None)):
+            raise ModelError(f"{label}: expected a method {call}, got none")
+
+
 def check_motion(model: PyMotion, states: list[Array], u: Array) -> None:
     """ModelError naming the model, the method and the mismatch when F_x or F_w is not
     the derivative of f at these states (and input u)."""
-    model._model()  # a model read back without its code: say so here
+    user = model._model()  # a model read back without its code: say so here
+    _require(model.label, user, {"f": "f(x, u, w)", "F_x": "F_x(x, u)", "F_w": "F_w(x, u)"})
     nw = model.nw
     for x in states:
         where = f"x = {np.round(x, 4).tolist()}, u = {np.round(u, 4).tolist()}"
@@ -254,7 +287,7 @@ def check_motion(model: PyMotion, states: list[Array], u: Array) -> None:
 
 def check_sensor(model: PySensor, states: list[Array]) -> None:
     """ModelError when H is not the derivative of h at these states."""
-    model._model()
+    _require(model.label, model._model(), {"h": "h(x)", "H": "H(x)"})
     for x in states:
         if model.singularity(x) is not None:
             continue

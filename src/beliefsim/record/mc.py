@@ -67,7 +67,7 @@ class MonteCarloResult:
             "mean_anis": finite_or_none(np.nanmean(a["anis"])) if len(a["anis"]) else None,
             "rmse_position_m": finite_or_none(np.sqrt(np.mean(a["rmse_position"][1:] ** 2))),
             "rmse_heading_rad": finite_or_none(np.sqrt(np.mean(a["rmse_heading"][1:] ** 2)))
-            if "theta" in sc.state_names
+            if sc.pose
             else None,
             "fraction_steps_anees_inside_band": nees_inside,
             "fraction_updates_anis_inside_band": nis_inside,
@@ -122,6 +122,7 @@ def write_mc(
     arrays = {k: v for k, v in result.arrays.items() if not k.startswith("kept_") or k in KEEP}
     files: dict[str, str | bytes] = {
         "scenario.toml": dumps(result.scenario),
+        **result.scenario.carried_code(),
         "summary.json": json.dumps(_plain(result.summary()), indent=2) + "\n",
         "results.npz": npz_bytes(arrays),
     }

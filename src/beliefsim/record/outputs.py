@@ -199,7 +199,9 @@ class OutputKind:
     ``index`` is the file that says what the directory is; ``recognise`` checks its
     JSON; ``own`` are the names this kind writes (its files only, never folders).
     ``note_kept``: say (a warning) what else the directory holds when it is rewritten
-    (a comparison's root holds its records, which say so themselves).
+    (a comparison's root holds its records, which say so themselves). ``code``: it
+    carries the modules of models named ``module:Class`` (``<module>.py`` files, written
+    when the scenario names them; never removed, as a stale one may be the user's).
     """
 
     name: str
@@ -207,6 +209,10 @@ class OutputKind:
     recognise: Callable[[Mapping[str, Any]], bool]
     own: frozenset[str]
     note_kept: bool = True
+    code: bool = False
+
+    def owns(self, name: str) -> bool:
+        return name in self.own or (self.code and name.endswith(".py"))
 
 
 RUN = OutputKind(
@@ -218,6 +224,7 @@ RUN = OutputKind(
         | {"map.csv", "map_trace.csv", "smoothed_map.csv"}  # a SLAM run's map
         | set(DATA_FILES.values())  # a data run's files, carried so that it reruns
     ),
+    code=True,
 )
 MONTE_CARLO = OutputKind(
     "a Monte Carlo record",
@@ -227,6 +234,7 @@ MONTE_CARLO = OutputKind(
         {"scenario.toml", "summary.json", "results.npz", "anees.png", "anis.png", "rmse.png"}
         | {"anees-map.png"}  # a SLAM batch's
     ),
+    code=True,
 )
 COMPARISON = OutputKind(
     "a comparison",
@@ -298,7 +306,7 @@ def kept_entries(out: Path | str, kind: OutputKind) -> list[str]:
     out = Path(out)
     if not out.is_dir():
         return []
-    return sorted(e for e in _entries(out) if e not in kind.own and not e.startswith("."))
+    return sorted(e for e in _entries(out) if not kind.owns(e) and not e.startswith("."))
 
 
 def write_dir(out: Path | str, files: Mapping[str, str | bytes], kind: OutputKind) -> Path:
@@ -311,7 +319,7 @@ def write_dir(out: Path | str, files: Mapping[str, str | bytes], kind: OutputKin
     file beliefsim did not write.
     """
     out = Path(out)
-    unknown = set(files) - kind.own
+    unknown = {n for n in files if not kind.owns(n)}
     if unknown:  # a programming error, not a user's: every name a kind writes is listed
         raise ValueError(f"{kind.name} does not own {sorted(unknown)}")
     data = {n: c.encode("utf-8") if isinstance(c, str) else c for n, c in files.items()}

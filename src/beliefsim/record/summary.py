@@ -67,9 +67,7 @@ def _smoother_summary(record: RunRecord) -> dict[str, Any] | None:
     return extra | {
         "type": "full_slam" if mp is not None else "rts",
         "rmse_position_m": math.sqrt(float(np.mean(np.sum(err[:, :2] ** 2, axis=1)))),
-        "rmse_heading_rad": math.sqrt(float(np.mean(err[:, 2] ** 2)))
-        if "theta" in sc.state_names
-        else None,
+        "rmse_heading_rad": math.sqrt(float(np.mean(err[:, 2] ** 2))) if sc.pose else None,
         "mean_nees": float(np.mean(e[ok])) if ok.any() else None,
         "file": "smoothed.csv",
     }
@@ -81,7 +79,7 @@ def summarize(record: RunRecord) -> dict[str, Any]:
     ends = record.step_end()[1:]  # k = 1..K
     err = errors(record)[ends]
     known = np.isfinite(err[:, :2]).all(axis=1)  # a data run may lack truth somewhere
-    heading = "theta" in sc.state_names
+    heading = sc.pose
     pos_rmse: float | None = None
     head_rmse: float | None = None
     if known.any():

@@ -145,6 +145,7 @@ def write_run(record: RunRecord, out: Path | str) -> Path:
     }
     if data is not None:  # the record carries its data: `beliefsim run DIR` reruns it
         files |= data.files()
+    files |= sc.carried_code()  # and the modules of models named module:Class beside it
     if record.smoothed is not None:
         files["smoothed.csv"] = smoothed_csv(record)
     if record.slam is not None:

@@ -27,6 +27,8 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
         ):
             motion["inputs"] = list(m.input_names or ())
         motion = {"type": m.type, "A": m.A} | {k: v for k, v in motion.items() if k != "type"}
+    elif m.ref is not None:  # named by module:Class: the class gives the rest
+        motion |= {"model": m.ref.name, "params": m.ref.params}
     elif m.type == "python":
         motion |= {
             "model": m.label,
@@ -50,12 +52,15 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
             }
     elif m.type == "diff_drive":
         motion |= {"wheel_radius": m.wheel_radius, "wheelbase": m.wheelbase}
-    motion["process_cov" if m.per_step else "noise_cov"] = m.noise_cov
+    if m.ref is None:
+        motion["process_cov" if m.per_step else "noise_cov"] = m.noise_cov
     sensors = []
     for s in sc.sensors:
         d: dict[str, Any] = {"type": s.type, "every": s.every}
         if s.type == "linear":
             d |= {"C": s.C, "names": list(s.names)}
+        elif s.ref is not None:
+            d |= {"model": s.ref.name, "params": s.ref.params}
         elif s.type == "python":
             d |= {"model": s.label, "names": list(s.names), "angular": list(s.angular)}
         elif s.listed:
@@ -78,7 +83,8 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
             d |= sensing_table(s)
         if sc.data is not None:
             del d["every"]
-        d["noise_cov"] = s.noise_cov
+        if s.ref is None:
+            d["noise_cov"] = s.noise_cov
         sensors.append(d)
     control: dict[str, Any] = dict(zip(m.inputs, sc.control, strict=True))
     if sc.segments:

@@ -37,7 +37,6 @@ from beliefsim.scenarios.checks import (
 from beliefsim.scenarios.tables import parse_filter, parse_motion, parse_sensor
 from beliefsim.scenarios.values import (
     MOTION_TYPES,
-    FilterSpec,
     MotionSpec,
     Scenario,
     SensorSpec,
@@ -86,7 +85,7 @@ def _from_dict(raw: Mapping[str, Any], source: str, root: Path | None = None) ->
     seed = get("seed", seed_value, 0)
     steps = get("steps", positive_int) if not is_data else 0
     dt = get("dt", positive) if "dt" in top or not is_data else 0.0
-    motion = errs.part(parse_motion, top["motion"]) if "motion" in top else None
+    motion = errs.part(parse_motion, top["motion"], root) if "motion" in top else None
     inputs = motion.inputs if motion is not None else INPUTS
     control: Any = None
     if "control" in top:
@@ -101,7 +100,7 @@ def _from_dict(raw: Mapping[str, Any], source: str, root: Path | None = None) ->
         if "initial" in top:
             initial = errs.part(_parse_initial, top["initial"], shape.n)
         if "sensors" in top:
-            sensors = _parse_sensors(top["sensors"], shape, errs, is_data)
+            sensors = _parse_sensors(top["sensors"], shape, errs, is_data, root)
     if motion is not None and sensors is not None and "filter" in top:
         filt = errs.part(parse_filter, top["filter"], motion, sensors)
     errs.raise_any()
@@ -112,8 +111,8 @@ def _from_dict(raw: Mapping[str, Any], source: str, root: Path | None = None) ->
     control_u, segments = control
     data = None
     if is_data:
-        data, steps, dt = _parse_data(top["data"], root, motion, sensors, dt, filt, initial_t)
-    return Scenario(
+        data, steps, dt = _parse_data(top["data"], root, motion, sensors, dt, initial_t)
+    sc = Scenario(
         name=name,
         description=description,
         seed=seed,
@@ -130,6 +129,11 @@ def _from_dict(raw: Mapping[str, Any], source: str, root: Path | None = None) ->
         filter=filt,
         source=source,
     )
+    if motion.ref is not None or any(s.ref is not None for s in sensors):
+        from beliefsim.scenarios.usercode import check_jacobians
+
+        check_jacobians(sc)  # a model named in the file: its Jacobians, as build_scenario's
+    return sc
 
 
 def _motion_shape(raw: Any) -> MotionSpec | None:
@@ -156,7 +160,7 @@ INPUTS = ("u_r", "u_l")
 
 def _parse_data(
     raw: Any, root: Path | None, motion: MotionSpec, sensors: tuple[SensorSpec, ...],
-    dt: float, filt: FilterSpec, t0: float,
+    dt: float, t0: float,
 ) -> tuple[Any, int, float]:  # fmt: skip
     """Read the data files; the steps are the controls rows, dt (when not given) their
     median interval. A linear model needs its rows dt apart."""
@@ -185,13 +189,6 @@ def _parse_data(
                 f"expected rows {dt!r} s apart (a linear model's fixed step), got "
                 f"{float(steps_t[i])!r} s before line {i + 2}",
             )
-    slam = any(s.estimate_landmarks for s in sensors)  # the full-SLAM smoother: any step
-    if filt.smooth and motion.type != "linear" and not slam:
-        raise ScenarioError(
-            "filter.smooth",
-            "expected false for a data run of a nonlinear model (its steps differ in length; "
-            "the smoother runs data of a linear model, whose steps are dt apart)",
-        )
     return data, data.steps, dt or float(np.median(steps_t))
 
 
@@ -245,7 +242,7 @@ def _parse_initial(raw: Any, n: int) -> tuple[Vector, Matrix, float]:
 
 
 def _parse_sensors(
-    raw: Any, motion: MotionSpec, errs: Errors, is_data: bool = False
+    raw: Any, motion: MotionSpec, errs: Errors, is_data: bool = False, root: Path | None = None
 ) -> tuple[SensorSpec, ...] | None:
     """Every sensor checked on its own; None when any failed."""
     if not isinstance(raw, list):
@@ -259,7 +256,7 @@ def _parse_sensors(
                 errs.part(_no_every, path)
                 return None
             s = {**s, "every": 1}
-        return errs.part(parse_sensor, s, path, motion, is_data)
+        return errs.part(parse_sensor, s, path, motion, is_data, root)
 
     parsed = [one(i, s) for i, s in enumerate(raw)]
     if any(s is None for s in parsed):

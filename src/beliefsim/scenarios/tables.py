@@ -5,10 +5,12 @@ and calls these."""
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from beliefsim.errors import ScenarioError
 from beliefsim.filters import registry
+from beliefsim.scenarios import pytables
 from beliefsim.scenarios.checks import (
     Matrix,
     Vector,
@@ -43,31 +45,14 @@ from beliefsim.scenarios.values import (
 SENSING_KEYS = tuple(KEYS)
 
 
-def parse_motion(raw: Any) -> MotionSpec:
+def parse_motion(raw: Any, root: Path | None = None) -> MotionSpec:
     if not isinstance(raw, Mapping):
         raise fail("motion", "a table", raw)
     kind = choice(raw.get("type"), "motion.type", MOTION_TYPES)
-    if kind == "python":  # a record of a model written in Python: its names, not its code
-        t = table(raw, "motion", ("type", "model", "names", "inputs", "angular", "noise_cov"))
-        names = _names(
-            t, "motion.names", len(t["names"]) if isinstance(t["names"], list) else 0, ()
-        )
-        py_inputs = _names(
-            t, "motion.inputs", len(t["inputs"]) if isinstance(t["inputs"], list) else 0, ()
-        )
-        ang = t["angular"]
-        if (
-            not isinstance(ang, list)
-            or len(ang) != len(names)
-            or not all(isinstance(a, bool) for a in ang)
-        ):
-            raise fail("motion.angular", f"{len(names)} booleans", ang)
-        cov_raw = t["noise_cov"]
-        nw = len(cov_raw) if isinstance(cov_raw, list | tuple) else 0
-        return MotionSpec(
-            type=kind, noise_cov=covariance(cov_raw, "motion.noise_cov", nw), names=names,
-            input_names=py_inputs, angular=tuple(ang), label=string(t["model"], "motion.model"),
-        )  # fmt: skip
+    if kind == "python":  # scenarios/pytables.py: named (module:Class) or described
+        if pytables.named(raw):
+            return pytables.named_motion(raw, root)
+        return pytables.described_motion(raw, _names)
     if kind == "odometry":
         t = table(
             raw, "motion", ("type",),
@@ -150,24 +135,17 @@ def _names(
     return out
 
 
-def parse_sensor(raw: Any, path: str, motion: MotionSpec, data_run: bool = False) -> SensorSpec:
+def parse_sensor(
+    raw: Any, path: str, motion: MotionSpec, data_run: bool = False, root: Path | None = None
+) -> SensorSpec:
     if not isinstance(raw, Mapping):
         raise fail(path, "a table", raw)
     kind = choice(raw.get("type"), f"{path}.type", SENSOR_TYPES)
     n = motion.n
     if kind == "python":
-        t = table(raw, path, ("type", "every", "model", "names", "angular", "noise_cov"), ("gate",))
-        m = len(t["names"]) if isinstance(t["names"], list) else 0
-        names = _names(t, f"{path}.names", m, ())
-        ang = t["angular"]
-        if not isinstance(ang, list) or len(ang) != m or not all(isinstance(a, bool) for a in ang):
-            raise fail(f"{path}.angular", f"{m} booleans", ang)
-        return SensorSpec(
-            type=kind, every=positive_int(t["every"], f"{path}.every"),
-            noise_cov=covariance(t["noise_cov"], f"{path}.noise_cov", m), names=names,
-            angular=tuple(ang), label=string(t["model"], f"{path}.model"),
-            gate=_gate(t["gate"], f"{path}.gate") if "gate" in t else None,
-        )  # fmt: skip
+        if pytables.named(raw):
+            return pytables.named_sensor(raw, path, root, _gate)
+        return pytables.described_sensor(raw, path, _names, _gate)
     if kind == "linear":
         t = table(raw, path, ("type", "every", "C", "noise_cov"), ("names", "gate"))
         C = matrix(t["C"], f"{path}.C", (None, n))

@@ -65,11 +65,13 @@ class MotionSpec:
     names: tuple[str, ...] = ()
     input_names: tuple[str, ...] | None = None
     per_step: bool = False
-    #: python: the user's model object (None when read back from a record), its angles
-    #: and its name (module.class, as the record's scenario.toml names it)
+    #: python: the user's model object (None when read back from a record that only
+    #: describes it), its angles, its name for messages, and the module:Class a scenario
+    #: file named it by (scenarios/usercode.py; None: built by beliefsim.build_scenario)
     model: Any = field(default=None, compare=False)
     angular: tuple[bool, ...] = ()
     label: str = ""
+    ref: Any = None
 
     @property
     def inputs(self) -> tuple[str, ...]:
@@ -143,10 +145,12 @@ class SensorSpec:
     detection: float = 1.0
     clutter: float = 0.0
     field_of_view: Vector | None = None
-    #: python: the user's model object (None when read back), its angles and its name
+    #: python: the user's model object (None when read back), its angles, its name
+    #: and the module:Class it was named by (as MotionSpec's)
     model: Any = field(default=None, compare=False)
     angular: tuple[bool, ...] = ()
     label: str = ""
+    ref: Any = None
 
     @property
     def measurement_names(self) -> tuple[str, ...]:
@@ -271,6 +275,19 @@ class Scenario:
             + self.motion_extra
             + tuple(name for _, name in self.bias_states)
         )
+
+    @property
+    def planar(self) -> bool:
+        """The state starts with a position x, y (m): rmse_position_m and the world
+        figures are in metres; otherwise they are over the first two states, whatever
+        those are (the views label them by name)."""
+        return self.state_names[:2] == ("x", "y")
+
+    @property
+    def pose(self) -> bool:
+        """The state starts with a pose x, y, theta: the heading's RMSE is reported and
+        the views draw the robot's heading (a pendulum's theta is no heading)."""
+        return self.state_names[:3] == ("x", "y", "theta")
 
     @property
     def slam_sensor(self) -> int | None:
@@ -450,6 +467,12 @@ class Scenario:
             )
             for j, (s, R) in enumerate(zip(self.sensors, f.measurement_noise_cov, strict=True))
         )
+
+    def carried_code(self) -> dict[str, bytes]:
+        """The modules a record carries beside its scenario.toml (file name -> bytes):
+        each model's module that was one .py file in the scenario file's folder."""
+        refs = [self.motion.ref, *(s.ref for s in self.sensors)]
+        return {r.carried: r.code for r in refs if r is not None and r.code is not None}
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved scenario as a TOML-ready dict; ``from_dict`` of it gives it back."""

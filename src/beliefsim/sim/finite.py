@@ -45,7 +45,12 @@ def require_finite(
     )
 
 
-def step_failed(k: int, what: str, err: Exception) -> NumericalError:
+def step_failed(k: int, what: str, err: Exception) -> Exception:
     """The error for an arithmetic failure inside step ``k`` (a math domain error, an
-    overflow, a singular matrix the filter could not skip)."""
+    overflow, a singular matrix the filter could not skip); ``err`` itself when it was
+    raised in a user's model (theirs to see, with their own frames)."""
+    from beliefsim.scenarios.usercode import user_frames
+
+    if user_frames(err):
+        return err
     return NumericalError(f"step {k}: {what} failed ({err}): {_HINT}")

@@ -8,7 +8,7 @@ RunRecord. The filter never sees the truth; the truth is the same whatever filte
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -62,7 +62,15 @@ def smoothed(record: RunRecord) -> RunRecord:
     pred = np.flatnonzero(record.event == PREDICT)  # the prior of step k is pred[k - 1]
     post = (record.mean[ends], record.cov[ends])
     prior = (record.mean[pred], record.cov[pred])
-    ms_ps = rts(sc.filter.type, sc.filter_motion(), sc.filter_params, post, prior, record.u[pred])
+    motion = sc.filter_motion()
+    motions: Any = motion
+    if sc.data is not None:  # a data run: each step its own length (dts as the filter's)
+        by_dt = {sc.dt: motion}
+        motions = [
+            by_dt.get(dt) or by_dt.setdefault(dt, sc.filter_motion(dt))
+            for dt in np.diff(record.t[ends]).tolist()
+        ]
+    ms_ps = rts(sc.filter.type, motions, sc.filter_params, post, prior, record.u[pred])
     return replace(record, smoothed=ms_ps)
 
 

@@ -78,10 +78,13 @@ def _title(records: Labelled, what: str) -> str:
 
 def _world_axes(fig: Figure, records: Labelled) -> Axes:
     ax = fig.add_subplot()
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set(xlabel="x (m)", ylabel="y (m)")
-    ax.grid(alpha=0.3)
     sc = records[0][1].scenario
+    if sc.planar:
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set(xlabel="x (m)", ylabel="y (m)")
+    else:  # a state without a position (a pendulum's angle and rate): by name
+        ax.set(xlabel=sc.state_names[0], ylabel=sc.state_names[1])
+    ax.grid(alpha=0.3)
     M = [p for spec in sc.sensors for p in spec.landmarks if not spec.estimate_landmarks]
     mapped = [s.landmarks for s in sc.sensors if s.estimate_landmarks and s.landmarks]
     if mapped:

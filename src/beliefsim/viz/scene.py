@@ -90,7 +90,7 @@ class Scene(Panels):
         )
         sc = base.scenario
         self.dt = sc.dt
-        self.heading = "theta" in sc.state_names
+        self.heading = sc.pose
         # display time: an update half a step after its predict (a data run: its own time)
         self.t_disp = (
             base.t - base.t[0]
