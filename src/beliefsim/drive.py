@@ -44,7 +44,8 @@ def drive(
     """
     pygame = require_pygame()
     session = LiveSession(scenario)
-    u = [float(scenario.control[0]), float(scenario.control[1])]
+    u = [float(v) for v in scenario.control]
+    steered = len(u) == 2  # the arrows steer two wheel rates; other models are watched
     limit = max_steps if max_steps is not None else scenario.steps
     pygame.display.init()
     pygame.font.init()
@@ -75,6 +76,8 @@ def drive(
                 elif ev.type == pygame.KEYDOWN:
                     if ev.key in (pygame.K_ESCAPE, pygame.K_q):
                         running = False
+                    elif not steered:
+                        continue
                     elif ev.key == pygame.K_UP:
                         u = [u[0] + STEP_RATE, u[1] + STEP_RATE]
                     elif ev.key == pygame.K_DOWN:
@@ -84,7 +87,7 @@ def drive(
                     elif ev.key == pygame.K_RIGHT:
                         u = [u[0] - STEP_RATE / 2, u[1] + STEP_RATE / 2]
                     elif ev.key == pygame.K_SPACE:
-                        u = [float(scenario.control[0]), float(scenario.control[1])]
+                        u = [float(v) for v in scenario.control]
             if not running:
                 break
             n_steps = 1 if scripted else 0
@@ -93,7 +96,7 @@ def drive(
                 n_steps = int(owed)
                 owed -= n_steps
             for _ in range(min(n_steps, limit - session.k)):
-                session.step(u[0], u[1])
+                session.step(*u)
             if session.k == 0:
                 continue
             rec = session.record()
@@ -105,7 +108,12 @@ def drive(
             )
             e = scene.n_events - 1
             state.play_time = float(scene.t_disp[e])
-            state.status = f"wheels u_r {u[0]:.2f}  u_l {u[1]:.2f} rad/s"
+            state.status = (
+                f"wheels u_r {u[0]:.2f}  u_l {u[1]:.2f} rad/s"
+                if steered
+                else "inputs " + " ".join(f"{n} {v:.3g}" for n, v in zip(
+                    scenario.motion.inputs, u, strict=True)) if u else "no inputs: watch it run"
+            )  # fmt: skip
             scene.draw(screen, e, state)
             pygame.display.flip()
     finally:

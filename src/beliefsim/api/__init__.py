@@ -16,10 +16,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
-import numpy as np
-
+from beliefsim.api.names import EngineName as EngineName
+from beliefsim.api.names import FilterType as FilterType
+from beliefsim.api.own import build_scenario as build_scenario
 from beliefsim.api.results import MC_FIGURES as MC_FIGURES
 from beliefsim.api.results import RUN_FIGURES as RUN_FIGURES
 from beliefsim.api.results import (
@@ -31,13 +32,8 @@ from beliefsim.api.results import (
 )
 from beliefsim.errors import BeliefsimError
 from beliefsim.record.mc import MonteCarloResult
+from beliefsim.scenarios.usercode import shows_users_frames
 from beliefsim.scenarios.values import Scenario
-
-#: The filters a scenario can name (``filter.type``; ``beliefsim presets`` lists them).
-FilterType = Literal["kf", "ekf", "ukf", "pf"]
-#: The Monte Carlo engines (``--engine``): auto (by batch size and compile cache),
-#: numba (compiled, the ``fast`` extra), numpy.
-EngineName = Literal["auto", "numba", "numpy"]
 
 __all__ = [
     "Animation",
@@ -76,73 +72,6 @@ def load_scenario(
     from beliefsim.scenarios import load
 
     return load(str(preset_or_path), seed=seed, values=dict(overrides or {}))
-
-
-def _label(obj: Any) -> str:
-    return f"{type(obj).__module__}.{type(obj).__qualname__}"
-
-
-def build_scenario(
-    motion: Any,
-    sensors: Sequence[tuple[Any, int]],
-    *,
-    initial_state: Sequence[float],
-    initial_cov: Sequence[Sequence[float]],
-    steps: int,
-    dt: float,
-    control: Sequence[float] = (),
-    segments: Sequence[Mapping[str, float]] = (),
-    filter_type: FilterType = "ekf",
-    seed: int = 0,
-    name: str = "custom",
-    description: str = "",
-) -> Scenario:
-    """A scenario over your own models, written in Python (``beliefsim.models.python``
-    says what a model class provides): ``sensors`` are (model, every) pairs.
-
-    The truth and the filter use the models as given (the filter's noise scales and
-    covariances can be changed as for any scenario). Each model's Jacobians are checked
-    against finite differences of its f or h at the initial state and at four states
-    drawn around it: a mismatch is a ``beliefsim.errors.ModelError`` naming the model,
-    the method, the entry and the size.
-    """
-    from dataclasses import replace
-
-    from beliefsim.scenarios import from_dict, usercode
-
-    inputs = tuple(getattr(motion, "input_names", ()))
-    names = tuple(motion.state_names)
-
-    def angular(obj: Any, n: int) -> list[bool]:
-        return [bool(a) for a in getattr(obj, "angular", (False,) * n)]
-
-    doc: dict[str, Any] = {
-        "name": name, "description": description, "seed": seed, "steps": steps, "dt": dt,
-        "motion": {"type": "python", "model": _label(motion), "names": list(names),
-                   "inputs": list(inputs), "angular": angular(motion, len(names)),
-                   "noise_cov": np.asarray(motion.noise_cov, dtype=float).tolist()},
-        "initial": {"state": [float(v) for v in initial_state],
-                    "cov": np.asarray(initial_cov, dtype=float).tolist()},
-        "sensors": [{"type": "python", "every": every, "model": _label(m),
-                     "names": list(m.names), "angular": angular(m, len(m.names)),
-                     "noise_cov": np.asarray(m.noise_cov, dtype=float).tolist()}
-                    for m, every in sensors],
-        "filter": {"type": filter_type},
-    }  # fmt: skip
-    if inputs:
-        doc["control"] = dict(zip(inputs, [float(c) for c in control], strict=True))
-        if segments:
-            doc["control"]["segments"] = [dict(g) for g in segments]
-    sc = from_dict(doc, "python")
-    sc = replace(
-        sc,
-        motion=replace(sc.motion, model=motion),
-        sensors=tuple(
-            replace(spec, model=m) for spec, (m, _) in zip(sc.sensors, sensors, strict=True)
-        ),
-    )
-    usercode.check_jacobians(sc)
-    return sc
 
 
 def _scenario(scenario: Scenario | str | Path) -> Scenario:
@@ -185,6 +114,7 @@ def _with_models(new: Scenario, old: Scenario) -> Scenario:
     )
 
 
+@shows_users_frames
 def run(
     scenario: Scenario | str | Path,
     seed: int | None = None,
@@ -228,6 +158,7 @@ def load_record(path: str | Path) -> RunRecord | MonteCarlo:
     return RunRecord.of(load_run(root))
 
 
+@shows_users_frames
 def monte_carlo(
     scenario: Scenario | str | Path,
     runs: int,
@@ -260,6 +191,7 @@ def monte_carlo(
     return MonteCarlo(result)
 
 
+@shows_users_frames
 def compare(
     scenario: Scenario | str | Path, filters: Sequence[FilterType], seed: int | None = None
 ) -> Comparison:
@@ -274,6 +206,7 @@ def compare(
     return Comparison({n: RunRecord.of(r) for n, r, _ in results}, rows)
 
 
+@shows_users_frames
 def sweep(
     scenario: str | Path,
     grid: Mapping[str, Sequence[Any]] | Sequence[str],

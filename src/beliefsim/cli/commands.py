@@ -423,6 +423,11 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         args.scenario if args.scenario == scenario.name else f"{args.scenario} ({scenario.name})"
     )
     print(f"ok: {named}: {_describe(scenario)}")
+    refs = [("motion", scenario.motion.ref)]
+    refs += [(f"sensors[{j}]", s.ref) for j, s in enumerate(scenario.sensors)]
+    for field, ref in refs:  # a scenario naming Python code runs that code: say which
+        if ref is not None:
+            print(f"  {field}: imports {ref.name} from {ref.file or 'the Python path'}")
     return 0
 
 

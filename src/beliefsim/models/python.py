@@ -294,3 +294,22 @@ def check_sensor(model: PySensor, states: list[Array]) -> None:
         where = f"x = {np.round(x, 4).tolist()}"
         model.h(x)  # h's own shape first
         _compare(model.label, "H", model.H(x), _numerical(model.h, x, model.residual), where)
+
+
+def python_motion(user: Any, dt: float) -> PyMotion:
+    """A motion model written in Python (the protocol above) as the library's own, over
+    steps of ``dt``: what the filters take (``beliefsim.filters.EKF().predict(belief, u,
+    python_motion(mine, 0.1))``) on your own arrays, without a scenario."""
+    names = tuple(user.state_names)
+    flags = tuple(bool(a) for a in getattr(user, "angular", (False,) * len(names)))
+    cov = np.array(user.noise_cov, dtype=np.float64)
+    return PyMotion(user, float(dt), cov, names, flags, type(user).__qualname__)
+
+
+def python_sensor(user: Any) -> PySensor:
+    """A measurement model written in Python as the library's own (``EKF().update(belief,
+    z, python_sensor(mine))``)."""
+    names = tuple(user.names)
+    flags = tuple(bool(a) for a in getattr(user, "angular", (False,) * len(names)))
+    cov = np.array(user.noise_cov, dtype=np.float64)
+    return PySensor(user, cov, names, flags, type(user).__qualname__)

@@ -37,22 +37,21 @@ def scenario_table(scenarios: Sequence[tuple[str, Scenario]]) -> Table:
         put("seed", [sc.seed])
         put("filter", [sc.filter.type])
         put("steps (T each)", [f"{sc.steps} × {sc.dt:g} s = {sc.steps * sc.dt:g} s"])
-        if m.type == "linear":
-            put("motion", [f"linear: A = {list(map(list, m.A))}, B = {list(map(list, m.B))}"])
-        else:
-            put("motion", [f"differential drive: r = {m.wheel_radius:g} m, L = {m.wheelbase:g} m"])
+        put("motion", [_motion_line(sc)])
         put("truth Σw", [str([list(r) for r in m.noise_cov])])
         f = sc.filter
         put("filter Σw", [f"{f.process_noise_scale:g} × {[list(r) for r in f.process_noise_cov]}"])
-        ctl = f"{sc.control[0]:g}, {sc.control[1]:g} rad/s"
+        ctl = ", ".join(f"{v:g}" for v in sc.control) or "none"
         if sc.segments:
             ctl += f", then {len(sc.segments)} segments from t = {sc.segments[0][0]:g} s"
-        put("controls (u_r, u_l)", [ctl])
+        put(f"controls ({', '.join(m.inputs)})" if m.inputs else "controls", [ctl])
         put("initial state, P0", [f"{list(sc.initial_state)}, {[list(r) for r in sc.initial_cov]}"])
         for j, s in enumerate(sc.sensors):
             what = (
                 f"linear C = {[list(r) for r in s.C]}"
                 if s.type == "linear"
+                else f"written in Python: {s.ref.name if s.ref is not None else s.label}"
+                if s.type == "python"
                 else f"{s.type.replace('_', '/')}, the map estimated (the truth's: "
                 f"{len(s.landmarks)} landmarks)"
                 if s.estimate_landmarks
@@ -106,6 +105,19 @@ def _summary_table(records: Sequence[tuple[str, RunRecord, dict[str, Any]]]) -> 
             [f"{name}, mean", *[s["covariance_change"][key]["mean"] for _, _, s in records]]
         )
     return t
+
+
+def _motion_line(sc: Scenario) -> str:
+    m = sc.motion
+    if m.type == "linear":
+        return f"linear: A = {list(map(list, m.A))}, B = {list(map(list, m.B))}"
+    if m.type == "diff_drive":
+        return f"differential drive: r = {m.wheel_radius:g} m, L = {m.wheelbase:g} m"
+    if m.ref is not None:
+        return f"written in Python: {m.ref.name}, params {m.ref.params}"
+    if m.type == "python":
+        return f"written in Python: {m.label}"
+    return {"odometry": "odometry (distance and turn)", "se2": "SE(2) increments"}[m.type]
 
 
 #: Runs of the Monte Carlo check behind a one-run report's state verdict: the batched

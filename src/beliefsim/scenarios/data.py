@@ -29,6 +29,15 @@ Array = NDArray[np.float64]
 FILES = {"controls": "controls.csv", "measurements": "measurements.csv", "truth": "truth.csv"}
 
 
+@dataclass(frozen=True)
+class Inline:
+    """A data file given as its bytes, not a path (``beliefsim.build_scenario``'s arrays):
+    read as a file would be; a run record carries it under its FILES name."""
+
+    name: str  # what messages call it: "controls (given as arrays)"
+    data: bytes
+
+
 def csv_bytes(header: list[str], rows: list[list[str]]) -> bytes:
     """A data file as an import writes it: a header line, then one line per row (LF)."""
     lines = [",".join(header), *(",".join(r) for r in rows)]
@@ -43,7 +52,7 @@ class DataError(BeliefsimError):
 class DataSpec:
     """The files of a data run (as written in the scenario) and what they hold."""
 
-    paths: dict[str, str]
+    paths: dict[str, Any]  # each file's name as the scenario gives it (or an Inline)
     root: Path
     t0: float
     controls_t: Array  # (K,)
@@ -88,13 +97,17 @@ def _read(root: Path, name: str, rel: Any, where: str) -> tuple[bytes, Rows, str
     spreadsheet writes it), LF or CRLF line ends, blank lines and ``#`` comment lines
     anywhere (left out as text, the other rows keep their line numbers). A row is one
     line (these files hold numbers: no quoted line breaks)."""
-    if not isinstance(rel, str) or not rel:
+    if isinstance(rel, Inline):
+        path: Path | str = rel.name
+        data = rel.data
+    elif not isinstance(rel, str) or not rel:
         raise DataError(f"{where}: expected a file name (a string), got {rel!r}")
-    path = root / rel
-    try:
-        data = path.read_bytes()
-    except OSError as e:
-        raise DataError(f"{path}: cannot read the {name} file: {e.strerror or e}") from None
+    else:
+        path = root / rel
+        try:
+            data = path.read_bytes()
+        except OSError as e:
+            raise DataError(f"{path}: cannot read the {name} file: {e.strerror or e}") from None
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError:
@@ -225,7 +238,7 @@ def load_data(
     from beliefsim.scenarios.checks import table
 
     t = table(raw, "data", ("controls", "measurements"), ("truth",))
-    paths: dict[str, str] = {k: t[k] for k in ("controls", "measurements", "truth") if k in t}
+    paths: dict[str, Any] = {k: t[k] for k in ("controls", "measurements", "truth") if k in t}
     files: dict[str, bytes] = {}
 
     data, rows, path = _read(root, "controls", t["controls"], "data.controls")

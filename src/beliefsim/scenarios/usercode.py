@@ -14,6 +14,7 @@ hides ours.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib
 import json
@@ -21,15 +22,16 @@ import re
 import sys
 import traceback
 import types
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
 from beliefsim.errors import ScenarioError
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 #: ``module:Class``: a dotted module path, a colon, a (possibly dotted) class name
 _REF = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
@@ -268,19 +270,24 @@ def render(err: BaseException) -> str:
     return "".join(lines)
 
 
-@contextmanager
-def users_errors() -> Iterator[None]:
-    """Re-raise an error raised in the user's code with its traceback starting at the
-    user's first frame (the API: a notebook shows the user's frames, not ours)."""
-    try:
-        yield
-    except Exception as err:
-        tb = err.__traceback__
-        while tb is not None and not _users(tb.tb_frame.f_code.co_filename):
-            tb = tb.tb_next
-        if tb is None:
-            raise
-        raise err.with_traceback(tb) from None
+def shows_users_frames(fn: F) -> F:
+    """``fn``, re-raising an error raised in the user's code with its traceback starting
+    at the user's first frame (the API: a notebook shows the user's frames, not the
+    library's between them)."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return fn(*args, **kwargs)
+        except Exception as err:
+            tb = err.__traceback__
+            while tb is not None and not _users(tb.tb_frame.f_code.co_filename):
+                tb = tb.tb_next
+            if tb is None:
+                raise
+            raise err.with_traceback(tb) from None
+
+    return wrapper  # type: ignore[return-value]
 
 
 class UserModel:

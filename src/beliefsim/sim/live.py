@@ -49,9 +49,10 @@ class LiveSession:
     def k(self) -> int:
         return len(self.controls)
 
-    def step(self, u_r: float, u_l: float) -> None:
-        """Advance the truth one step with wheel rates (u_r, u_l), and measure when due."""
-        u = np.array([float(u_r), float(u_l)])
+    def step(self, *inputs: float) -> None:
+        """Advance the truth one step with the motion model's inputs (wheel rates u_r,
+        u_l; none for a model without inputs), and measure when due."""
+        u = np.array([float(v) for v in inputs])
         w = self.streams.process.standard_normal((1, self.motion.nw)) @ self._Lw.T
         x = self.motion.f(self.states[-1], u, w[0])
         self.controls.append(u)
