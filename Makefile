@@ -61,6 +61,8 @@ demo: $(VENV)/.installed-demo
 	$(BIN)/beliefsim plot $(OUT)/victoria-park --out $(OUT)/victoria-park/figures >/dev/null
 	$(BIN)/beliefsim run examples/victoria-park/data/hidden-ids.toml --out $(OUT)/victoria-park-hidden
 	$(BIN)/beliefsim plot $(OUT)/victoria-park-hidden --out $(OUT)/victoria-park-hidden/figures >/dev/null
+	$(BIN)/beliefsim run examples/pendulum/data.toml --out $(OUT)/pendulum-data
+	$(BIN)/beliefsim plot $(OUT)/pendulum-data --out $(OUT)/pendulum-data/figures >/dev/null
 	@echo "wrote:"; find $(OUT) -maxdepth 2 -type f \( -name '*.gif' -o -name '*.mp4' -o -name '*.html' -o -name '*.json' -o -name '*.png' \) | sort
 	@echo "building the compiled Monte Carlo engine once (numba's cache; about a minute the first time)"
 	$(BIN)/beliefsim compile
