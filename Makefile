@@ -102,12 +102,12 @@ xvfb:
 
 test: lint typecheck layers xvfb unit
 
-# The API reference (pdoc) of the public names, into build/docs; a warning fails it.
-# tests/test_docs.py builds it too (so make test checks it) and checks the docstrings'
-# references and examples.
+# The documentation site (mkdocs.yml: the guide, the maths, the tutorials, the API
+# reference) into build/site, strict: a broken link, anchor or reference fails it.
+# tests/test_docs.py builds it too (so make test checks it).
 docs: $(VENV)/.installed-dev
-	$(BIN)/python -W error -m pdoc -o build/docs beliefsim.api beliefsim.errors
-	@echo "API reference: build/docs/index.html"
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+	@echo "documentation: build/site/index.html"
 
 # Mutation testing (mutmut; [tool.mutmut] in pyproject.toml says what and with which
 # tests), outside `make test`: an hour or more on two cores. The survivors are listed

@@ -18,6 +18,20 @@ from beliefsim.record.model import RunRecord
 from beliefsim.scenarios import load
 from beliefsim.sim.runner import run
 
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def doc_pages() -> list[Path]:
+    """The README and every page of the documentation site (docs/), in a fixed order."""
+    return [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+
+
+@cache
+def docs_text() -> str:
+    """What the README and the docs say, whitespace collapsed: where a test checks that
+    a measured number or message is written down as measured."""
+    return " ".join(" ".join(p.read_text("utf-8").split()) for p in doc_pages())
+
 
 @dataclass
 class CliResult:

@@ -1,11 +1,13 @@
-"""The API reference builds (pdoc, warnings as errors), every ``beliefsim.`` name the
-public docstrings mention exists, and their examples run (doctest)."""
+"""The documentation site builds (mkdocs, strict), every ``beliefsim.`` name the public
+docstrings mention exists, their examples run (doctest), the README's code runs and its
+links resolve."""
 
 from __future__ import annotations
 
 import doctest
 import importlib
 import inspect
+import os
 import re
 import subprocess
 import sys
@@ -65,16 +67,46 @@ def test_the_public_docstrings_examples_run() -> None:
         assert result.failed == 0 and result.attempted > 0
 
 
-def test_make_docs_builds_the_reference_without_a_warning(tmp_path: Path) -> None:
+def test_the_docs_site_builds_strictly_with_the_api_reference_and_the_tutorials(
+    tmp_path: Path,
+) -> None:
+    """``make docs``: mkdocs in strict mode (a broken page link, anchor or reference of
+    mkdocstrings fails it), every public name of the API in its reference page, every
+    notebook rendered as a page."""
+    root = Path(__file__).parents[1]
     r = subprocess.run(
-        [sys.executable, "-W", "error", "-m", "pdoc", "-o", str(tmp_path), "beliefsim.api",
-         "beliefsim.errors"],
-        capture_output=True, text=True, timeout=300,
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path)],
+        cwd=root, capture_output=True, text=True, timeout=600,
+        env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},
     )  # fmt: skip
-    assert r.returncode == 0, r.stderr
-    page = (tmp_path / "beliefsim" / "api.html").read_text()
-    for name in api.__all__:
-        assert f'id="{name}"' in page, name
+    assert r.returncode == 0, r.stderr[-3000:]
+    page = (tmp_path / "reference" / "api.html").read_text(encoding="utf-8")
+    for name in api.__all__:  # the literal types are documented where they are defined
+        ids = (f'id="beliefsim.api.{name}"', f'id="beliefsim.api.names.{name}"')
+        assert any(i in page for i in ids), name
+    for name in ("EKF", "Belief", "python_motion", "DiffDrive"):
+        assert name in page, name
+    for nb in sorted((root / "notebooks").glob("*.ipynb")):
+        assert (tmp_path / "tutorials" / f"{nb.stem}.html").is_file(), nb.name
+    assert (tmp_path / "index.html").is_file()
+
+
+def test_the_readmes_python_block_runs(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    text = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)\n```", text, re.S)
+    assert blocks
+    monkeypatch.chdir(tmp_path)
+    for block in blocks:
+        namespace: dict[str, object] = {}
+        exec(compile(block, "README.md", "exec"), namespace)
+    verdict = namespace["mc"].summary["verdict"]["verdict"]  # type: ignore[attr-defined]
+    assert verdict in ("consistent", "overconfident", "underconfident")
+
+
+def test_the_readme_stays_short() -> None:
+    """What a newcomer needs in the first ten minutes; the reference lives in docs/."""
+    lines = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8").splitlines()
+    assert len(lines) < 250, len(lines)
 
 
 def test_every_relative_link_of_the_readme_and_the_docs_resolves() -> None:

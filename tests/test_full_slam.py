@@ -14,6 +14,7 @@ import pytest
 from beliefsim.record.summary import summarize
 from beliefsim.scenarios import load
 from beliefsim.sim import run
+from conftest import docs_text
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 SLAM = ["sensors[0].estimate_landmarks=true", "filter.smooth=true"]
@@ -27,8 +28,8 @@ def test_the_plaza_logs_smoothed(log: str) -> None:
     assert sm["type"] == "full_slam"
     assert sm["rmse_position_m"] <= 1.1 and sm["rmse_position_m"] < s["rmse_position_m"]
     assert sm["map_rmse_m"] < s["map_rmse_m"]  # the map is better too
-    # README "The full-SLAM smoother" says these numbers
-    readme = " ".join((EXAMPLES.parent / "README.md").read_text("utf-8").split())
+    # docs "The full-SLAM smoother" says these numbers
+    readme = docs_text()
     row = (f"| {rec.scenario.name} | {s['rmse_position_m']:.3f} | {sm['rmse_position_m']:.3f} | "
            f"{s['map_rmse_m']:.3f} | {sm['map_rmse_m']:.3f} |")  # fmt: skip
     assert row in readme, row

@@ -15,6 +15,7 @@ import pytest
 import beliefsim as bs
 from beliefsim.errors import ModelError
 from beliefsim.scenarios import load
+from conftest import docs_text
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -143,8 +144,7 @@ def test_a_wrong_jacobian_is_refused_naming_model_method_and_size() -> None:
     msg = str(info.value)
     assert "WrongJacobian.F_x" in msg and "entry [1, 2]" in msg
     assert "differs from finite differences by" in msg
-    readme = " ".join((ROOT / "README.md").read_text().split())
-    assert msg in readme, msg  # the README quotes this very message
+    assert msg in docs_text(), msg  # docs/guide/python.md quotes this very message
 
 
 def test_the_worked_example_runs_and_its_record_reads_back(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]

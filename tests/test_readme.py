@@ -1,4 +1,5 @@
-"""Every number of the README's findings, recomputed by the command the README names.
+"""Every number of the README's and the docs' findings, recomputed by the command they
+name.
 
 The README may say no more than was measured: each figure below is computed
 here (seeded, so exact) and must appear in the README as written (whitespace
@@ -22,12 +23,13 @@ from beliefsim.record.mc import MonteCarloResult
 from beliefsim.record.summary import summarize
 from beliefsim.scenarios import load
 from beliefsim.sim import run
+from conftest import ROOT, doc_pages, docs_text
 
-README = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text("utf-8").split())
+README = docs_text()  # the README and the docs site's pages
 
 
 def says(phrase: str) -> None:
-    assert phrase in README, f"the README should say (as measured now):\n{phrase}"
+    assert phrase in README, f"the README or docs/ should say (as measured now):\n{phrase}"
 
 
 @cache
@@ -208,12 +210,12 @@ def test_the_from_python_block_runs_as_written(tmp_path: Path, monkeypatch) -> N
     """The README's "From Python" block, executed as a user pastes it (in an empty folder:
     it writes out/...). It once failed as written: its report mixed a seed-7 record with
     a comparison over seed 3 (two truths)."""
-    text = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
-    section = text.split("\n## From Python\n", 1)[1]
+    text = (ROOT / "docs" / "guide" / "python.md").read_text(encoding="utf-8")
+    section = text.split("# From Python\n", 1)[1]
     block = section.split("```python\n", 1)[1].split("\n```", 1)[0]
     monkeypatch.chdir(tmp_path)
     namespace: dict[str, object] = {}
-    exec(compile(block, "README.md (From Python)", "exec"), namespace)
+    exec(compile(block, "docs/guide/python.md (From Python)", "exec"), namespace)
     assert (tmp_path / "out" / "q2b.html").is_file()
     assert (tmp_path / "out" / "q2b" / "steps.csv").is_file()
     assert (tmp_path / "out" / "sweep" / "sweep.csv").is_file()
@@ -229,9 +231,11 @@ def test_the_readmes_scenario_file_is_the_q2b_preset_and_every_toml_block_parses
 
     from beliefsim.scenarios import from_dict
 
-    text = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
-    blocks = re.findall(r"```toml\n(.*?)\n```", text, re.S)
-    assert len(blocks) >= 4
+    text = "\n".join(p.read_text(encoding="utf-8") for p in doc_pages())
+    first = (ROOT / "docs" / "guide" / "scenario-files.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```toml\n(.*?)\n```", first, re.S)[:1]
+    blocks += re.findall(r"```toml\n(.*?)\n```", text, re.S)
+    assert len(blocks) >= 5
     doc = from_dict(tomllib.loads(blocks[0]))
     assert dataclasses.replace(doc, source="") == dataclasses.replace(load("q2b"), source="")
     for b in blocks[1:]:

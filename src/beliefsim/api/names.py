@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-#: The filters a scenario can name (``filter.type``; ``beliefsim presets`` lists them).
 FilterType = Literal["kf", "ekf", "ukf", "pf"]
-#: The Monte Carlo engines (``--engine``): auto (by batch size and compile cache),
-#: numba (compiled, the ``fast`` extra), numpy.
+"""The filters a scenario can name (``filter.type``; ``beliefsim presets`` lists them)."""
+
 EngineName = Literal["auto", "numba", "numpy"]
+"""The Monte Carlo engines (``--engine``): auto (by batch size and compile cache), numba
+(compiled, the ``fast`` extra), numpy."""
