@@ -1,6 +1,6 @@
 """beliefsim: simulate 2D mobile robots and estimate their state with Bayesian filters.
 
-The Python API (``beliefsim.api``; README "From Python"):
+The Python API (``beliefsim.api``; docs/guide/python.md):
 
     import beliefsim as bs
 

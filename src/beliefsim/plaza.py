@@ -14,7 +14,7 @@ id, x, y). The import writes the SPEC's data format:
 The odometry's frame starts at DRp's first heading (in Plaza2 the GPS heading plus
 pi, in Plaza1 the GPS heading itself): the filter starts from the GPS position and
 that heading, and uses nothing else from the ground truth. The defaults below were
-chosen on Plaza1 and Plaza2 alike (README, "Your own world").
+chosen on Plaza1 and Plaza2 alike (docs/guide/your-own-world.md).
 """
 
 from __future__ import annotations
@@ -34,7 +34,8 @@ from beliefsim.scenarios.data import csv_bytes
 #: estimated online (the ranges read about 7% long, Plaza1 and Plaza2 alike: a bias alone
 #: trades against the beacons' distance), a noise of 1.5 m for the spread of the ranges,
 #: and a gate at the 0.999 chi-square quantile against outliers. The same defaults serve
-#: both logs, with the beacons given and with them estimated (README, decision 0020).
+#: both logs, with the beacons given and with them estimated (docs/guide/build-the-map.md,
+#: decision 0020).
 DEFAULTS: dict[str, Any] = {
     "distance_noise": 0.05,
     "turn_noise": 0.05,

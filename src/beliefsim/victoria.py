@@ -27,7 +27,8 @@ there are no timestamps. The import writes the SPEC's data format:
 
 The noise as gtsam reads it: the odometry's covariance as given (sigmas 0.01 m, 0.002 m,
 0.002 rad in Victoria Park), each sighting a range of variance v1 and a bearing of
-variance v1 / 10. The defaults below say what is changed (README, "Victoria Park").
+variance v1 / 10. The defaults below say what is changed (docs/guide/build-the-map.md,
+"Victoria Park").
 """
 
 from __future__ import annotations

@@ -15,6 +15,7 @@ from beliefsim.cli.commands import (
     _cmd_animate,
     _cmd_compare,
     _cmd_compile,
+    _cmd_completion,
     _cmd_drive,
     _cmd_import,
     _cmd_mc,
@@ -22,6 +23,7 @@ from beliefsim.cli.commands import (
     _cmd_presets,
     _cmd_report,
     _cmd_run,
+    _cmd_show,
     _cmd_sweep,
     _cmd_validate,
 )
@@ -31,6 +33,7 @@ from beliefsim.errors import BeliefsimError
 COMMANDS = {
     "run": _cmd_run,
     "validate": _cmd_validate,
+    "show": _cmd_show,
     "presets": _cmd_presets,
     "mc": _cmd_mc,
     "plot": _cmd_plot,
@@ -41,6 +44,7 @@ COMMANDS = {
     "import": _cmd_import,
     "sweep": _cmd_sweep,
     "compile": _cmd_compile,
+    "completion": _cmd_completion,
 }
 
 

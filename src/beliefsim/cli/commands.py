@@ -431,6 +431,43 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_completion(args: argparse.Namespace) -> int:
+    import shtab
+
+    from beliefsim.cli.parser import _build_parser
+
+    parser = _build_parser()  # every command's arguments
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                for a in sub._actions:
+                    if a.dest in ("scenario", "record", "records", "out", "file"):
+                        a.complete = shtab.FILE  # type: ignore[attr-defined]
+    sys.stdout.write(shtab.complete(parser, shell=args.shell))
+    return 0
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from beliefsim.scenarios import dumps, load
+
+    scenario = load(args.scenario, _overrides(args), seed=args.seed)
+    data = scenario.data
+    if data is not None:  # absolute paths: the printed file runs from anywhere
+        paths = {k: v if not isinstance(v, str) else str((data.root / v).resolve())
+                 for k, v in data.paths.items()}  # fmt: skip
+        scenario = replace(scenario, data=replace(data, paths=paths))
+    text = dumps(scenario)
+    refs = [scenario.motion.ref, *(s.ref for s in scenario.sensors)]
+    modules = dict.fromkeys((r.module, r.file) for r in refs if r is not None)
+    notes = [f"# imports the module {m} ({f or 'the Python path'}): keep this file beside "
+             "it, or put its folder on PYTHONPATH\n" for m, f in modules]  # fmt: skip
+    text = "".join(notes) + text
+    sys.stdout.write(text)
+    return 0
+
+
 def _cmd_compile(args: argparse.Namespace) -> int:
     from beliefsim.engine import fast
     from beliefsim.errors import MonteCarloError

@@ -90,6 +90,7 @@ class _Unused:
 COMMAND_NAMES = (
     "run",
     "validate",
+    "show",
     "presets",
     "mc",
     "plot",
@@ -100,6 +101,7 @@ COMMAND_NAMES = (
     "import",
     "sweep",
     "compile",
+    "completion",
 )
 
 
@@ -164,6 +166,34 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
     _scenario_options(v, filter_option=False)
     _set_option(v)
 
+    c = sub.add_parser(
+        "completion",
+        help="print the shell's tab completion for beliefsim",
+        description="Print a tab-completion script for your shell, generated from this "
+        "command line (every command and option; scenario and record arguments complete "
+        "as paths).",
+        epilog="examples:\n  beliefsim completion bash > ~/.local/share/bash-completion/"
+        "completions/beliefsim\n  beliefsim completion zsh > ~/.zfunc/_beliefsim\n"
+        "  source <(beliefsim completion bash)      # this shell only\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    c.add_argument("shell", choices=("bash", "zsh", "tcsh"), help="the shell")
+
+    sh = sub.add_parser(
+        "show",
+        help="print a scenario resolved, as the TOML that run accepts",
+        description="Print the scenario resolved (every parameter, defaults filled in, "
+        "--set applied) as a scenario file: save it, edit it, run it. A data run's files "
+        "are named by absolute paths, so the file runs from anywhere.",
+        epilog="examples:\n  beliefsim show q2b > my-q2b.toml\n"
+        "  beliefsim show q2b --filter ukf --set filter.process_noise_scale=4\n"
+        "  beliefsim show out/q1            # a record's scenario\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _scenario_options(sh)
+    sh.add_argument("--seed", type=int, help="the scenario's seed")
+    _set_option(sh)
+
     sub.add_parser(
         "presets",
         help="list the shipped scenarios",
@@ -189,7 +219,7 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
         help="Monte Carlo: many seeded runs, NEES/NIS/RMSE statistics and a verdict",
         description="Run N seeded runs of a scenario with the batched engine and judge whether "
         "the filter is consistent. Writes scenario.toml, summary.json and results.npz "
-        "(arrays named in the README).",
+        "(arrays named in docs/reference/run-record.md).",
         epilog=EXAMPLES_MC,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

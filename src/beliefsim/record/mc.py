@@ -1,6 +1,6 @@
 """The Monte Carlo record: scenario.toml, summary.json, results.npz (and figures).
 
-``results.npz`` arrays (K steps, U updates, N runs; README "Monte Carlo"):
+``results.npz`` arrays (K steps, U updates, N runs; docs/reference/run-record.md):
 seeds (N,) uint64, t (K+1,), anees / anees_lo / anees_hi / anees_runs (K+1,),
 rmse_position / rmse_heading (K+1,), update_k / update_sensor / nis_dof (U,),
 anis / anis_lo / anis_hi / anis_runs (U,), run_mean_nees / run_mean_nis /

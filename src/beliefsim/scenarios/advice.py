@@ -9,7 +9,8 @@ from __future__ import annotations
 from beliefsim.scenarios.values import Scenario
 
 #: Filter time per step (s) on the 2-core development machine, from `beliefsim compare`
-#: (README, "Filters side by side"); the PF's per particle. Estimates, for warnings only.
+#: (docs/guide/seed-scenarios.md, "Filters side by side"); the PF's per particle.
+#: Estimates, for warnings only.
 SECONDS_PER_STEP = {"kf": 6e-6, "ekf": 9e-6, "ukf": 8e-5}
 PF_SECONDS_PER_PARTICLE_STEP = 1.4e-7
 #: One run longer than this gets a warning.

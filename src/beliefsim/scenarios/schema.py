@@ -6,7 +6,7 @@ integer, got 0``); independent parts are all checked, so ``validate`` lists ever
 error of a file. Nothing downstream re-validates: a ``Scenario`` is correct by
 construction.
 
-The file format is documented in the README ("Scenario files"); presets live
+The file format is documented in docs/guide/scenario-files.md; presets live
 beside this module in ``presets/``.
 """
 

@@ -1,4 +1,5 @@
-"""The guard that keeps inf and NaN out of every record (README, "numerical trouble").
+"""The guard that keeps inf and NaN out of every record (docs/reference/run-record.md,
+"numerical trouble").
 
 Huge but finite inputs (a dt of 1e300, wheel rates or a wheel radius near the
 largest double, an unstable A over many steps) overflow. The simulation and the
