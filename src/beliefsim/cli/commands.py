@@ -442,7 +442,7 @@ def _cmd_completion(args: argparse.Namespace) -> int:
             for sub in action.choices.values():
                 for a in sub._actions:
                     if a.dest in ("scenario", "record", "records", "out", "file"):
-                        a.complete = shtab.FILE  # type: ignore[attr-defined]
+                        a.complete = shtab.FILE
     sys.stdout.write(shtab.complete(parser, shell=args.shell))
     return 0
 
