@@ -17,6 +17,7 @@ from beliefsim.cli.commands import (
     _cmd_compile,
     _cmd_completion,
     _cmd_drive,
+    _cmd_export,
     _cmd_import,
     _cmd_mc,
     _cmd_plot,
@@ -44,6 +45,7 @@ COMMANDS = {
     "import": _cmd_import,
     "sweep": _cmd_sweep,
     "compile": _cmd_compile,
+    "export": _cmd_export,
     "completion": _cmd_completion,
 }
 

@@ -431,6 +431,17 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export(args: argparse.Namespace) -> int:
+    from beliefsim.record.reader import load_run
+    from beliefsim.viz.rerun_export import export_rrd, require_rerun
+
+    require_rerun()  # before reading the record: a missing extra is said at once
+    record = load_run(args.record)
+    path = export_rrd(record, args.rrd)
+    print(f"{record.scenario.name}: {len(record.step_end())} steps -> {path} (open: rerun {path})")
+    return 0
+
+
 def _cmd_completion(args: argparse.Namespace) -> int:
     import shtab
 

@@ -102,6 +102,7 @@ COMMAND_NAMES = (
     "sweep",
     "compile",
     "completion",
+    "export",
 )
 
 
@@ -165,6 +166,19 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
     )
     _scenario_options(v, filter_option=False)
     _set_option(v)
+
+    x = sub.add_parser(
+        "export",
+        help="write a run record for another tool (the Rerun viewer's .rrd)",
+        description="Write a run record as a Rerun recording: the truth, the estimate and "
+        "its 95% ellipses, the landmarks (SLAM: the map per report), NEES with its band "
+        "and NIS, on the timelines step and time. Open it with `rerun FILE` "
+        "(pip install 'beliefsim[rerun]').",
+        epilog="examples:\n  beliefsim export out/q2b --rrd out/q2b.rrd\n  rerun out/q2b.rrd\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    x.add_argument("record", help="a run record directory")
+    x.add_argument("--rrd", required=True, help="the .rrd file to write")
 
     c = sub.add_parser(
         "completion",
