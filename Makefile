@@ -106,7 +106,7 @@ test: lint typecheck layers xvfb unit
 # reference) into build/site, strict: a broken link, anchor or reference fails it.
 # tests/test_docs.py builds it too (so make test checks it).
 docs: $(VENV)/.installed-dev
-	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+	NO_MKDOCS_2_WARNING=1 BELIEFSIM_DOCS_EXECUTE=true $(BIN)/mkdocs build --strict
 	@echo "documentation: build/site/index.html"
 
 # Mutation testing (mutmut; [tool.mutmut] in pyproject.toml says what and with which

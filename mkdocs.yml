@@ -45,7 +45,10 @@ nav:
 plugins:
   - search
   - mkdocs-jupyter:
-      execute: false
+      # `make docs` runs the tutorials so their pages show every figure and table;
+      # tests/test_docs.py builds without (make test runs the notebooks on their own)
+      execute: !ENV [BELIEFSIM_DOCS_EXECUTE, false]
+      allow_errors: false
       include_source: true
   - mkdocstrings:
       handlers:
@@ -57,6 +60,8 @@ plugins:
             docstring_style: sphinx
             members_order: source
             filters: ["!^_"]
+extra_css:
+  - stylesheets/extra.css
 markdown_extensions:
   - admonition
   - tables

@@ -1,7 +1,7 @@
 """Filters behind one interface (filters.base.Filter), registered by name.
 
 Public (``beliefsim.filters``): each takes a ``Belief`` and a model of
-``beliefsim.models`` and returns the new belief and what the step did::
+``beliefsim.models`` and returns the new belief and what the step did:
 
     belief, info = EKF().update(belief, z, sensor)  # info.innovation, .S, .K, .nis
 

@@ -5,7 +5,7 @@ accepts a single state ``(n,)`` or a stack ``(..., n)`` and broadcasts over the
 leading axes, so the same model serves the one-run path and a batch.
 
 These are public (``beliefsim.models``): a filter step on your own arrays, without a
-scenario::
+scenario:
 
     import numpy as np
     from beliefsim.filters import EKF, Belief

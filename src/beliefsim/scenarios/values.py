@@ -246,7 +246,7 @@ class Scenario:
     @property
     def bias_states(self) -> tuple[tuple[int, str], ...]:
         """(sensor index, state name) of each state a sensor estimates online, in sensor
-        order: its bias (bias_<j>), then its scale (scale_<j>)."""
+        order: its bias (``bias_j``), then its scale (``scale_j``), j the sensor."""
         out: list[tuple[int, str]] = []
         for j, s in enumerate(self.sensors):
             if s.bias_prior is not None:
