@@ -416,7 +416,7 @@ def test_a_filter_step_on_your_own_arrays_as_beliefsim_models_shows_it() -> None
     import beliefsim.models as models
 
     doc = models.__doc__ or ""
-    block = doc.split("::\n", 1)[1].split("\n\n", 2)
+    block = doc.split("scenario:\n", 1)[1].split("\n\n", 2)
     code = textwrap.dedent("\n\n".join(block[:2]))
     ns: dict[str, Any] = {}
     exec(code, ns)

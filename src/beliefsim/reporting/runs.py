@@ -18,6 +18,7 @@ from beliefsim.metrics import chi2_band
 from beliefsim.record.model import PREDICT, RunRecord
 from beliefsim.reporting.document import Cell, Section, Table
 from beliefsim.reporting.updates import updates_sections
+from beliefsim.scenarios.kinds import SENSOR_KINDS
 from beliefsim.scenarios.values import Scenario
 
 if TYPE_CHECKING:
@@ -47,17 +48,7 @@ def scenario_table(scenarios: Sequence[tuple[str, Scenario]]) -> Table:
         put(f"controls ({', '.join(m.inputs)})" if m.inputs else "controls", [ctl])
         put("initial state, P0", [f"{list(sc.initial_state)}, {[list(r) for r in sc.initial_cov]}"])
         for j, s in enumerate(sc.sensors):
-            what = (
-                f"linear C = {[list(r) for r in s.C]}"
-                if s.type == "linear"
-                else f"written in Python: {s.ref.name if s.ref is not None else s.label}"
-                if s.type == "python"
-                else f"{s.type.replace('_', '/')}, the map estimated (the truth's: "
-                f"{len(s.landmarks)} landmarks)"
-                if s.estimate_landmarks
-                else f"{s.type.replace('_', '/')} to {[list(p) for p in s.landmarks]}"
-                + ("" if s.max_range is None else f" within {s.max_range:g} m")
-            )
+            what = SENSOR_KINDS[s.type].describe(s)  # scenarios/kinds: its own words
             put(
                 f"sensor {j}",
                 [f"{what}, every {s.every} steps, R = {[list(r) for r in s.noise_cov]}"],

@@ -7,18 +7,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from beliefsim.models import (
-    BearingOnly,
-    DiffDrive,
-    LinearMotion,
-    LinearSensor,
-    RangeBearing,
-    RangeOnly,
-)
+from beliefsim.models import DiffDrive, LinearMotion
 from beliefsim.models.base import MeasurementModel, MotionModel
 from beliefsim.models.increments import Increments
 from beliefsim.models.odometry import Odometry
-from beliefsim.models.python import PyMotion, PySensor
+from beliefsim.models.python import PyMotion
 
 if TYPE_CHECKING:
     from beliefsim.scenarios.values import MotionSpec, SensorSpec
@@ -46,16 +39,7 @@ def motion_model(m: MotionSpec, dt: float, noise_cov: np.ndarray) -> MotionModel
 def sensor_models(
     s: SensorSpec, noise_cov: np.ndarray, bias_state: int | None, scale_state: int | None = None
 ) -> tuple[MeasurementModel, ...]:
-    if s.type == "linear":
-        return (LinearSensor(np.array(s.C), noise_cov, names=s.names),)
-    if s.type == "python":
-        return (PySensor(s.model, noise_cov, s.names, s.angular, s.label),)
-    if s.type == "range":
-        return tuple(
-            RangeOnly(
-                np.array(p), noise_cov, bias=s.bias, bias_state=bias_state, scale_state=scale_state
-            )
-            for p in s.landmarks
-        )
-    cls = RangeBearing if s.type == "range_bearing" else BearingOnly
-    return tuple(cls(np.array(p), noise_cov) for p in s.landmarks)
+    """The measurement models of sensor ``s`` (one per landmark), by its kind."""
+    from beliefsim.scenarios.kinds import SENSOR_KINDS
+
+    return SENSOR_KINDS[s.type].models(s, noise_cov, bias_state, scale_state)

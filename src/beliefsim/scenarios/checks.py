@@ -175,3 +175,28 @@ def covariance(value: Any, path: str, size: int) -> Matrix:
             f"expected a positive semidefinite covariance, got smallest eigenvalue {lam:.6g}",
         )
     return M
+
+
+def identifiers(
+    t: Mapping[str, Any], path: str, count: int, default: tuple[str, ...]
+) -> tuple[str, ...]:
+    """A list of ``count`` distinct identifiers at ``path`` (or the default)."""
+    key = path.rsplit(".", 1)[-1]
+    raw = t.get(key, list(default))
+    if not isinstance(raw, list) or len(raw) != count:
+        raise fail(path, f"a list of {count} names", raw)
+    out = tuple(string(v, f"{path}[{i}]") for i, v in enumerate(raw))
+    for i, v in enumerate(out):
+        if not v.isidentifier():
+            raise fail(f"{path}[{i}]", "a name of letters, digits and _", v)
+        if v in out[:i]:
+            raise fail(f"{path}[{i}]", "distinct names", v)
+    return out
+
+
+def gate(value: Any, path: str) -> float:
+    """A gate: the probability (0 < p < 1) whose chi-square quantile bounds the NIS."""
+    p = number(value, path)
+    if not 0.0 < p < 1.0:
+        raise fail(path, "a probability between 0 and 1 (such as 0.999)", value)
+    return p

@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from beliefsim.filters import registry
-from beliefsim.scenarios.sensing import sensing_table
+from beliefsim.scenarios.kinds import SENSOR_KINDS
 
 if TYPE_CHECKING:
     from beliefsim.scenarios.values import Scenario
@@ -56,34 +56,11 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
         motion["process_cov" if m.per_step else "noise_cov"] = m.noise_cov
     sensors = []
     for s in sc.sensors:
-        d: dict[str, Any] = {"type": s.type, "every": s.every}
-        if s.type == "linear":
-            d |= {"C": s.C, "names": list(s.names)}
-        elif s.ref is not None:
-            d |= {"model": s.ref.name, "params": s.ref.params}
-        elif s.type == "python":
-            d |= {"model": s.label, "names": list(s.names), "angular": list(s.angular)}
-        elif s.listed:
-            d["landmarks"] = [list(p) for p in s.landmarks]
-        elif s.landmarks:  # a SLAM data run may have no map: its labels name the landmarks
-            d["landmark"] = s.landmark
-        if s.max_range is not None:
-            d["max_range"] = s.max_range
-        if s.bias:
-            d["bias"] = s.bias
-        if s.bias_prior is not None:
-            d |= {"estimate_bias": True, "bias_prior": s.bias_prior, "bias_walk": s.bias_walk}
-        if s.scale_prior is not None:
-            d |= {"estimate_scale": True, "scale_prior": s.scale_prior, "scale_walk": s.scale_walk}
-        if s.gate is not None:
-            d["gate"] = s.gate
-        if s.estimate_landmarks:
-            d["estimate_landmarks"] = True
-        if s.is_landmark:
-            d |= sensing_table(s)
+        kind = SENSOR_KINDS[s.type]  # scenarios/kinds: what each kind writes
+        d: dict[str, Any] = {"type": s.type, "every": s.every} | kind.table(s)
         if sc.data is not None:
             del d["every"]
-        if s.ref is None:
+        if kind.writes_noise(s):
             d["noise_cov"] = s.noise_cov
         sensors.append(d)
     control: dict[str, Any] = dict(zip(m.inputs, sc.control, strict=True))

@@ -13,11 +13,11 @@ from beliefsim.filters import registry
 from beliefsim.scenarios import pytables
 from beliefsim.scenarios.checks import (
     Matrix,
-    Vector,
     choice,
     covariance,
     fail,
     flag,
+    identifiers,
     matrix,
     number,
     positive,
@@ -27,22 +27,16 @@ from beliefsim.scenarios.checks import (
     vector,
 )
 from beliefsim.scenarios.estimated import (
-    estimate_landmarks_key,
-    scale_keys,
     slam_filter,
     turn_bias_keys,
 )
-from beliefsim.scenarios.sensing import KEYS, sensing_keys
+from beliefsim.scenarios.kinds import SENSOR_KINDS
 from beliefsim.scenarios.values import (
-    LANDMARK_PARTS,
     MOTION_TYPES,
-    SENSOR_TYPES,
     FilterSpec,
     MotionSpec,
     SensorSpec,
 )
-
-SENSING_KEYS = tuple(KEYS)
 
 
 def parse_motion(raw: Any, root: Path | None = None) -> MotionSpec:
@@ -52,7 +46,7 @@ def parse_motion(raw: Any, root: Path | None = None) -> MotionSpec:
     if kind == "python":  # scenarios/pytables.py: named (module:Class) or described
         if pytables.named(raw):
             return pytables.named_motion(raw, root)
-        return pytables.described_motion(raw, _names)
+        return pytables.described_motion(raw, identifiers)
     if kind == "odometry":
         t = table(
             raw, "motion", ("type",),
@@ -92,11 +86,11 @@ def parse_motion(raw: Any, root: Path | None = None) -> MotionSpec:
         if "B" in t:
             B = matrix(t["B"], "motion.B", (n, None))
             p = len(B[0])
-            inputs = _names(t, "motion.inputs", p, ("u_r", "u_l") if p == 2 else
+            inputs = identifiers(t, "motion.inputs", p, ("u_r", "u_l") if p == 2 else
                             tuple(f"u{i}" for i in range(p)))  # fmt: skip
         elif "inputs" in t:
             raise ScenarioError("motion.inputs", "expected B (n x p) beside it")
-        names = _names(t, "motion.names", n, ()) if "names" in t else ()
+        names = identifiers(t, "motion.names", n, ()) if "names" in t else ()
         if ("noise_cov" in t) == ("process_cov" in t):
             raise ScenarioError(
                 "motion",
@@ -118,128 +112,14 @@ def parse_motion(raw: Any, root: Path | None = None) -> MotionSpec:
     )
 
 
-def _names(
-    t: Mapping[str, Any], path: str, count: int, default: tuple[str, ...]
-) -> tuple[str, ...]:
-    """A list of ``count`` distinct identifiers at ``path`` (or the default)."""
-    key = path.rsplit(".", 1)[-1]
-    raw = t.get(key, list(default))
-    if not isinstance(raw, list) or len(raw) != count:
-        raise fail(path, f"a list of {count} names", raw)
-    out = tuple(string(v, f"{path}[{i}]") for i, v in enumerate(raw))
-    for i, v in enumerate(out):
-        if not v.isidentifier():
-            raise fail(f"{path}[{i}]", "a name of letters, digits and _", v)
-        if v in out[:i]:
-            raise fail(f"{path}[{i}]", "distinct names", v)
-    return out
-
-
 def parse_sensor(
     raw: Any, path: str, motion: MotionSpec, data_run: bool = False, root: Path | None = None
 ) -> SensorSpec:
+    """One ``[[sensors]]`` table, by its kind's own parser (``scenarios/kinds``)."""
     if not isinstance(raw, Mapping):
         raise fail(path, "a table", raw)
-    kind = choice(raw.get("type"), f"{path}.type", SENSOR_TYPES)
-    n = motion.n
-    if kind == "python":
-        if pytables.named(raw):
-            return pytables.named_sensor(raw, path, root, _gate)
-        return pytables.described_sensor(raw, path, _names, _gate)
-    if kind == "linear":
-        t = table(raw, path, ("type", "every", "C", "noise_cov"), ("names", "gate"))
-        C = matrix(t["C"], f"{path}.C", (None, n))
-        m = len(C)
-        default = motion.state_names[:m] if m <= n else tuple(f"z{i}" for i in range(m))
-        names_raw = t.get("names", list(default))
-        if not isinstance(names_raw, list) or len(names_raw) != m:
-            raise fail(f"{path}.names", f"a list of {m} names", names_raw)
-        names = tuple(string(v, f"{path}.names[{i}]") for i, v in enumerate(names_raw))
-        for i, v in enumerate(names):
-            if not v.isidentifier():
-                raise fail(f"{path}.names[{i}]", "a name of letters, digits and _", v)
-            if v in names[:i]:
-                raise fail(f"{path}.names[{i}]", "names distinct within the sensor", v)
-        return SensorSpec(
-            type=kind,
-            every=positive_int(t["every"], f"{path}.every"),
-            noise_cov=covariance(t["noise_cov"], f"{path}.noise_cov", m),
-            C=C,
-            names=names,
-            gate=_gate(t["gate"], f"{path}.gate") if "gate" in t else None,
-        )
-    extra = (
-        ("bias", "estimate_bias", "bias_prior", "bias_walk", "estimate_scale", "scale_prior",
-         "scale_walk")
-        if kind == "range"
-        else ()
-    )  # fmt: skip
-    t = table(
-        raw, path, ("type", "every", "noise_cov"),
-        ("landmark", "landmarks", "max_range", "gate", "estimate_landmarks", *extra,
-         *SENSING_KEYS),
-    )  # fmt: skip
-    if not motion.heading:
-        raise ScenarioError(
-            f"{path}.type",
-            f"expected a motion model with a heading (diff_drive, odometry, se2) for {kind}",
-        )
-    mapless = (
-        data_run
-        and estimate_landmarks_key(t, path, kind)
-        and not ({"landmark", "landmarks"} & set(t))
-    )
-    if mapless:  # SLAM on recorded data: the data's labels name the landmarks
-        landmarks: tuple[Vector, ...] = ()
-    elif ("landmark" in t) == ("landmarks" in t):
-        raise ScenarioError(
-            path,
-            "expected one of landmark = [x, y] or landmarks = [[x, y], ...], got "
-            + ("both" if "landmark" in t else "neither"),
-        )
-    elif "landmark" in t:
-        landmarks = (vector(t["landmark"], f"{path}.landmark", 2),)
-    else:
-        raw_l = t["landmarks"]
-        if not isinstance(raw_l, list) or not raw_l:
-            raise fail(f"{path}.landmarks", "a non-empty list of [x, y] pairs", raw_l)
-        landmarks = tuple(vector(p, f"{path}.landmarks[{i}]", 2) for i, p in enumerate(raw_l))
-    m = len(LANDMARK_PARTS[kind])
-    prior: Vector | None = None
-    if flag(t.get("estimate_bias", False), f"{path}.estimate_bias"):
-        prior = vector(t.get("bias_prior", [0.0, 1.0]), f"{path}.bias_prior", 2)
-        if prior[1] <= 0:
-            raise fail(f"{path}.bias_prior", "[mean, variance] with a variance > 0", prior)
-    elif "bias_prior" in t or "bias_walk" in t:
-        key = "bias_prior" if "bias_prior" in t else "bias_walk"
-        raise ScenarioError(f"{path}.{key}", "expected estimate_bias = true beside it")
-    walk = number(t.get("bias_walk", 0.0), f"{path}.bias_walk")
-    if walk < 0:
-        raise fail(f"{path}.bias_walk", "a variance per second >= 0", t["bias_walk"])
-    return SensorSpec(
-        type=kind,
-        every=positive_int(t["every"], f"{path}.every"),
-        noise_cov=covariance(t["noise_cov"], f"{path}.noise_cov", m),
-        landmarks=landmarks,
-        listed="landmarks" in t,
-        max_range=positive(t["max_range"], f"{path}.max_range") if "max_range" in t else None,
-        names=LANDMARK_PARTS[kind],
-        bias=number(t.get("bias", 0.0), f"{path}.bias"),
-        bias_prior=prior,
-        bias_walk=walk,
-        **scale_keys(t, path),
-        gate=_gate(t["gate"], f"{path}.gate") if "gate" in t else None,
-        estimate_landmarks=estimate_landmarks_key(t, path, kind),
-        **sensing_keys(t, path, kind, data_run, estimate_landmarks_key(t, path, kind)),
-    )
-
-
-def _gate(value: Any, path: str) -> float:
-    """A gate: the probability (0 < p < 1) whose chi-square quantile bounds the NIS."""
-    p = number(value, path)
-    if not 0.0 < p < 1.0:
-        raise fail(path, "a probability between 0 and 1 (such as 0.999)", value)
-    return p
+    kind = choice(raw.get("type"), f"{path}.type", tuple(SENSOR_KINDS))
+    return SENSOR_KINDS[kind].parse(raw, path, motion, data_run, root)
 
 
 def parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...]) -> FilterSpec:

@@ -28,7 +28,6 @@ INPUTS = {
     "se2": ("dx", "dy", "dtheta"),
     "python": (),
 }
-SENSOR_TYPES = ("linear", "range_bearing", "range", "bearing", "python")
 #: The landmark sensors and the measurement components each reports per landmark.
 LANDMARK_PARTS: dict[str, tuple[str, ...]] = {
     "range_bearing": ("range", "bearing"),
@@ -158,7 +157,10 @@ class SensorSpec:
 
     @property
     def is_landmark(self) -> bool:
-        return self.type in LANDMARK_PARTS
+        """Its kind measures landmarks of a map (scenarios/kinds: ``SensorKind.landmark``)."""
+        from beliefsim.scenarios.kinds import SENSOR_KINDS
+
+        return SENSOR_KINDS[self.type].landmark
 
     @property
     def landmark(self) -> Vector:
