@@ -45,8 +45,8 @@ COMMANDS = {
     "import": _cmd_import,
     "sweep": _cmd_sweep,
     "compile": _cmd_compile,
-    "export": _cmd_export,
     "completion": _cmd_completion,
+    "export": _cmd_export,
 }
 
 

@@ -18,7 +18,7 @@ from beliefsim.metrics import chi2_band
 from beliefsim.record.model import PREDICT, RunRecord
 from beliefsim.reporting.document import Cell, Section, Table
 from beliefsim.reporting.updates import updates_sections
-from beliefsim.scenarios.kinds import SENSOR_KINDS
+from beliefsim.scenarios.kinds import MOTION_KINDS, SENSOR_KINDS
 from beliefsim.scenarios.values import Scenario
 
 if TYPE_CHECKING:
@@ -99,16 +99,7 @@ def _summary_table(records: Sequence[tuple[str, RunRecord, dict[str, Any]]]) -> 
 
 
 def _motion_line(sc: Scenario) -> str:
-    m = sc.motion
-    if m.type == "linear":
-        return f"linear: A = {list(map(list, m.A))}, B = {list(map(list, m.B))}"
-    if m.type == "diff_drive":
-        return f"differential drive: r = {m.wheel_radius:g} m, L = {m.wheelbase:g} m"
-    if m.ref is not None:
-        return f"written in Python: {m.ref.name}, params {m.ref.params}"
-    if m.type == "python":
-        return f"written in Python: {m.label}"
-    return {"odometry": "odometry (distance and turn)", "se2": "SE(2) increments"}[m.type]
+    return MOTION_KINDS[sc.motion.type].describe(sc.motion)
 
 
 #: Runs of the Monte Carlo check behind a one-run report's state verdict: the batched

@@ -7,33 +7,18 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from beliefsim.models import DiffDrive, LinearMotion
 from beliefsim.models.base import MeasurementModel, MotionModel
-from beliefsim.models.increments import Increments
-from beliefsim.models.odometry import Odometry
-from beliefsim.models.python import PyMotion
 
 if TYPE_CHECKING:
     from beliefsim.scenarios.values import MotionSpec, SensorSpec
 
 
 def motion_model(m: MotionSpec, dt: float, noise_cov: np.ndarray) -> MotionModel:
-    if m.type == "python":
-        return PyMotion(m.model, dt, noise_cov, m.names, m.angular, m.label)
-    if m.type == "se2":
-        return Increments(dt, noise_cov)
-    if m.type == "odometry":
-        return Odometry(
-            dt, noise_cov, m.distance_noise, m.turn_noise, m.turn_per_metre,
-            (m.floor[0], m.floor[1]),
-        )  # fmt: skip
-    if m.type == "linear":
-        n = len(m.A)
-        B = np.array(m.B, dtype=np.float64).reshape(n, -1) if m.B else np.zeros((n, 0))
-        return LinearMotion(
-            np.array(m.A), B, dt, noise_cov, state_names=m.state_names, per_step=m.per_step
-        )
-    return DiffDrive(m.wheel_radius, m.wheelbase, dt, noise_cov)
+    """The motion model of ``m`` over a step of ``dt``, by its kind."""
+    from beliefsim.scenarios.kinds import MOTION_KINDS
+
+    model: MotionModel = MOTION_KINDS[m.type].model(m, dt, noise_cov)
+    return model
 
 
 def sensor_models(

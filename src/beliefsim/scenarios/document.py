@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from beliefsim.filters import registry
-from beliefsim.scenarios.kinds import SENSOR_KINDS
+from beliefsim.scenarios.kinds import MOTION_KINDS, SENSOR_KINDS
 
 if TYPE_CHECKING:
     from beliefsim.scenarios.values import Scenario
@@ -15,44 +15,9 @@ if TYPE_CHECKING:
 def to_dict(sc: Scenario) -> dict[str, Any]:
     """The resolved scenario as a TOML-ready dict; ``from_dict`` of it gives it back."""
     m = sc.motion
-    motion: dict[str, Any] = {"type": m.type}
-    if m.type == "linear":
-        if m.names:
-            motion["names"] = list(m.names)
-        if m.B:
-            motion["B"] = m.B
-        p = len(m.B[0]) if m.B else 0
-        if m.B and m.input_names != (
-            ("u_r", "u_l") if p == 2 else tuple(f"u{i}" for i in range(p))
-        ):
-            motion["inputs"] = list(m.input_names or ())
-        motion = {"type": m.type, "A": m.A} | {k: v for k, v in motion.items() if k != "type"}
-    elif m.ref is not None:  # named by module:Class: the class gives the rest
-        motion |= {"model": m.ref.name, "params": m.ref.params}
-    elif m.type == "python":
-        motion |= {
-            "model": m.label,
-            "names": list(m.names),
-            "inputs": list(m.inputs),
-            "angular": list(m.angular),
-        }
-    elif m.type == "odometry":
-        motion |= {
-            "distance_noise": m.distance_noise,
-            "turn_noise": m.turn_noise,
-            "turn_per_metre": m.turn_per_metre,
-            "floor": m.floor,
-        }
-        if m.turn_bias_prior is not None:
-            motion |= {
-                "estimate_turn_bias": True,
-                "turn_bias_prior": m.turn_bias_prior,
-                "turn_bias_walk": m.turn_bias_walk,
-                "turn_bias_still": m.turn_bias_still,
-            }
-    elif m.type == "diff_drive":
-        motion |= {"wheel_radius": m.wheel_radius, "wheelbase": m.wheelbase}
-    if m.ref is None:
+    mkind = MOTION_KINDS[m.type]  # scenarios/kinds: what each kind writes
+    motion: dict[str, Any] = {"type": m.type} | mkind.table(m)
+    if mkind.writes_noise(m):
         motion["process_cov" if m.per_step else "noise_cov"] = m.noise_cov
     sensors = []
     for s in sc.sensors:

@@ -36,7 +36,6 @@ from beliefsim.scenarios.checks import (
 )
 from beliefsim.scenarios.tables import parse_filter, parse_motion, parse_sensor
 from beliefsim.scenarios.values import (
-    MOTION_TYPES,
     MotionSpec,
     Scenario,
     SensorSpec,
@@ -139,20 +138,12 @@ def _from_dict(raw: Mapping[str, Any], source: str, root: Path | None = None) ->
 def _motion_shape(raw: Any) -> MotionSpec | None:
     """A stand-in for a ``[motion]`` that failed its checks but whose type and state size
     are clear (a bad wheelbase, a bad noise): the sensors and the initial state can still
-    be checked against it. None when even those are unclear."""
-    if not isinstance(raw, Mapping) or raw.get("type") not in MOTION_TYPES:
+    be checked against it. None when even those are unclear (its kind's ``shape``)."""
+    from beliefsim.scenarios.kinds import MOTION_KINDS
+
+    if not isinstance(raw, Mapping) or raw.get("type") not in MOTION_KINDS:
         return None
-    zero2 = ((0.0, 0.0), (0.0, 0.0))
-    if raw["type"] in ("diff_drive", "odometry"):
-        return MotionSpec(type=raw["type"], noise_cov=zero2, wheel_radius=1.0, wheelbase=1.0)
-    if raw["type"] == "se2":
-        return MotionSpec(type="se2", noise_cov=((0.0,) * 3,) * 3)
-    A = raw.get("A")
-    if not isinstance(A, list) or not A or not all(isinstance(r, list) for r in A):
-        return None
-    n = len(A)
-    eye = tuple(tuple(float(i == j) for j in range(n)) for i in range(n))
-    return MotionSpec(type="linear", noise_cov=eye, A=eye)
+    return MOTION_KINDS[raw["type"]].shape(raw)
 
 
 INPUTS = ("u_r", "u_l")

@@ -10,29 +10,22 @@ from typing import Any
 
 from beliefsim.errors import ScenarioError
 from beliefsim.filters import registry
-from beliefsim.scenarios import pytables
 from beliefsim.scenarios.checks import (
-    Matrix,
     choice,
     covariance,
     fail,
     flag,
-    identifiers,
-    matrix,
     number,
     positive,
     positive_int,
     string,
     table,
-    vector,
 )
 from beliefsim.scenarios.estimated import (
     slam_filter,
-    turn_bias_keys,
 )
-from beliefsim.scenarios.kinds import SENSOR_KINDS
+from beliefsim.scenarios.kinds import MOTION_KINDS, SENSOR_KINDS
 from beliefsim.scenarios.values import (
-    MOTION_TYPES,
     FilterSpec,
     MotionSpec,
     SensorSpec,
@@ -40,76 +33,11 @@ from beliefsim.scenarios.values import (
 
 
 def parse_motion(raw: Any, root: Path | None = None) -> MotionSpec:
+    """``[motion]``, by its kind's own parser (``scenarios/kinds``)."""
     if not isinstance(raw, Mapping):
         raise fail("motion", "a table", raw)
-    kind = choice(raw.get("type"), "motion.type", MOTION_TYPES)
-    if kind == "python":  # scenarios/pytables.py: named (module:Class) or described
-        if pytables.named(raw):
-            return pytables.named_motion(raw, root)
-        return pytables.described_motion(raw, identifiers)
-    if kind == "odometry":
-        t = table(
-            raw, "motion", ("type",),
-            ("noise_cov", "distance_noise", "turn_noise", "turn_per_metre", "floor",
-             "estimate_turn_bias", "turn_bias_prior", "turn_bias_walk", "turn_bias_still"),
-        )  # fmt: skip
-        eye = ((1.0, 0.0), (0.0, 1.0))
-        vals = {}
-        for key in ("distance_noise", "turn_noise", "turn_per_metre"):
-            vals[key] = number(t.get(key, 0.0), f"motion.{key}")
-            if vals[key] < 0:
-                raise fail(f"motion.{key}", "a standard deviation >= 0", t[key])
-        floor = vector(t.get("floor", [0.0, 0.0]), "motion.floor", 2)
-        if min(floor) < 0:
-            raise fail("motion.floor", "two standard deviations >= 0 (m, rad)", t["floor"])
-        return MotionSpec(
-            type=kind,
-            noise_cov=covariance(t.get("noise_cov", eye), "motion.noise_cov", 2),
-            floor=floor,
-            distance_noise=vals["distance_noise"],
-            turn_noise=vals["turn_noise"],
-            turn_per_metre=vals["turn_per_metre"],
-            **turn_bias_keys(t),
-        )
-    if kind == "se2":  # SE(2) increments (models/increments.py): their covariance, 3x3
-        t = table(raw, "motion", ("type", "noise_cov"))
-        return MotionSpec(type=kind, noise_cov=covariance(t["noise_cov"], "motion.noise_cov", 3))
-    if kind == "linear":
-        t = table(raw, "motion", ("type", "A"), ("B", "inputs", "names", "noise_cov",
-                                                 "process_cov"))  # fmt: skip
-        A = matrix(t["A"], "motion.A", (None, None))
-        n = len(A)
-        if len(A[0]) != n:
-            raise ScenarioError("motion.A", f"expected a square matrix, got {n}x{len(A[0])}")
-        B: Matrix = ()
-        inputs: tuple[str, ...] | None = ()
-        if "B" in t:
-            B = matrix(t["B"], "motion.B", (n, None))
-            p = len(B[0])
-            inputs = identifiers(t, "motion.inputs", p, ("u_r", "u_l") if p == 2 else
-                            tuple(f"u{i}" for i in range(p)))  # fmt: skip
-        elif "inputs" in t:
-            raise ScenarioError("motion.inputs", "expected B (n x p) beside it")
-        names = identifiers(t, "motion.names", n, ()) if "names" in t else ()
-        if ("noise_cov" in t) == ("process_cov" in t):
-            raise ScenarioError(
-                "motion",
-                "expected one of noise_cov (Sigma_w on the velocity) or process_cov (the "
-                "per-step covariance), got " + ("both" if "noise_cov" in t else "neither"),
-            )
-        key = "noise_cov" if "noise_cov" in t else "process_cov"
-        cov = covariance(t[key], f"motion.{key}", n)
-        return MotionSpec(
-            type=kind, noise_cov=cov, A=A, B=B, names=names, input_names=inputs,
-            per_step=key == "process_cov",
-        )  # fmt: skip
-    t = table(raw, "motion", ("type", "wheel_radius", "wheelbase", "noise_cov"))
-    return MotionSpec(
-        type=kind,
-        noise_cov=covariance(t["noise_cov"], "motion.noise_cov", 2),
-        wheel_radius=positive(t["wheel_radius"], "motion.wheel_radius"),
-        wheelbase=positive(t["wheelbase"], "motion.wheelbase"),
-    )
+    kind = choice(raw.get("type"), "motion.type", tuple(MOTION_KINDS))
+    return MOTION_KINDS[kind].parse(raw, root)
 
 
 def parse_sensor(

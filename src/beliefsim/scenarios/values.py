@@ -18,16 +18,6 @@ from beliefsim.models.odometry import Augmented
 from beliefsim.scenarios.build import motion_model, sensor_models
 from beliefsim.scenarios.checks import Matrix, Vector, seed_value
 
-MOTION_TYPES = ("linear", "diff_drive", "odometry", "se2", "python")
-#: Each motion type's inputs: the keys of ``[control]``, the columns of a controls CSV
-#: and (prefixed u_ where they are not already) of the record.
-INPUTS = {
-    "linear": ("u_r", "u_l"),
-    "diff_drive": ("u_r", "u_l"),
-    "odometry": ("distance", "turn"),
-    "se2": ("dx", "dy", "dtheta"),
-    "python": (),
-}
 #: The landmark sensors and the measurement components each reports per landmark.
 LANDMARK_PARTS: dict[str, tuple[str, ...]] = {
     "range_bearing": ("range", "bearing"),
@@ -74,16 +64,20 @@ class MotionSpec:
 
     @property
     def inputs(self) -> tuple[str, ...]:
-        if self.type in ("linear", "python") and self.input_names is not None:
+        """The inputs u: the keys of ``[control]``, the columns of a controls CSV and
+        (prefixed u_ where they are not already) of the record."""
+        if self.input_names is not None:
             return self.input_names
-        return INPUTS[self.type]
+        from beliefsim.scenarios.kinds import MOTION_KINDS
+
+        return MOTION_KINDS[self.type].inputs
 
     @property
     def heading(self) -> bool:
-        """The state is a pose [x, y, theta]."""
-        if self.type == "python":
-            return self.names[:3] == ("x", "y", "theta")
-        return self.type in ("diff_drive", "odometry", "se2")
+        """The state is a pose [x, y, theta] (its kind says, scenarios/kinds)."""
+        from beliefsim.scenarios.kinds import MOTION_KINDS
+
+        return MOTION_KINDS[self.type].heading(self)
 
     @property
     def state_names(self) -> tuple[str, ...]:

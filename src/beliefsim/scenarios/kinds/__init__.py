@@ -1,5 +1,6 @@
-"""Sensor kinds, registered: each kind declares in its own module what the parser, the
-writer, the models and the views need of it (docs/ARCHITECTURE.md, "Adding a sensor").
+"""Model kinds, registered: each sensor and motion kind declares in its own module what
+the parser, the writer, the models, the report and the views need of it
+(docs/ARCHITECTURE.md, "Adding a sensor").
 
 A kind is a ``SensorKind``: its ``name`` (``[[sensors]] type``), ``parse`` (the table
 checked into a SensorSpec, every field named in its errors), ``table`` (what a record's
@@ -43,6 +44,35 @@ class SensorKind:
 SENSOR_KINDS: dict[str, SensorKind] = {}
 
 
+@dataclass(frozen=True)
+class MotionKind:
+    """A ``[motion] type``: ``parse`` (the table, and the scenario file's folder, into a
+    MotionSpec), ``table`` (what a record writes after ``type``, before the noise),
+    ``model`` (spec, dt, noise covariance -> the MotionModel over a step of dt),
+    ``describe`` (the report's words), ``inputs`` (its default input names: the keys of
+    ``[control]``, the controls file's columns), ``heading`` (whether a spec's state is a
+    pose x, y, theta) and ``shape`` (a stand-in spec of the right state size for a table that
+    failed its checks, so that the sensors and the initial state are still checked)."""
+
+    name: str
+    parse: Callable[[Mapping[str, Any], Path | None], MotionSpec]
+    table: Callable[[MotionSpec], dict[str, Any]]
+    model: Callable[[MotionSpec, float, Any], Any]
+    describe: Callable[[MotionSpec], str]
+    inputs: tuple[str, ...]
+    heading: Callable[[MotionSpec], bool]
+    shape: Callable[[Mapping[str, Any]], MotionSpec | None]
+    writes_noise: Callable[[MotionSpec], bool] = lambda spec: True
+
+
+MOTION_KINDS: dict[str, MotionKind] = {}
+
+
+def register_motion(kind: MotionKind) -> MotionKind:
+    MOTION_KINDS[kind.name] = kind
+    return kind
+
+
 def register(kind: SensorKind) -> SensorKind:
     SENSOR_KINDS[kind.name] = kind
     return kind
@@ -59,4 +89,12 @@ def gate_entry(spec: SensorSpec) -> dict[str, Any]:
 
 # the shipped kinds register themselves (each in its own module); imported here so that
 # the registry is whole whenever it is read
-from beliefsim.scenarios.kinds import compass, landmarks, linear, python  # noqa: E402,F401
+from beliefsim.scenarios.kinds import (  # noqa: E402,F401
+    compass,
+    diff_drive,
+    landmarks,
+    linear,
+    odometry,
+    python,
+    se2,
+)

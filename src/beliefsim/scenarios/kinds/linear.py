@@ -1,4 +1,5 @@
-"""``type = "linear"``: z = C x + n (the seed's q1 and q2a sensor)."""
+"""``type = "linear"``: the linear sensor z = C x + n (the seed's q1 and q2a sensor) and
+the linear motion x' = A x + B u + w (q1's; any dimension, names of its own)."""
 
 from __future__ import annotations
 
@@ -8,12 +9,32 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from beliefsim.scenarios.checks import covariance, fail, gate, matrix, positive_int, string, table
-from beliefsim.scenarios.kinds import SensorKind, gate_entry, register
+from beliefsim.errors import ScenarioError
+from beliefsim.scenarios.checks import (
+    Matrix,
+    covariance,
+    fail,
+    gate,
+    identifiers,
+    matrix,
+    positive_int,
+    string,
+    table,
+)
+from beliefsim.scenarios.kinds import (
+    MotionKind,
+    SensorKind,
+    gate_entry,
+    register,
+    register_motion,
+)
 
 if TYPE_CHECKING:
     from beliefsim.models.base import MeasurementModel
     from beliefsim.scenarios.values import MotionSpec, SensorSpec
+
+#: the inputs of a B of two columns, unless named: the wheel rates
+WHEELS = ("u_r", "u_l")
 
 
 def parse(
@@ -59,4 +80,83 @@ KIND = register(SensorKind(
     table=lambda s: {"C": s.C, "names": list(s.names)} | gate_entry(s),
     models=models,
     describe=lambda s: f"linear C = {[list(r) for r in s.C]}",
+))  # fmt: skip
+
+
+def _default_inputs(p: int) -> tuple[str, ...]:
+    return WHEELS if p == 2 else tuple(f"u{i}" for i in range(p))
+
+
+def parse_motion(raw: Mapping[str, Any], root: Path | None) -> MotionSpec:
+    from beliefsim.scenarios.values import MotionSpec
+
+    t = table(raw, "motion", ("type", "A"), ("B", "inputs", "names", "noise_cov",
+                                             "process_cov"))  # fmt: skip
+    A = matrix(t["A"], "motion.A", (None, None))
+    n = len(A)
+    if len(A[0]) != n:
+        raise ScenarioError("motion.A", f"expected a square matrix, got {n}x{len(A[0])}")
+    B: Matrix = ()
+    inputs: tuple[str, ...] | None = ()
+    if "B" in t:
+        B = matrix(t["B"], "motion.B", (n, None))
+        inputs = identifiers(t, "motion.inputs", len(B[0]), _default_inputs(len(B[0])))
+    elif "inputs" in t:
+        raise ScenarioError("motion.inputs", "expected B (n x p) beside it")
+    names = identifiers(t, "motion.names", n, ()) if "names" in t else ()
+    if ("noise_cov" in t) == ("process_cov" in t):
+        raise ScenarioError(
+            "motion",
+            "expected one of noise_cov (Sigma_w on the velocity) or process_cov (the "
+            "per-step covariance), got " + ("both" if "noise_cov" in t else "neither"),
+        )
+    key = "noise_cov" if "noise_cov" in t else "process_cov"
+    cov = covariance(t[key], f"motion.{key}", n)
+    return MotionSpec(
+        type="linear", noise_cov=cov, A=A, B=B, names=names, input_names=inputs,
+        per_step=key == "process_cov",
+    )  # fmt: skip
+
+
+def motion_table(m: MotionSpec) -> dict[str, Any]:
+    d: dict[str, Any] = {"A": m.A}
+    if m.names:
+        d["names"] = list(m.names)
+    if m.B:
+        d["B"] = m.B
+        if m.input_names != _default_inputs(len(m.B[0])):
+            d["inputs"] = list(m.input_names or ())
+    return d
+
+
+def motion_model(m: MotionSpec, dt: float, noise_cov: Any) -> Any:
+    from beliefsim.models import LinearMotion
+
+    n = len(m.A)
+    B = np.array(m.B, dtype=np.float64).reshape(n, -1) if m.B else np.zeros((n, 0))
+    return LinearMotion(
+        np.array(m.A), B, dt, noise_cov, state_names=m.state_names, per_step=m.per_step
+    )
+
+
+def motion_shape(raw: Mapping[str, Any]) -> MotionSpec | None:
+    from beliefsim.scenarios.values import MotionSpec
+
+    A = raw.get("A")
+    if not isinstance(A, list) or not A or not all(isinstance(r, list) for r in A):
+        return None
+    n = len(A)
+    eye = tuple(tuple(float(i == j) for j in range(n)) for i in range(n))
+    return MotionSpec(type="linear", noise_cov=eye, A=eye)
+
+
+MOTION = register_motion(MotionKind(
+    name="linear",
+    parse=parse_motion,
+    table=motion_table,
+    model=motion_model,
+    describe=lambda m: f"linear: A = {list(map(list, m.A))}, B = {list(map(list, m.B))}",
+    inputs=WHEELS,
+    heading=lambda m: False,
+    shape=motion_shape,
 ))  # fmt: skip

@@ -1,4 +1,4 @@
-"""``type = "python"``: a measurement model written in Python, named ``module:Class``
+"""``type = "python"``: a motion or measurement model written in Python, named ``module:Class``
 (``scenarios/pytables.py``, ``scenarios/usercode.py``) or described by a record of
 ``beliefsim.build_scenario`` (its names, not its code)."""
 
@@ -10,7 +10,13 @@ from typing import TYPE_CHECKING, Any
 
 from beliefsim.scenarios import pytables
 from beliefsim.scenarios.checks import gate, identifiers
-from beliefsim.scenarios.kinds import SensorKind, gate_entry, register
+from beliefsim.scenarios.kinds import (
+    MotionKind,
+    SensorKind,
+    gate_entry,
+    register,
+    register_motion,
+)
 
 if TYPE_CHECKING:
     from beliefsim.models.base import MeasurementModel
@@ -46,4 +52,42 @@ KIND = register(SensorKind(
     models=models,
     describe=lambda s: f"written in Python: {s.ref.name if s.ref is not None else s.label}",
     writes_noise=lambda s: s.ref is None,
+))  # fmt: skip
+
+
+def parse_motion(raw: Mapping[str, Any], root: Path | None) -> MotionSpec:
+    if pytables.named(raw):
+        return pytables.named_motion(raw, root)
+    return pytables.described_motion(raw, identifiers)
+
+
+def motion_table(m: MotionSpec) -> dict[str, Any]:
+    if m.ref is not None:  # named by module:Class: the class gives the rest
+        return {"model": m.ref.name, "params": m.ref.params}
+    return {"model": m.label, "names": list(m.names), "inputs": list(m.inputs),
+            "angular": list(m.angular)}  # fmt: skip
+
+
+def motion_model(m: MotionSpec, dt: float, noise_cov: Any) -> Any:
+    from beliefsim.models.python import PyMotion
+
+    return PyMotion(m.model, dt, noise_cov, m.names, m.angular, m.label)
+
+
+def motion_describe(m: MotionSpec) -> str:
+    if m.ref is not None:
+        return f"written in Python: {m.ref.name}, params {m.ref.params}"
+    return f"written in Python: {m.label}"
+
+
+MOTION = register_motion(MotionKind(
+    name="python",
+    parse=parse_motion,
+    table=motion_table,
+    model=motion_model,
+    describe=motion_describe,
+    inputs=(),
+    heading=lambda m: m.names[:3] == ("x", "y", "theta"),  # a pose where its names say so
+    shape=lambda raw: None,
+    writes_noise=lambda m: m.ref is None,
 ))  # fmt: skip
