@@ -87,7 +87,7 @@ RANDOMLY_SEED := $(shell $(PYTHON) -c "import random; print(random.randrange(10*
 endif
 unit: $(VENV)/.installed-dev
 	@echo "test order: pytest-randomly seed $(RANDOMLY_SEED) (repeat it: make unit RANDOMLY_SEED=$(RANDOMLY_SEED))"
-	SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q -n auto --dist loadgroup -p randomly --randomly-seed=$(RANDOMLY_SEED)
+	SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q -n auto --dist loadgroup -p randomly --randomly-seed=$(RANDOMLY_SEED) --durations=20
 
 # The window tests run the real pygame window under Xvfb and press its keys with
 # xdotool; install both when missing (as root through apt, the way CI runs),
