@@ -458,6 +458,13 @@ def _cmd_completion(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_keys(args: argparse.Namespace) -> int:
+    from beliefsim.scenarios.reference import sections
+
+    print("\n\n".join("\n".join(block) for block in sections(args.table)))
+    return 0
+
+
 def _cmd_show(args: argparse.Namespace) -> int:
     from dataclasses import replace
 

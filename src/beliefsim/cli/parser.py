@@ -91,6 +91,7 @@ COMMAND_NAMES = (
     "run",
     "validate",
     "show",
+    "keys",
     "presets",
     "mc",
     "plot",
@@ -179,6 +180,18 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
     )
     x.add_argument("record", help="a run record directory")
     x.add_argument("--rrd", required=True, help="the .rrd file to write")
+
+    k = sub.add_parser(
+        "keys",
+        help="list every key of a scenario file, its default and its meaning",
+        description="List the keys of a scenario file's tables, each with its default (or "
+        "'required') and its meaning, for every motion and sensor kind and every filter: "
+        "the declarations the parser checks files against.",
+        epilog="examples:\n  beliefsim keys\n  beliefsim keys sensors\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    k.add_argument("table", nargs="?", choices=("top", "motion", "sensors", "initial",
+                   "control", "filter", "data"), help="one table only")  # fmt: skip
 
     c = sub.add_parser(
         "completion",

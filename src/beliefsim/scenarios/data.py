@@ -38,6 +38,20 @@ class Inline:
     data: bytes
 
 
+def _data_keys() -> Any:
+    from beliefsim.scenarios.keys import Key
+
+    return (
+        Key("controls", "controls.csv: t, then the motion's inputs (one predict per row)"),
+        Key("measurements", "measurements.csv: t, sensor, landmark, then components by name"),
+        Key("truth", "truth.csv: t, then the state names", None, "none: no errors, no NEES"),
+    )
+
+
+#: ``[data]``'s keys (file names relative to the scenario file)
+DATA_KEYS = _data_keys()
+
+
 def csv_bytes(header: list[str], rows: list[list[str]]) -> bytes:
     """A data file as an import writes it: a header line, then one line per row (LF)."""
     lines = [",".join(header), *(",".join(r) for r in rows)]
@@ -235,9 +249,9 @@ def load_data(
 ) -> DataSpec:
     """Read ``[data]``: ``sensors`` gives each sensor's component names and landmark
     count (0 for a linear sensor)."""
-    from beliefsim.scenarios.checks import table
+    from beliefsim.scenarios.keys import check
 
-    t = table(raw, "data", ("controls", "measurements"), ("truth",))
+    t = check(raw, "data", DATA_KEYS)
     paths: dict[str, Any] = {k: t[k] for k in ("controls", "measurements", "truth") if k in t}
     files: dict[str, bytes] = {}
 

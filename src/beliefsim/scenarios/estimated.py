@@ -9,20 +9,37 @@ from typing import Any
 
 from beliefsim.errors import ScenarioError
 from beliefsim.scenarios.checks import fail, flag, number, string, vector
+from beliefsim.scenarios.keys import Key, get
 from beliefsim.scenarios.values import MotionSpec, SensorSpec
+
+#: a range sensor's scale, estimated online
+SCALE_KEYS = (
+    Key("estimate_scale", "estimate a range scale online: z = (1 + scale_j) r + bias", False),
+    Key("scale_prior", "its prior [mean, variance]", (0.0, 0.01), "= [0.0, 0.01] when estimated"),
+    Key("scale_walk", "its random walk (variance per second)", 0.0),
+)  # fmt: skip
+#: the odometry's heading-rate bias, estimated online (models/turn_bias.py)
+TURN_BIAS_KEYS = (
+    Key("estimate_turn_bias", "estimate a heading-rate bias of the turn readings (state "
+        "turn_bias)", False),
+    Key("turn_bias_prior", "its prior [mean, variance] (rad/s)", (0.0, 1e-4),
+        "= [0.0, 0.0001] when estimated"),
+    Key("turn_bias_walk", "its random walk ((rad/s)² per second)", 0.0),
+    Key("turn_bias_still", "below this speed (m/s) the turn read is the bias's alone", 0.0),
+)  # fmt: skip
 
 
 def scale_keys(t: Mapping[str, Any], path: str) -> dict[str, Any]:
     """A range sensor's scale estimated online: z = (1 + scale) r + bias."""
-    if not flag(t.get("estimate_scale", False), f"{path}.estimate_scale"):
+    if not flag(get(t, SCALE_KEYS, "estimate_scale"), f"{path}.estimate_scale"):
         for key in ("scale_prior", "scale_walk"):
             if key in t:
                 raise ScenarioError(f"{path}.{key}", "expected estimate_scale = true beside it")
         return {}
-    prior = vector(t.get("scale_prior", [0.0, 0.01]), f"{path}.scale_prior", 2)
+    prior = vector(list(get(t, SCALE_KEYS, "scale_prior")), f"{path}.scale_prior", 2)
     if prior[1] <= 0:
         raise fail(f"{path}.scale_prior", "[mean, variance] with a variance > 0", prior)
-    walk = number(t.get("scale_walk", 0.0), f"{path}.scale_walk")
+    walk = number(get(t, SCALE_KEYS, "scale_walk"), f"{path}.scale_walk")
     if walk < 0:
         raise fail(f"{path}.scale_walk", "a variance per second >= 0", t["scale_walk"])
     return {"scale_prior": prior, "scale_walk": walk}
@@ -30,18 +47,19 @@ def scale_keys(t: Mapping[str, Any], path: str) -> dict[str, Any]:
 
 def turn_bias_keys(t: Mapping[str, Any]) -> dict[str, Any]:
     """The odometry's heading-rate bias keys (models/turn_bias.py)."""
-    if not flag(t.get("estimate_turn_bias", False), "motion.estimate_turn_bias"):
+    keys = TURN_BIAS_KEYS
+    if not flag(get(t, keys, "estimate_turn_bias"), "motion.estimate_turn_bias"):
         for key in ("turn_bias_prior", "turn_bias_walk", "turn_bias_still"):
             if key in t:
                 raise ScenarioError(f"motion.{key}", "expected estimate_turn_bias = true beside it")
         return {}
-    prior = vector(t.get("turn_bias_prior", [0.0, 1e-4]), "motion.turn_bias_prior", 2)
+    prior = vector(list(get(t, keys, "turn_bias_prior")), "motion.turn_bias_prior", 2)
     if prior[1] <= 0:
         raise fail("motion.turn_bias_prior", "[mean, variance] with a variance > 0 (rad/s)", prior)
-    walk = number(t.get("turn_bias_walk", 0.0), "motion.turn_bias_walk")
+    walk = number(get(t, keys, "turn_bias_walk"), "motion.turn_bias_walk")
     if walk < 0:
         raise fail("motion.turn_bias_walk", "a variance per second >= 0", t["turn_bias_walk"])
-    still = number(t.get("turn_bias_still", 0.0), "motion.turn_bias_still")
+    still = number(get(t, keys, "turn_bias_still"), "motion.turn_bias_still")
     if still < 0:
         raise fail("motion.turn_bias_still", "a speed >= 0 (m/s)", t["turn_bias_still"])
     return {"turn_bias_prior": prior, "turn_bias_walk": walk, "turn_bias_still": still}

@@ -23,7 +23,20 @@ from typing import Any
 
 from beliefsim.scenarios import usercode
 from beliefsim.scenarios.checks import covariance, fail, positive_int, string, table
+from beliefsim.scenarios.keys import Key, check
 from beliefsim.scenarios.values import MotionSpec, SensorSpec
+
+MODEL = Key("model", "module:Class, imported from the scenario file's folder, then the "
+          "Python path")  # fmt: skip
+PARAMS = Key("params", "the class's keyword arguments", {})
+#: the named forms' keys (beliefsim keys lists them)
+MOTION_KEYS = (Key("type", "the motion model's kind"), MODEL, PARAMS)
+SENSOR_KEYS = (
+    Key("type", "the sensor's kind"), Key("every", "reports every N steps (not in a data run)"),
+    MODEL, PARAMS,
+    Key("gate", "reject a measurement whose NIS exceeds the chi-square quantile of this "
+        "probability", None),
+)  # fmt: skip
 
 
 def named(raw: Mapping[str, Any]) -> bool:
@@ -32,7 +45,7 @@ def named(raw: Mapping[str, Any]) -> bool:
 
 
 def named_motion(raw: Mapping[str, Any], root: Path | None) -> MotionSpec:
-    t = table(raw, "motion", ("type", "model"), ("params",))
+    t = check(raw, "motion", MOTION_KEYS)
     ref, obj = usercode.load(t["model"], t.get("params"), root, "motion")
     names = usercode.names(obj, ref, "state_names", "motion")
     inputs = usercode.names(obj, ref, "input_names", "motion", default=())
@@ -44,7 +57,7 @@ def named_motion(raw: Mapping[str, Any], root: Path | None) -> MotionSpec:
 
 
 def named_sensor(raw: Mapping[str, Any], path: str, root: Path | None, gate: Any) -> SensorSpec:
-    t = table(raw, path, ("type", "every", "model"), ("params", "gate"))
+    t = check(raw, path, SENSOR_KEYS)
     ref, obj = usercode.load(t["model"], t.get("params"), root, path)
     names = usercode.names(obj, ref, "names", path)
     return SensorSpec(

@@ -34,6 +34,7 @@ from beliefsim.scenarios.checks import (
     table,
     vector,
 )
+from beliefsim.scenarios.keys import Key, check, get
 from beliefsim.scenarios.tables import parse_filter, parse_motion, parse_sensor
 from beliefsim.scenarios.values import (
     MotionSpec,
@@ -43,11 +44,44 @@ from beliefsim.scenarios.values import (
 
 T = TypeVar("T")
 
-TOP_REQUIRED = ("name", "steps", "dt", "motion", "initial", "sensors", "filter")
-TOP_OPTIONAL = ("description", "seed", "control")  # control: required with inputs
-#: a data run: the controls file gives the steps and their times (dt optional)
-DATA_REQUIRED = ("name", "data", "motion", "initial", "sensors", "filter")
-DATA_OPTIONAL = ("description", "seed", "dt", "control")
+_NAME = Key("name", "the scenario's name (records, figures, out/NAME)")
+_ABOUT = Key("description", "one line on what it is", "")
+_SEED = Key("seed", "the run's seed (its random streams: decision 0001)", 0)
+_TABLES = (
+    Key("motion", "[motion]: the motion model"),
+    Key("initial", "[initial]: the initial belief (and the truth's start)"),
+    Key("sensors", "[[sensors]]: one table per sensor"),
+    Key("filter", "[filter]: the filter and its own noise model"),
+)
+#: a simulated run's top-level keys (control: required where the motion has inputs)
+TOP_KEYS = (
+    _NAME, _ABOUT, _SEED,
+    Key("steps", "how many motion steps"),
+    Key("dt", "the step (s)"),
+    *_TABLES,
+    Key("control", "[control]: the inputs from t = 0, and their segments", None,
+        "required with inputs"),
+)  # fmt: skip
+#: a data run's: the controls file gives the steps and their times (dt optional)
+DATA_KEYS = (
+    _NAME, _ABOUT, _SEED,
+    Key("data", "[data]: the recorded files"),
+    Key("dt", "a linear model's fixed step (s); others take each row's own", None,
+        "the rows' median interval"),
+    *_TABLES,
+    Key("control", "[control]: unused on recorded data", None),
+)  # fmt: skip
+INITIAL_KEYS = (
+    Key("state", "the initial mean (and the simulated truth's start)"),
+    Key("cov", "P_0 (may be singular: the seed's start is known exactly)"),
+    Key("t", "the start time (s; a data run's first row follows it)", 0.0),
+)
+CONTROL_KEYS = (
+    Key("<inputs>", "one value per input of the motion (u_r, u_l for diff_drive and linear "
+        "with two inputs; distance, turn for odometry; dx, dy, dtheta for se2)"),
+    Key("segments", "[[control.segments]]: a start time t and the inputs it changes", ()),
+    Key("segments_file", "or a CSV of them (t, then the inputs)", None),
+)  # fmt: skip
 
 
 def from_dict(raw: Mapping[str, Any], source: str = "", root: Path | None = None) -> Scenario:
@@ -69,9 +103,9 @@ def _from_dict(raw: Mapping[str, Any], source: str, root: Path | None = None) ->
         raise fail("", "a table", raw)
     is_data = isinstance(raw, Mapping) and "data" in raw
     if is_data:
-        errs.part(table, raw, "", DATA_REQUIRED, DATA_OPTIONAL)
+        errs.part(check, raw, "", DATA_KEYS)
     else:
-        errs.part(table, raw, "", TOP_REQUIRED, TOP_OPTIONAL)
+        errs.part(check, raw, "", TOP_KEYS)
     top: Mapping[str, Any] = raw
 
     def get(key: str, fn: Callable[[Any, str], T], default: Any = None) -> T | None:
@@ -190,7 +224,7 @@ def _parse_control(
     time t (increasing) and the inputs it changes (the others keep their values), or
     ``segments_file``: a CSV of them (t, then the inputs; the resolved scenario holds
     them inline, so a record reruns without the file)."""
-    ctl = table(raw, "control", inputs, ("segments", "segments_file"))
+    ctl = table(raw, "control", inputs, tuple(k.name for k in CONTROL_KEYS[1:]))
     u = tuple(number(ctl[k], f"control.{k}") for k in inputs)
     if "segments_file" in ctl:
         if "segments" in ctl:
@@ -222,11 +256,11 @@ def _parse_control(
 
 
 def _parse_initial(raw: Any, n: int) -> tuple[Vector, Matrix, float]:
-    init = table(raw, "initial", ("state", "cov"), ("t",))
+    init = check(raw, "initial", INITIAL_KEYS)
     errs = Errors()
     state = errs.part(vector, init["state"], "initial.state", n)
     cov = errs.part(covariance, init["cov"], "initial.cov", n)
-    t0 = errs.part(number, init.get("t", 0.0), "initial.t")
+    t0 = errs.part(number, get(init, INITIAL_KEYS, "t"), "initial.t")
     errs.raise_any()
     assert state is not None and cov is not None and t0 is not None
     return state, cov, t0

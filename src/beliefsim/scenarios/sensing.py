@@ -11,22 +11,27 @@ from typing import Any
 
 from beliefsim.errors import ScenarioError
 from beliefsim.scenarios.checks import choice, fail, number, positive_int, vector
+from beliefsim.scenarios.keys import Key
 
 #: ``association``: known (the simulator's or the data's labels), gated nearest
 #: neighbour, joint compatibility branch and bound (filters/association.py)
 ASSOCIATIONS = ("known", "nearest", "jcbb")
 
-#: the keys of this module, each with its default (SensorSpec's fields of the same names)
-KEYS: dict[str, Any] = {
-    "association": "known",
-    "association_gate": 0.99,
-    "new_landmark_gate": 0.9999,
-    "confirm_sightings": 3,
-    "confirm_within": 5,
-    "detection": 1.0,
-    "clutter": 0.0,
-    "field_of_view": None,
-}
+#: the keys of this module, each with its meaning and default (SensorSpec's fields of
+#: the same names)
+SENSING = (
+    Key("association", "which landmark a measurement is of: known, nearest or jcbb", "known"),
+    Key("association_gate", "pair a measurement within this chi-square probability", 0.99),
+    Key("new_landmark_gate", "SLAM: beyond this one, a measurement starts a tentative "
+        "landmark", 0.9999),
+    Key("confirm_sightings", "SLAM: a tentative landmark is placed after this many "
+        "sightings...", 3),
+    Key("confirm_within", "... within this many reports", 5),
+    Key("detection", "simulated: the probability a landmark in view is reported", 1.0),
+    Key("clutter", "simulated: the mean number of false reports per report (Poisson)", 0.0),
+    Key("field_of_view", "simulated: the bearings seen [lo, hi] (rad)", None, "all around"),
+)  # fmt: skip
+KEYS: dict[str, Any] = {k.name: k.default for k in SENSING}
 
 
 def _probability(value: Any, path: str) -> float:

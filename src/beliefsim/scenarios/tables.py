@@ -24,6 +24,7 @@ from beliefsim.scenarios.checks import (
 from beliefsim.scenarios.estimated import (
     slam_filter,
 )
+from beliefsim.scenarios.keys import Key, get
 from beliefsim.scenarios.kinds import MOTION_KINDS, SENSOR_KINDS
 from beliefsim.scenarios.values import (
     FilterSpec,
@@ -50,24 +51,23 @@ def parse_sensor(
     return SENSOR_KINDS[kind].parse(raw, path, motion, data_run, root)
 
 
+#: ``[filter]``'s keys (each filter's own options beside them: filters/registry.py)
+FILTER_KEYS = (
+    Key("type", "the filter: kf, ekf, ukf, pf"),
+    Key("process_noise_scale", "Q's scale (a mistuned filter: > 1 or < 1)", 1.0),
+    Key("measurement_noise_scale", "each R's scale", 1.0),
+    Key("process_noise_cov", "the filter's own Sigma_w", None, "the motion's"),
+    Key("measurement_noise_cov", "the filter's own R, one per sensor", None, "the sensors'"),
+    Key("smooth", "add the smoother's estimate (RTS; full SLAM with GTSAM)", False),
+    Key("jacobians", "SLAM: standard or first_estimates (Huang et al. 2008)", "standard"),
+)
+
+
 def parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...]) -> FilterSpec:
     kind_raw = raw.get("type") if isinstance(raw, Mapping) else None
     known = isinstance(kind_raw, str) and kind_raw in registry.names()
     opts = registry.options(kind_raw) if known else {}  # type: ignore[arg-type]
-    t = table(
-        raw,
-        "filter",
-        ("type",),
-        (
-            "process_noise_scale",
-            "measurement_noise_scale",
-            "process_noise_cov",
-            "measurement_noise_cov",
-            "smooth",
-            "jacobians",
-            *opts,
-        ),
-    )
+    t = table(raw, "filter", ("type",), tuple(k.name for k in FILTER_KEYS[1:]) + tuple(opts))
     kind = string(t["type"], "filter.type")
     if kind not in registry.names():
         raise fail("filter.type", f"one of {', '.join(registry.names())}", kind)
@@ -126,13 +126,13 @@ def parse_filter(raw: Any, motion: MotionSpec, sensors: tuple[SensorSpec, ...]) 
         process_noise_cov=q_cov,
         measurement_noise_cov=r_cov,
         process_noise_scale=positive(
-            t.get("process_noise_scale", 1.0), "filter.process_noise_scale"
+            get(t, FILTER_KEYS, "process_noise_scale"), "filter.process_noise_scale"
         ),
         measurement_noise_scale=positive(
-            t.get("measurement_noise_scale", 1.0), "filter.measurement_noise_scale"
+            get(t, FILTER_KEYS, "measurement_noise_scale"), "filter.measurement_noise_scale"
         ),
         params=tuple(params),
-        smooth=_smooth(t.get("smooth", False), kind),
+        smooth=_smooth(get(t, FILTER_KEYS, "smooth"), kind),
         jacobians=slam_filter(t, kind, motion, sensors),
     )
 

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from beliefsim.scenarios.keys import Key
+
 if TYPE_CHECKING:
     from beliefsim.models.base import MeasurementModel
     from beliefsim.scenarios.values import MotionSpec, SensorSpec
@@ -39,6 +41,9 @@ class SensorKind:
     #: the record's scenario.toml writes the sensor's noise_cov (a model written in Python
     #: named by module:Class gives its own)
     writes_noise: Callable[[SensorSpec], bool] = lambda spec: True
+    #: its table's keys, each with its meaning and default (scenarios/keys.py): what the
+    #: parser checks and ``beliefsim keys`` lists
+    keys: tuple[Key, ...] = ()
 
 
 SENSOR_KINDS: dict[str, SensorKind] = {}
@@ -63,6 +68,7 @@ class MotionKind:
     heading: Callable[[MotionSpec], bool]
     shape: Callable[[Mapping[str, Any]], MotionSpec | None]
     writes_noise: Callable[[MotionSpec], bool] = lambda spec: True
+    keys: tuple[Key, ...] = ()
 
 
 MOTION_KINDS: dict[str, MotionKind] = {}
@@ -76,6 +82,16 @@ def register_motion(kind: MotionKind) -> MotionKind:
 def register(kind: SensorKind) -> SensorKind:
     SENSOR_KINDS[kind.name] = kind
     return kind
+
+
+#: the keys every sensor table has
+TYPE = Key("type", "the sensor's kind")
+EVERY = Key("every", "reports every N steps (not in a data run: its measurements say when)")
+NOISE = Key("noise_cov", "R, the measurement noise covariance")
+GATE = Key("gate", "reject a measurement whose NIS exceeds the chi-square quantile of this "
+           "probability (a rejected row)", None)  # fmt: skip
+#: ... and every motion table
+MOTION_TYPE = Key("type", "the motion model's kind")
 
 
 def kind_of(spec: SensorSpec) -> SensorKind:

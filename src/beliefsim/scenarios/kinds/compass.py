@@ -9,12 +9,16 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from beliefsim.errors import ScenarioError
-from beliefsim.scenarios.checks import covariance, gate, positive_int, table
-from beliefsim.scenarios.kinds import SensorKind, gate_entry, register
+from beliefsim.scenarios.checks import covariance, gate, positive_int
+from beliefsim.scenarios.keys import Key, check
+from beliefsim.scenarios.kinds import EVERY, GATE, TYPE, SensorKind, gate_entry, register
 
 if TYPE_CHECKING:
     from beliefsim.models.base import MeasurementModel
     from beliefsim.scenarios.values import MotionSpec, SensorSpec
+
+
+KEYS = (TYPE, EVERY, Key("noise_cov", "[[variance]] of the heading reading (rad²)"), GATE)
 
 
 def parse(
@@ -22,7 +26,7 @@ def parse(
 ) -> SensorSpec:
     from beliefsim.scenarios.values import SensorSpec
 
-    t = table(raw, path, ("type", "every", "noise_cov"), ("gate",))
+    t = check(raw, path, KEYS)
     if not motion.heading:
         raise ScenarioError(
             f"{path}.type",
@@ -52,4 +56,5 @@ KIND = register(SensorKind(
     table=gate_entry,
     models=models,
     describe=lambda s: f"compass (heading), sd {s.noise_cov[0][0] ** 0.5:g} rad",
+    keys=KEYS,
 ))  # fmt: skip

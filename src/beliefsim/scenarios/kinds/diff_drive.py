@@ -7,17 +7,26 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from beliefsim.scenarios.checks import covariance, positive, table
-from beliefsim.scenarios.kinds import MotionKind, register_motion
+from beliefsim.scenarios.checks import covariance, positive
+from beliefsim.scenarios.keys import Key, check
+from beliefsim.scenarios.kinds import MOTION_TYPE, MotionKind, register_motion
 
 if TYPE_CHECKING:
     from beliefsim.scenarios.values import MotionSpec
 
 
+KEYS = (
+    MOTION_TYPE,
+    Key("wheel_radius", "r (m)"),
+    Key("wheelbase", "L (m), between the wheels"),
+    Key("noise_cov", "Sigma_w of the speed and turn-rate noise (2 x 2)"),
+)
+
+
 def parse(raw: Mapping[str, Any], root: Path | None) -> MotionSpec:
     from beliefsim.scenarios.values import MotionSpec
 
-    t = table(raw, "motion", ("type", "wheel_radius", "wheelbase", "noise_cov"))
+    t = check(raw, "motion", KEYS)
     return MotionSpec(
         type="diff_drive",
         noise_cov=covariance(t["noise_cov"], "motion.noise_cov", 2),
@@ -48,4 +57,5 @@ KIND = register_motion(MotionKind(
     inputs=("u_r", "u_l"),
     heading=lambda m: True,
     shape=shape,
+    keys=KEYS,
 ))  # fmt: skip

@@ -20,20 +20,44 @@ from beliefsim.scenarios.checks import (
     number,
     positive,
     positive_int,
-    table,
     vector,
 )
-from beliefsim.scenarios.estimated import estimate_landmarks_key, scale_keys
-from beliefsim.scenarios.kinds import SensorKind, gate_entry, register
-from beliefsim.scenarios.sensing import KEYS, sensing_keys, sensing_table
+from beliefsim.scenarios.estimated import SCALE_KEYS, estimate_landmarks_key, scale_keys
+from beliefsim.scenarios.keys import Key, check, get
+from beliefsim.scenarios.kinds import EVERY, GATE, TYPE, SensorKind, gate_entry, register
+from beliefsim.scenarios.sensing import SENSING, sensing_keys, sensing_table
 
 if TYPE_CHECKING:
     from beliefsim.models.base import MeasurementModel
     from beliefsim.scenarios.values import MotionSpec, SensorSpec
 
+#: every landmark sensor's keys (and the association and imperfection keys of sensing.py)
+COMMON = (
+    TYPE, EVERY,
+    Key("landmark", "the seed's one landmark [x, y]", None, "landmark or landmarks"),
+    Key("landmarks", "the map [[x, y], ...]", None, "landmark or landmarks"),
+    Key("max_range", "landmarks farther than this (m) from the truth are not seen", None,
+        "all seen"),
+    GATE,
+    Key("estimate_landmarks", "SLAM: the filter is not given the map and builds it", False),
+)  # fmt: skip
 #: the range sensor's own keys: its bias and scale, known or estimated
-RANGE_KEYS = ("bias", "estimate_bias", "bias_prior", "bias_walk", "estimate_scale",
-              "scale_prior", "scale_walk")  # fmt: skip
+RANGE = (
+    Key("bias", "a known range bias (m), added to every reading", 0.0),
+    Key("estimate_bias", "estimate the bias online (a state bias_j)", False),
+    Key("bias_prior", "its prior [mean, variance] (m, m²)", (0.0, 1.0),
+        "= [0.0, 1.0] when estimated"),
+    Key("bias_walk", "its random walk (variance per second)", 0.0),
+    *SCALE_KEYS,
+)  # fmt: skip
+
+
+def keys_of(kind: str) -> tuple[Key, ...]:
+    from beliefsim.scenarios.values import LANDMARK_PARTS
+
+    parts = ", ".join(LANDMARK_PARTS[kind])
+    noise = Key("noise_cov", f"R of each landmark's measurement ({parts})")
+    return COMMON[:2] + (noise,) + COMMON[2:] + (RANGE if kind == "range" else ()) + SENSING
 
 
 def _parse(kind: str) -> Any:
@@ -42,11 +66,8 @@ def _parse(kind: str) -> Any:
     ) -> SensorSpec:
         from beliefsim.scenarios.values import LANDMARK_PARTS, SensorSpec
 
-        extra = RANGE_KEYS if kind == "range" else ()
-        t = table(
-            raw, path, ("type", "every", "noise_cov"),
-            ("landmark", "landmarks", "max_range", "gate", "estimate_landmarks", *extra, *KEYS),
-        )  # fmt: skip
+        t = check(raw, path, keys_of(kind))
+        keys = COMMON + RANGE  # the defaults of keys this kind lacks hold for it too
         if not motion.heading:
             raise ScenarioError(
                 f"{path}.type",
@@ -55,14 +76,14 @@ def _parse(kind: str) -> Any:
         slam = estimate_landmarks_key(t, path, kind)
         landmarks = _landmarks(t, path, data_run and slam)
         prior: Vector | None = None
-        if flag(t.get("estimate_bias", False), f"{path}.estimate_bias"):
-            prior = vector(t.get("bias_prior", [0.0, 1.0]), f"{path}.bias_prior", 2)
+        if flag(get(t, keys, "estimate_bias"), f"{path}.estimate_bias"):
+            prior = vector(list(get(t, keys, "bias_prior")), f"{path}.bias_prior", 2)
             if prior[1] <= 0:
                 raise fail(f"{path}.bias_prior", "[mean, variance] with a variance > 0", prior)
         elif "bias_prior" in t or "bias_walk" in t:
             key = "bias_prior" if "bias_prior" in t else "bias_walk"
             raise ScenarioError(f"{path}.{key}", "expected estimate_bias = true beside it")
-        walk = number(t.get("bias_walk", 0.0), f"{path}.bias_walk")
+        walk = number(get(t, keys, "bias_walk"), f"{path}.bias_walk")
         if walk < 0:
             raise fail(f"{path}.bias_walk", "a variance per second >= 0", t["bias_walk"])
         return SensorSpec(
@@ -73,7 +94,7 @@ def _parse(kind: str) -> Any:
             listed="landmarks" in t,
             max_range=positive(t["max_range"], f"{path}.max_range") if "max_range" in t else None,
             names=LANDMARK_PARTS[kind],
-            bias=number(t.get("bias", 0.0), f"{path}.bias"),
+            bias=number(get(t, keys, "bias"), f"{path}.bias"),
             bias_prior=prior,
             bias_walk=walk,
             **scale_keys(t, path),
@@ -152,4 +173,4 @@ def describe(s: SensorSpec) -> str:
 
 for _name in ("range_bearing", "range", "bearing"):
     register(SensorKind(name=_name, parse=_parse(_name), table=table_of, models=_models(_name),
-                        describe=describe, landmark=True))  # fmt: skip
+                        describe=describe, landmark=True, keys=keys_of(_name)))  # fmt: skip

@@ -19,9 +19,14 @@ from beliefsim.scenarios.checks import (
     matrix,
     positive_int,
     string,
-    table,
 )
+from beliefsim.scenarios.keys import Key, check
 from beliefsim.scenarios.kinds import (
+    EVERY,
+    GATE,
+    MOTION_TYPE,
+    NOISE,
+    TYPE,
     MotionKind,
     SensorKind,
     gate_entry,
@@ -37,17 +42,25 @@ if TYPE_CHECKING:
 WHEELS = ("u_r", "u_l")
 
 
+SENSOR_KEYS = (
+    TYPE, EVERY, Key("C", "the measurement matrix (m x n): z = C x + n"), NOISE,
+    Key("names", "the components' names (the record's z_ and nu_ columns)", None,
+        "the state's first m names"),
+    GATE,
+)  # fmt: skip
+
+
 def parse(
     raw: Mapping[str, Any], path: str, motion: MotionSpec, data_run: bool, root: Path | None
 ) -> SensorSpec:
     from beliefsim.scenarios.values import SensorSpec
 
     n = motion.n
-    t = table(raw, path, ("type", "every", "C", "noise_cov"), ("names", "gate"))
+    t = check(raw, path, SENSOR_KEYS)
     C = matrix(t["C"], f"{path}.C", (None, n))
     m = len(C)
     default = motion.state_names[:m] if m <= n else tuple(f"z{i}" for i in range(m))
-    names_raw = t.get("names", list(default))
+    names_raw = t["names"] if "names" in t else list(default)
     if not isinstance(names_raw, list) or len(names_raw) != m:
         raise fail(f"{path}.names", f"a list of {m} names", names_raw)
     names = tuple(string(v, f"{path}.names[{i}]") for i, v in enumerate(names_raw))
@@ -80,6 +93,7 @@ KIND = register(SensorKind(
     table=lambda s: {"C": s.C, "names": list(s.names)} | gate_entry(s),
     models=models,
     describe=lambda s: f"linear C = {[list(r) for r in s.C]}",
+    keys=SENSOR_KEYS,
 ))  # fmt: skip
 
 
@@ -87,11 +101,23 @@ def _default_inputs(p: int) -> tuple[str, ...]:
     return WHEELS if p == 2 else tuple(f"u{i}" for i in range(p))
 
 
+MOTION_KEYS = (
+    MOTION_TYPE,
+    Key("A", "the state transition over one step (n x n): x' = A x + B u + w"),
+    Key("B", "the input matrix (n x p)", None, "no inputs"),
+    Key("inputs", "the inputs' names (the keys of [control])", None, "u_r, u_l for two"),
+    Key("names", "the states' names", None, "x, y for two states, else s0, s1, ..."),
+    Key("noise_cov", "Sigma_w of a velocity noise (Q = T² Sigma_w); or process_cov", None,
+        "one of the two"),
+    Key("process_cov", "Q itself, the per-step covariance; or noise_cov", None,
+        "one of the two"),
+)  # fmt: skip
+
+
 def parse_motion(raw: Mapping[str, Any], root: Path | None) -> MotionSpec:
     from beliefsim.scenarios.values import MotionSpec
 
-    t = table(raw, "motion", ("type", "A"), ("B", "inputs", "names", "noise_cov",
-                                             "process_cov"))  # fmt: skip
+    t = check(raw, "motion", MOTION_KEYS)
     A = matrix(t["A"], "motion.A", (None, None))
     n = len(A)
     if len(A[0]) != n:
@@ -159,4 +185,5 @@ MOTION = register_motion(MotionKind(
     inputs=WHEELS,
     heading=lambda m: False,
     shape=motion_shape,
+    keys=MOTION_KEYS,
 ))  # fmt: skip

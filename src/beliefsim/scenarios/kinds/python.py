@@ -52,6 +52,7 @@ KIND = register(SensorKind(
     models=models,
     describe=lambda s: f"written in Python: {s.ref.name if s.ref is not None else s.label}",
     writes_noise=lambda s: s.ref is None,
+    keys=pytables.SENSOR_KEYS,
 ))  # fmt: skip
 
 
@@ -90,4 +91,5 @@ MOTION = register_motion(MotionKind(
     heading=lambda m: m.names[:3] == ("x", "y", "theta"),  # a pose where its names say so
     shape=lambda raw: None,
     writes_noise=lambda m: m.ref is None,
+    keys=pytables.MOTION_KEYS,
 ))  # fmt: skip

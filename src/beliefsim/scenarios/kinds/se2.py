@@ -8,17 +8,21 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from beliefsim.scenarios.checks import covariance, table
-from beliefsim.scenarios.kinds import MotionKind, register_motion
+from beliefsim.scenarios.checks import covariance
+from beliefsim.scenarios.keys import Key, check
+from beliefsim.scenarios.kinds import MOTION_TYPE, MotionKind, register_motion
 
 if TYPE_CHECKING:
     from beliefsim.scenarios.values import MotionSpec
 
 
+KEYS = (MOTION_TYPE, Key("noise_cov", "the increment's own covariance (3 x 3: dx, dy, dtheta)"))
+
+
 def parse(raw: Mapping[str, Any], root: Path | None) -> MotionSpec:
     from beliefsim.scenarios.values import MotionSpec
 
-    t = table(raw, "motion", ("type", "noise_cov"))
+    t = check(raw, "motion", KEYS)
     return MotionSpec(type="se2", noise_cov=covariance(t["noise_cov"], "motion.noise_cov", 3))
 
 
@@ -43,4 +47,5 @@ KIND = register_motion(MotionKind(
     inputs=("dx", "dy", "dtheta"),
     heading=lambda m: True,
     shape=shape,
+    keys=KEYS,
 ))  # fmt: skip
