@@ -315,7 +315,9 @@ def uncertainty_figure(records: Labelled, confidence: float = 0.95) -> Figure:
         ylabel="trace(P)",
         title=_title(records, "uncertainty: grows at each predict, drops at each update (▼)"),
     )
-    ax2.set(ylabel=f"{100 * confidence:g}% ellipse area (m²)", xlabel="time t (s)")
+    sc = records[0][1].scenario
+    of = "(m²)" if sc.planar else f"of ({', '.join(sc.state_names[:2])})"
+    ax2.set(ylabel=f"{100 * confidence:g}% ellipse area {of}", xlabel="time t (s)")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         legend_outside(ax)
