@@ -173,6 +173,11 @@ def test_no_panel_covers_the_world_at_any_size_or_record_count(
         assert r[0] >= 0 and r[1] >= 0 and r[0] + r[2] <= W and r[1] + r[3] <= H, name
     assert not _overlap(lay.world, lay.hud) and not _overlap(lay.world, lay.legend)
     assert not _overlap(lay.hud, lay.legend)
+    if lay.strip is not None:  # the NEES strip under a legend column: inside, over nothing
+        r = lay.strip
+        assert r[0] >= 0 and r[1] >= 0 and r[0] + r[2] <= W and r[1] + r[3] <= H
+        for other in (lay.world, lay.hud, lay.legend):
+            assert not _overlap(r, other)
     x, y, w, h = lay.world
     for p in sc.view.pts(np.concatenate([rec.truth[:, :2], rec.mean[:, :2]])):
         assert x <= p[0] < x + w and y <= p[1] < y + h, p  # every robot position in the world
@@ -395,3 +400,22 @@ def test_a_slam_frame_draws_the_filters_map_at_its_95_percent_ellipses() -> None
         x, y = sc.view.px(*truth[j])
         if ax + 3 <= x < ax + aw - 3 and ay + 3 <= y < ay + ah - 3:  # in view, not the legend
             assert not _near(img, (x, y), SERIES[0], r=3), j
+
+
+def test_a_legend_column_holds_the_nees_strip_on_its_band(q2b_full: Path) -> None:
+    """The space under a legend in a column (GIF frames had a blank third): one run's
+    NEES so far on the 95% band of chi2(3), drawn only where the column has room."""
+    from beliefsim.viz.panels import BAND
+
+    rec = load_run(q2b_full)
+    sc = Scene([("ekf", rec)], size=(1000, 760), interactive=False)
+    assert sc.layout.strip is not None
+    img = sc.render(len(rec.k) - 1)
+    x, y, w, h = sc.layout.strip
+    box = img[y : y + h, x : x + w].reshape(-1, 3)
+    assert (box == BAND).all(axis=1).mean() > 0.2  # the band
+    assert (box == SERIES[0]).all(axis=1).sum() > 200  # the NEES line
+    early = sc.render(10)[y : y + h, x : x + w].reshape(-1, 3)
+    assert (early == SERIES[0]).all(axis=1).sum() < (box == SERIES[0]).all(axis=1).sum() / 5
+    wide = Scene([("ekf", rec)], size=(1400, 500), interactive=False)  # a top band: no room
+    assert wide.layout.strip is None or wide.layout.strip[3] >= 110

@@ -23,6 +23,7 @@ from beliefsim.viz.view import (
     RGB,
     SERIES,
     TEXT_SIZE,
+    TICK_SIZE,
     TRUTH,
     WRONG,
     Layout,
@@ -30,6 +31,11 @@ from beliefsim.viz.view import (
     ViewState,
     require_pygame,
 )
+
+#: the NEES strip's height (px): drawn only where a legend column has this much room
+STRIP_MIN, STRIP_MAX = 110, 200
+#: the chi-square band's fill (the figures' band colour on the panel)
+BAND = (214, 234, 211)
 
 if TYPE_CHECKING:
     import pygame
@@ -133,8 +139,62 @@ class Panels:
             if self.view.scale > best_scale:
                 best, best_scale = c, self.view.scale
         self.view.fit(size, best.world)
+        lx, ly, lw, lh_ = best.legend
+        below = H - (ly + lh_) - 2 * PAD
+        if lx >= best.world[0] + best.world[2] and below >= STRIP_MIN and self._strip_data():
+            best = Layout(best.world, best.hud, best.legend,
+                          (lx, ly + lh_ + PAD, lw, min(below, STRIP_MAX)))  # fmt: skip
         self.layout = best
         return best
+
+    def _strip_data(self) -> list[tuple[RGB, Any, Any]]:
+        """Per record with a NEES: its colour, step-end times and NEES (the strip's data)."""
+        out = []
+        for i, (_, rec) in enumerate(self.records):
+            ends = rec.step_end()
+            nees = rec.nees[ends]
+            if np.isfinite(nees).any():
+                out.append((SERIES[i % len(SERIES)], rec.t[ends], nees))
+        return out
+
+    def _strip(self, surf: pygame.Surface, e: int) -> None:
+        """The NEES of each record up to this event, over the whole run's time axis, on the
+        95% band of chi2(n) (one run's NEES per step: inside the band 95% of the time
+        when the filter's P matches its errors)."""
+        pygame = require_pygame()
+        from beliefsim.metrics import chi2_band
+
+        assert self.layout.strip is not None
+        box = pygame.Rect(self.layout.strip)
+        pygame.draw.rect(surf, PANEL, box)
+        pygame.draw.rect(surf, GRID, box, 1)
+        f = self.font(TEXT_SIZE)
+        lo, hi = chi2_band(len(self.base.scenario.state_names), 1, 0.95)
+        data = self._strip_data()
+        top = max(1.5 * hi, *(float(np.nanpercentile(n, 95)) for _, _, n in data))
+        t0 = min(float(t[0]) for _, t, _ in data)
+        t1 = max(float(t[-1]) for _, t, _ in data) or 1.0
+        title = f"NEES, band: 95% of chi2({len(self.base.scenario.state_names)})"
+        surf.blit(f.render(title, True, TRUTH), (box.x + PAD, box.y + PAD // 2))
+        x0, x1 = box.x + PAD, box.right - PAD
+        y0, y1 = box.y + PAD + f.get_linesize(), box.bottom - PAD
+
+        def px(t: Any, v: Any) -> Any:
+            xs = x0 + (np.asarray(t) - t0) / max(t1 - t0, 1e-12) * (x1 - x0)
+            ys = y1 - np.clip(np.asarray(v), 0.0, top) / top * (y1 - y0)
+            return np.stack([xs, ys], axis=-1)
+
+        (_, by_hi), (_, by_lo) = px([t0, t0], [hi, lo])
+        pygame.draw.rect(surf, BAND, pygame.Rect(x0, int(by_hi), x1 - x0, int(by_lo - by_hi)))
+        tick = self.font(TICK_SIZE)
+        for v in (top, hi, 0.0):  # the scale: its top, the band's upper edge, zero
+            y = int(px([t0], [v])[0][1])
+            surf.blit(tick.render(f"{v:.3g}", True, GRID_TEXT), (x1 - 28, y - 6))
+        now = float(self.base.t[e])
+        for col, t, nees in data:
+            ok = np.isfinite(nees) & (t <= now)
+            if ok.sum() > 1:
+                pygame.draw.lines(surf, col, False, px(t[ok], nees[ok]).tolist(), 1)
 
     def update_text(self, u: int, rec: RunRecord) -> list[str]:
         """The HUD lines of update row u: trace and area before -> after, nu, NIS."""

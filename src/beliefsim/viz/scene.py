@@ -217,6 +217,8 @@ class Scene(Panels):
             self._hud(surf, e, state)
         if L["legend"]:
             self._legend(surf, state)
+            if self.layout.strip is not None:
+                self._strip(surf, e)
 
     def _grid(self, surf: pygame.Surface) -> None:
         pygame = require_pygame()

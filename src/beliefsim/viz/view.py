@@ -170,3 +170,5 @@ class Layout:
     world: Rect
     hud: Rect
     legend: Rect
+    #: the NEES strip under a legend in a column, where the column has room for it
+    strip: Rect | None = None
