@@ -131,3 +131,23 @@ def test_every_relative_link_of_the_readme_and_the_docs_resolves() -> None:
                     re.sub(r"[^\w\- ]", "", h).strip().lower().replace(" ", "-") for h in heads
                 }
                 assert anchor in slugs, f"{page.name}: {target}"
+
+
+def test_the_readmes_first_ten_minutes_run_as_written(tmp_path: Path) -> None:
+    """Each line of the README's "A first ten minutes" block, in bash, in an empty folder,
+    with the venv's bin first on PATH (as `source .venv/bin/activate` puts it); the one
+    line that opens a window is left out (the window has tests of its own, under Xvfb)."""
+    text = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    block = text.split("A first ten minutes:", 1)[1].split("```sh\n", 1)[1].split("\n```", 1)[0]
+    lines = [ln.split("  #", 1)[0].strip() for ln in block.splitlines()]
+    lines = [ln for ln in lines if ln and not re.fullmatch(r"beliefsim animate \S+", ln)]
+    assert len(lines) >= 12
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
+    for line in lines:
+        r = subprocess.run(["bash", "-c", line], cwd=tmp_path, env=env, capture_output=True,
+                           text=True, timeout=300)  # fmt: skip
+        assert r.returncode == 0, f"{line}\n{r.stderr[-2000:]}"
+    assert (tmp_path / "out" / "q2b" / "report.html").is_file()
+    assert (tmp_path / "out" / "q2b" / "steps.csv").read_bytes() == (
+        tmp_path / "out" / "q2b-again" / "steps.csv"
+    ).read_bytes()
