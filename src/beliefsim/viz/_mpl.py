@@ -28,6 +28,10 @@ def rgb(hex_colour: str) -> tuple[int, int, int]:
     return int(h[0:2], 16), int(h[2:4], 16), int(h[4:6], 16)
 
 
+#: a legend under a figure keeps its columns while they fit this many characters a row
+BELOW_CHARS = 90
+
+
 def legend_outside(ax: Axes, where: str = "right", ncol: int = 1, *more: Axes) -> None:
     """The legend of ``ax`` (and of ``more`` axes sharing it) beside ("right") the axes,
     under the whole figure ("below"), or under a ``fixed_figure``'s axes ("under"), never
@@ -56,6 +60,8 @@ def legend_outside(ax: Axes, where: str = "right", ncol: int = 1, *more: Axes) -
     else:
         fig = ax.get_figure()
         assert fig is not None
+        if ncol > 1 and ncol * max((len(t) for t in labels), default=0) > BELOW_CHARS:
+            ncol = 1  # long labels (a SLAM map's) in one column: none cut at the edge
         fig.legend(handles, labels, loc="outside lower center", ncol=ncol, fontsize=8)
 
 

@@ -72,8 +72,15 @@ def _colour(i: int) -> str:
 
 
 def _title(records: Labelled, what: str) -> str:
+    """The figure's title; past TITLE_CHARS it wraps (a long scenario name was cut)."""
+    import textwrap
+
     sc = records[0][1].scenario
-    return f"{sc.name} (seed {sc.seed}): {what}"
+    return textwrap.fill(f"{sc.name} (seed {sc.seed}): {what}", TITLE_CHARS)
+
+
+#: a title longer than this wraps onto a second line
+TITLE_CHARS = 78
 
 
 def _world_axes(fig: Figure, records: Labelled) -> Axes:
