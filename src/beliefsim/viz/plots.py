@@ -298,7 +298,9 @@ def errors_figure(records: Labelled) -> Figure:
                          transform=axes[s].transAxes, va="top", fontsize=8)  # fmt: skip
     legend_outside(axes[0])
     axes[-1].set_xlabel("time t (s)")
-    axes[0].set_title(_title(records, "estimation error and its ±3σ band (angles wrapped)"))
+    what = "estimation error and its ±3σ band" if known.any() else "±3σ bands only (no truth)"
+    wrapped = " (angles wrapped)" if any(angular) and known.any() else ""
+    axes[0].set_title(_title(records, what + wrapped))
     return fig
 
 
@@ -374,6 +376,7 @@ def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
             alpha=0.15,
             label=f"{100 * confidence:g}% band of chi2({m})",
         )
+        ax2.axhline(m, color="k", lw=0.6, ls="--")  # its mean: a consistent NIS averages m
     ax1.axhline(n, color="k", lw=0.6, ls="--")
     ax1.set(
         ylabel="NEES",

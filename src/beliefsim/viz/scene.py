@@ -211,6 +211,9 @@ class Scene(Panels):
             if len(step_rows) > 1:
                 pygame.draw.lines(surf, TRUTH, False, self.view.pts(base.truth[step_rows, :2]), 2)
             self._robot(surf, base.truth[e], TRUTH, hollow=False)
+            if L["estimate"]:  # each estimate's ring again, over the truth's dot: both show
+                for i, (_, rec) in enumerate(self.records):
+                    self._robot(surf, rec.mean[e], SERIES[i % len(SERIES)], hollow=True)
         self._cue(surf, e, state)
         surf.set_clip(None)
         if L["hud"]:
