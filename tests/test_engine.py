@@ -314,3 +314,33 @@ def test_the_compiled_range_bearing_is_the_models_own_formula() -> None:
         np.testing.assert_array_equal(got[ok, 2 + c], np.broadcast_to(w, (4000,))[ok])
     np.testing.assert_allclose(got[:, 0], h[0], rtol=4e-16)
     np.testing.assert_allclose(got[ok, 1], h[1][ok], rtol=0, atol=4e-15)  # ulps of pi
+
+
+def test_the_compiled_diff_drive_prior_is_the_models_own_formula() -> None:
+    """The lanes' EKF prior (engine/_vmath.dd_prior, traced from
+    models.motion.diff_drive_prior) against that function on arrays: the same bits (pure
+    arithmetic, no maths of its own, so nothing may differ)."""
+    numba = pytest.importorskip("numba")
+    from beliefsim.engine._vmath import dd_prior
+    from beliefsim.models.motion import diff_drive_prior
+
+    @numba.njit(error_model="numpy")
+    def lanes(S, T, sv, svw, sw):  # type: ignore[no-untyped-def]
+        out = np.empty((S.shape[0], 9))
+        for i in range(S.shape[0]):
+            r = dd_prior(S[i, 0], S[i, 1], S[i, 2], S[i, 3], S[i, 4], S[i, 5], S[i, 6],
+                         S[i, 7], S[i, 8], S[i, 9], S[i, 10], T, S[i, 11], S[i, 12],
+                         sv, svw, sw)  # fmt: skip
+            for j in range(9):
+                out[i, j] = r[j]
+        return out
+
+    g = np.random.default_rng(8)
+    S = g.standard_normal((3000, 13))
+    th = g.uniform(-3, 3, 3000)
+    S[:, 2], S[:, 3], S[:, 4] = th, np.cos(th), np.sin(th)
+    got = lanes(S, 0.1, 0.02, 0.003, 0.05)
+    want = diff_drive_prior(*(S[:, i] for i in range(11)), 0.1, S[:, 11], S[:, 12],
+                            0.02, 0.003, 0.05)  # fmt: skip
+    for j in range(9):
+        np.testing.assert_array_equal(got[:, j], want[j])

@@ -81,7 +81,7 @@ def test_ellipse_scale_is_the_chi2_quantile() -> None:
 
 
 def test_the_compiled_nees_is_the_batchs_own_formula() -> None:
-    """entries.ldl3_form written once: the numpy batch's form (np.where) and the lanes'
+    """entries.ldl3 written once: the numpy batch's form (np.where) and the lanes'
     (engine/_vmath.ldl3, scalar selects) give the same bits and the same verdicts,
     singular covariances included."""
     numba = pytest.importorskip("numba")

@@ -256,52 +256,41 @@ def kalman_update(
     return out_mean, out_P, nis, ok
 
 
-# numba compiles what this returns (engine/_vmath.ldl3); a mutant's trampoline cannot
-# be, so mutation testing leaves it (tests/test_metrics.py holds the compiled form).
-# pragma: no mutate start
-def ldl3_form(pick: Any, biggest: Any) -> Any:
-    """The n = 3 NEES e^T P^-1 e by P = L D L^T, written once, straight-line.
-
-    ``pick(c, a, b)`` selects a where c else b and ``biggest(a, b)`` is the larger:
-    ``np.where`` and ``np.maximum`` make it the numpy batch's (arrays, here), scalar
-    selects make it the compiled lanes' (engine/_vmath wraps it for numba). Returns
-    a function (p00, p01, p02, p11, p12, p22, e0, e1, e2, rtol) -> (q, ok), ok
-    where every pivot is above rtol times the largest diagonal entry.
-    """
-
-    def ldl3(p00, p01, p02, p11, p12, p22, e0, e1, e2, rtol):  # type: ignore[no-untyped-def]
-        floor = biggest(biggest(biggest(p00, p11), p22), _TINY) * rtol
-        g0 = p00 > floor
-        d0 = pick(g0, p00, 1.0)
-        l10 = p01 / d0
-        l20 = p02 / d0
-        d1 = p11 - (l10 * l10) * d0
-        g1 = d1 > floor
-        d1 = pick(g1, d1, 1.0)
-        l21 = (p12 - (l20 * l10) * d0) / d1
-        d2 = p22 - (l20 * l20) * d0 - (l21 * l21) * d1
-        g2 = d2 > floor
-        d2 = pick(g2, d2, 1.0)
-        y0 = e0
-        y1 = e1 - l10 * y0
-        y2 = e2 - (l20 * y0 + l21 * y1)
-        return (y0 * y0) / d0 + (y1 * y1) / d1 + (y2 * y2) / d2, g0 & g1 & g2
-
-    return ldl3
-
-
-# pragma: no mutate end
-
-
 _TINY = float(np.finfo(np.float64).tiny)
-_ldl3_arrays = ldl3_form(np.where, np.maximum)
+
+
+def ldl3(
+    p00: Any, p01: Any, p02: Any, p11: Any, p12: Any, p22: Any,
+    e0: Any, e1: Any, e2: Any, rtol: Any,
+) -> tuple[Any, Any]:  # fmt: skip
+    """The n = 3 NEES e^T P^-1 e by P = L D L^T, written once, straight-line: on arrays
+    (the numpy batch), and traced into the compiled lanes' form (``engine/_forms.ldl3_form``,
+    generated from this function by ``engine._trace``). Returns (q, ok), ok where every
+    pivot is above rtol times the largest diagonal entry."""
+    floor = np.maximum(np.maximum(np.maximum(p00, p11), p22), _TINY) * rtol
+    g0 = p00 > floor
+    d0 = np.where(g0, p00, 1.0)
+    l10 = p01 / d0
+    l20 = p02 / d0
+    d1 = p11 - (l10 * l10) * d0
+    g1 = d1 > floor
+    d1 = np.where(g1, d1, 1.0)
+    l21 = (p12 - (l20 * l10) * d0) / d1
+    d2 = p22 - (l20 * l20) * d0 - (l21 * l21) * d1
+    g2 = d2 > floor
+    d2 = np.where(g2, d2, 1.0)
+    y0 = e0
+    y1 = e1 - l10 * y0
+    y2 = e2 - (l20 * y0 + l21 * y1)
+    return (y0 * y0) / d0 + (y1 * y1) / d1 + (y2 * y2) / d2, g0 & g1 & g2
 
 
 def _ldl_quadratic3(P: Mat, e: Sequence[Entry], rtol: float) -> tuple[Entry, Mask]:
-    """ldl_quadratic for n = 3 and a P that differs between runs: ldl3_form on arrays
+    """ldl_quadratic for n = 3 and a P that differs between runs: ldl3 on arrays
     (the same operations as the generic loop, so the same bits, without its dispatch on
     every entry: a quarter of its time at a few thousand runs)."""
-    q, ok = _ldl3_arrays(P[0][0], P[0][1], P[0][2], P[1][1], P[1][2], P[2][2], *e, rtol)
+    e0, e1, e2 = e
+    q, ok = ldl3(P[0][0], P[0][1], P[0][2], P[1][1], P[1][2], P[2][2], e0, e1, e2, rtol)
     return q, ok
 
 

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from beliefsim.metrics import ellipse_scale
 from beliefsim.record.model import UPDATE, RunRecord
+from beliefsim.scenarios.kinds import kind_of
 from beliefsim.scenarios.values import SensorSpec
 
 Array = NDArray[np.float64]
@@ -63,23 +64,24 @@ class MeasurementPoint(NamedTuple):
 def measurement_points(record: RunRecord) -> list[MeasurementPoint]:
     """For each update row, in time order, what its measurement shows (MeasurementPoint).
 
-    Linear sensor: the least-squares position from C (for C = [[1, 0], [0, 2]]:
-    (z_x, z_y / 2)).
+    Each sensor kind says what its z shows (scenarios/kinds: ``position`` for a sensor of
+    the robot's position, ``polar`` for a landmark sensor); a kind that says neither (a
+    compass, a model written in Python) draws nothing.
     """
     sc = record.scenario
     out: list[MeasurementPoint] = []
     for e in np.flatnonzero(record.event == UPDATE).tolist():
         j = int(record.sensor[e])
         spec: SensorSpec = sc.sensors[j]
+        kind = kind_of(spec)
         z = record.z_of(e)
         prior = record.mean[e - 1]
-        if spec.type == "linear":
-            C = np.array(spec.C)
-            pos = np.linalg.lstsq(C, z, rcond=None)[0][:2]
+        if kind.position is not None:
+            pos = kind.position(spec, z)
             out.append(MeasurementPoint(e, j, pos, None, pos))
             continue
-        if not spec.is_landmark:
-            continue  # a model written in Python: no point it implies that we know of
+        if kind.polar is None:
+            continue
         if spec.estimate_landmarks and record.slam is not None:  # the filter's own map
             mp = record.slam
             t = int(np.searchsorted(mp.trace_k, record.k[e], side="left")) - 1
@@ -90,14 +92,7 @@ def measurement_points(record: RunRecord) -> list[MeasurementPoint]:
             M = np.array(spec.landmarks[int(record.landmark[e])])
         th = float(prior[2])
         to_m = M - prior[:2]
-        seen = float(np.hypot(*to_m))
-        if spec.type == "range_bearing":
-            rho, beta = float(z[0]), float(z[1])
-        elif spec.type == "range":  # along the line from the estimate to M
-            rho = float(z[0])
-            beta = math.atan2(to_m[1], to_m[0]) - th
-        else:  # bearing only: at the range the estimate has to M
-            rho, beta = seen, float(z[0])
+        rho, beta = kind.polar(z, float(np.hypot(*to_m)), math.atan2(to_m[1], to_m[0]) - th)
         d = rho * np.array([math.cos(th + beta), math.sin(th + beta)])
         out.append(MeasurementPoint(e, j, prior[:2] + d, prior[:2].copy(), M - d))
     return out

@@ -371,3 +371,151 @@ def range_bearing_form(pick: Any, sqrt: Any, wrap: Any, hypot: Any, atan2: Any) 
         )
 
     return range_bearing
+
+
+def ldl3_form(pick: Any, biggest: Any) -> Any:
+    """entries.ldl3: the n = 3 NEES e^T P^-1 e by P = L D L^T, and ok (every pivot
+    above rtol times the largest diagonal entry). Its maths: pick, biggest."""
+
+    def ldl3(  # type: ignore[no-untyped-def]
+        p00,
+        p01,
+        p02,
+        p11,
+        p12,
+        p22,
+        e0,
+        e1,
+        e2,
+        rtol,
+    ):
+        t0 = biggest(p00, p11)
+        t1 = biggest(t0, p22)
+        t2 = biggest(t1, 2.2250738585072014e-308)
+        t3 = t2 * rtol
+        t4 = p00 > t3
+        t5 = pick(t4, p00, 1.0)
+        t6 = p01 / t5
+        t7 = p02 / t5
+        t8 = t6 * t6
+        t9 = t8 * t5
+        t10 = p11 - t9
+        t11 = t10 > t3
+        t12 = pick(t11, t10, 1.0)
+        t13 = t7 * t6
+        t14 = t13 * t5
+        t15 = p12 - t14
+        t16 = t15 / t12
+        t17 = t7 * t7
+        t18 = t17 * t5
+        t19 = p22 - t18
+        t20 = t16 * t16
+        t21 = t20 * t12
+        t22 = t19 - t21
+        t23 = t22 > t3
+        t24 = pick(t23, t22, 1.0)
+        t25 = t6 * e0
+        t26 = e1 - t25
+        t27 = t7 * e0
+        t28 = t16 * t26
+        t29 = t27 + t28
+        t30 = e2 - t29
+        t31 = e0 * e0
+        t32 = t31 / t5
+        t33 = t26 * t26
+        t34 = t33 / t12
+        t35 = t32 + t34
+        t36 = t30 * t30
+        t37 = t36 / t24
+        t38 = t35 + t37
+        t39 = t4 & t11
+        t40 = t39 & t23
+        return (
+            t38,
+            t40,
+        )
+
+    return ldl3
+
+
+def dd_prior_form() -> Any:
+    """models.motion.diff_drive_prior: the differential drive's EKF prior (the mean,
+    heading not wrapped, and the prior's upper triangle). No maths of its own."""
+
+    def dd_prior(  # type: ignore[no-untyped-def]
+        x,
+        y,
+        th,
+        c,
+        s,
+        p00,
+        p01,
+        p02,
+        p11,
+        p12,
+        p22,
+        T,
+        vs,
+        om,
+        sv,
+        svw,
+        sw,
+    ):
+        t0 = -T
+        t1 = t0 * vs
+        t2 = t1 * s
+        t3 = T * vs
+        t4 = t3 * c
+        t5 = T * T
+        t6 = t5 * sv
+        t7 = t5 * svw
+        t8 = t2 * p22
+        t9 = p02 + t8
+        t10 = t4 * p22
+        t11 = p12 + t10
+        t12 = t7 * c
+        t13 = t9 + t12
+        t14 = t7 * s
+        t15 = t11 + t14
+        t16 = t5 * sw
+        t17 = p22 + t16
+        t18 = p02 + t9
+        t19 = t2 * t18
+        t20 = p00 + t19
+        t21 = c * c
+        t22 = t6 * t21
+        t23 = t20 + t22
+        t24 = t4 * p02
+        t25 = p01 + t24
+        t26 = t2 * t11
+        t27 = t25 + t26
+        t28 = c * s
+        t29 = t6 * t28
+        t30 = t27 + t29
+        t31 = p12 + t11
+        t32 = t4 * t31
+        t33 = p11 + t32
+        t34 = s * s
+        t35 = t6 * t34
+        t36 = t33 + t35
+        t37 = T * vs
+        t38 = t37 * c
+        t39 = x + t38
+        t40 = T * vs
+        t41 = t40 * s
+        t42 = y + t41
+        t43 = T * om
+        t44 = th + t43
+        return (
+            t39,
+            t42,
+            t44,
+            t23,
+            t30,
+            t13,
+            t36,
+            t15,
+            t17,
+        )
+
+    return dd_prior

@@ -6,9 +6,12 @@ symbols: each arithmetic operation, comparison, ``np.where``, ``np.sqrt`` and
 ``np.logical_and`` it performs is recorded, and the outputs' operations are
 written out as a Python function of scalars, in the order the formula performs
 them. The result is a *form*, a factory taking ``pick(c, a, b)`` (a where c else b),
-``sqrt`` and ``wrap`` and returning the function, like ``entries.ldl3_form``: the
-kernels wrap it for numba (``engine._vmath``), so the lanes run the same operations
-as the numpy batch, in the same order.
+``sqrt`` and ``wrap`` and returning the function: the kernels wrap it for numba
+(``engine._vmath``), so the lanes run the same operations as the numpy batch, in the
+same order. This is the one way a formula reaches the compiled lanes (decision 0025):
+the Kalman update, range/bearing's h and H, the n = 3 NEES and the differential
+drive's prior are each written once, as the function the one run and the numpy batch
+call, and traced here.
 
 ``python -m beliefsim.engine._trace`` rewrites ``engine/_forms.py``; a test holds the
 committed file to what this module generates, so the two cannot drift apart.
@@ -24,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from beliefsim import entries as en
+from beliefsim.models.motion import diff_drive_prior
 
 FORMS_FILE = Path(__file__).with_name("_forms.py")
 
@@ -109,6 +113,8 @@ class Sym:
             return self._op("hypot({}, {})", *inputs)
         if method == "__call__" and ufunc is np.arctan2:
             return self._op("atan2({}, {})", *inputs)
+        if method == "__call__" and ufunc is np.maximum:
+            return self._op("biggest({}, {})", *inputs)
         raise TypeError(f"_trace: {ufunc.__name__} is not traced")
 
     def __array_function__(self, func: Any, types: Any, args: Any, kwargs: Any) -> Sym:
@@ -202,6 +208,14 @@ def _range_bearing(s: dict[str, Any]) -> list[Any]:
     return [*h, *H[0], *H[1], singular]
 
 
+LDL3_INPUTS = ["p00", "p01", "p02", "p11", "p12", "p22", "e0", "e1", "e2", "rtol"]
+
+DD_PRIOR_INPUTS = [
+    *("x", "y", "th", "c", "s"),
+    *("p00", "p01", "p02", "p11", "p12", "p22"),
+    *("T", "vs", "om", "sv", "svw", "sw"),
+]
+
 KALMAN_UPDATE_3X2_INPUTS = [
     "m0",
     "m1",
@@ -262,7 +276,24 @@ def generate() -> str:
         _range_bearing,
         ("pick", "sqrt", "wrap", "hypot", "atan2"),
     )
-    return HEADER + "\n" + update + "\n\n\n" + rb + "\n"
+    ldl3 = form_source(
+        "ldl3",
+        "entries.ldl3: the n = 3 NEES e^T P^-1 e by P = L D L^T, and ok (every pivot\n"
+        "    above rtol times the largest diagonal entry). Its maths: pick, biggest.",
+        LDL3_INPUTS,
+        lambda s: list(en.ldl3(*(s[k] for k in LDL3_INPUTS))),
+        ("pick", "biggest"),
+    )
+    prior = form_source(
+        "dd_prior",
+        "models.motion.diff_drive_prior: the differential drive's EKF prior (the mean,\n"
+        "    heading not wrapped, and the prior's upper triangle). No maths of its own.",
+        DD_PRIOR_INPUTS,
+        lambda s: list(diff_drive_prior(*(s[k] for k in DD_PRIOR_INPUTS))),
+        (),
+    )
+    forms = (update, rb, ldl3, prior)
+    return HEADER + "\n" + "\n\n\n".join(forms) + "\n"
 
 
 def main() -> int:

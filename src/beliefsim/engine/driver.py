@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.analysis.montecarlo import chi2_bands, verdict_of
+from beliefsim.engine import rules
 from beliefsim.engine.batch import BATCH_FILTERS, run_chunk
 from beliefsim.engine.chunks import BLOCK, ChunkStats, run_chunk_onerun
 from beliefsim.errors import MonteCarloError
@@ -117,7 +118,7 @@ def resolve_engine(
     if engine not in ENGINES:
         raise MonteCarloError(f"--engine: expected one of {', '.join(ENGINES)}, got {engine!r}")
     kind = scenario.filter.type
-    if kind not in NUMPY_FILTERS or not scenario.mapped():
+    if kind not in NUMPY_FILTERS or not rules.batched(scenario):
         if engine == "numba":
             raise MonteCarloError(
                 "--engine numba: runs KF/EKF with one linear or range/bearing sensor of one "
@@ -151,7 +152,7 @@ def would_compile(scenario: Scenario, keep_runs: bool = False, runs: int | None 
         big
         and not keep_runs
         and scenario.filter.type in NUMPY_FILTERS
-        and scenario.mapped()
+        and rules.batched(scenario)
         and fast.available()
         and fast.supports(scenario)
     )

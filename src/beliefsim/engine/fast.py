@@ -24,11 +24,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from beliefsim.engine import rules
 from beliefsim.engine._structs import LTI, DiffDrive2, Noise, Sums
 from beliefsim.engine.chunks import BLOCK, ChunkStats
 from beliefsim.engine.draws import Draws, Workspace
 from beliefsim.gaussian import noise_factor
 from beliefsim.metrics import PIVOT_RTOL
+from beliefsim.scenarios.kinds import kind_of, motion_kind_of
 from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.truth import schedule
 
@@ -48,13 +50,14 @@ def supports(scenario: Scenario) -> bool:
     """The kernels run the KF/EKF with one sensor (inputs held or a schedule), in two layouts
     (``lanes``): linear motion with a linear sensor, or the differential drive with a
     2-component linear or range/bearing sensor. Everything else the numpy batch runs."""
+    family = motion_kind_of(scenario.motion).lanes
     return (
         scenario.filter.type in ("kf", "ekf")
-        and scenario.simple()
+        and rules.lanes(scenario)
         and len(scenario.sensors) == 1
-        and scenario.motion.type in ("linear", "diff_drive")
+        and family is not None
+        and family in kind_of(scenario.sensors[0]).lanes
         and not scenario.motion.per_step  # the kernels scale the noise by dt
-        and scenario.sensors[0].type in ("linear", "range_bearing")
         and len(scenario.sensors[0].measurement_names) <= 3
         and len(scenario.state_names) <= 3
         and lanes(scenario)
@@ -131,7 +134,9 @@ def compiled(scenario: Scenario) -> bool:
 
 def is_lti(scenario: Scenario) -> bool:
     """A linear motion model and linear sensors: the covariance does not depend on the data."""
-    return scenario.motion.type == "linear" and all(s.type == "linear" for s in scenario.sensors)
+    return motion_kind_of(scenario.motion).lanes == "lti" and all(
+        "lti" in kind_of(s).lanes for s in scenario.sensors
+    )
 
 
 def lti_sequence(scenario: Scenario) -> tuple[Array, Array, Array, Array, NDArray[np.bool_]]:
@@ -187,7 +192,7 @@ def lanes(scenario: Scenario) -> bool:
     if is_lti(scenario):
         return True
     return (
-        scenario.motion.type == "diff_drive"
+        motion_kind_of(scenario.motion).lanes == "dd"
         and len(scenario.sensors) == 1
         and len(scenario.sensors[0].measurement_names) == 2
     )
@@ -346,7 +351,7 @@ def filter_chunk_fast(
     if is_lti(scenario):
         return filter_chunk_lti(scenario, draws, seeds, first_run, work)
     sc = scenario
-    if not (supports(sc) and sc.motion.type == "diff_drive"):
+    if not (supports(sc) and motion_kind_of(sc.motion).lanes == "dd"):
         raise ValueError("fast path: the kernels run linear models or the differential drive")
     K = sc.steps
     N = len(seeds)
@@ -370,7 +375,7 @@ def filter_chunk_fast(
 
     dd_lanes: Any = _kernel_dd.kernel_dd_lanes
     model = DiffDrive2(
-        range_bearing=spec.type == "range_bearing", every=spec.every, dt=float(sc.dt),
+        range_bearing=spec.is_landmark, every=spec.every, dt=float(sc.dt),
         wheel=f64(wheel), Lw=f64(noise_factor(tm.noise_cov)), Sw=f64(fm.noise_cov), C=f64(C),
         landmark=f64(landmark), Lz=f64(noise_factor(ts.noise_cov)), R=f64(fs.noise_cov),
         x0=f64(sc.initial_state), L0=f64(noise_factor(np.array(sc.initial_cov))),

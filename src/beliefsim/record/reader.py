@@ -19,6 +19,7 @@ from beliefsim.errors import RecordError, ScenarioError
 from beliefsim.record.model import EVENTS, INIT, UPDATE, RunRecord, Skip
 from beliefsim.record.schema import columns, cov_pairs
 from beliefsim.scenarios.schema import from_dict
+from beliefsim.scenarios.values import Scenario
 
 
 def _float(cell: str, where: str) -> float:
@@ -31,6 +32,15 @@ def _float(cell: str, where: str) -> float:
     if not math.isfinite(x):
         raise RecordError(f"{where}: expected a finite number, got {cell!r}")
     return x
+
+
+def _rows_known(sc: Scenario) -> bool:
+    """Whether the scenario alone fixes the number of rows: a simulated run whose sensors
+    report every landmark of their maps at every report (no max_range, no missed or false
+    detections, no map being built), so a row more or fewer is a damaged file."""
+    return sc.data is None and all(
+        s.perfect and not s.estimate_landmarks and s.max_range is None for s in sc.sensors
+    )
 
 
 def load_run(path: Path | str) -> RunRecord:
@@ -98,7 +108,7 @@ def load_run(path: Path | str) -> RunRecord:
         + scenario.steps
         + sum((scenario.steps // s.every) * max(1, len(s.landmarks)) for s in scenario.sensors)
     )
-    if expected_events != E and scenario.simple():
+    if expected_events != E and _rows_known(scenario):
         raise RecordError(
             f"{csv_path}: truncated or padded: expected {expected_events} rows, got {E}"
         )

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from beliefsim.engine import rules
 from beliefsim.metrics import chi2_band
 from beliefsim.record.model import PREDICT, RunRecord
 from beliefsim.reporting.document import Cell, Section, Table
@@ -115,14 +116,14 @@ def state_check_runs(rec: RunRecord) -> int:
     sc = rec.scenario
     if sc.data is not None:
         return 0  # recorded data: no batch of runs to draw (the report says so)
-    if sc.motion.type == "python" and sc.motion.model is None:
+    if not MOTION_KINDS[sc.motion.type].runnable(sc.motion):
         return 0  # a model written in Python, read back without its code
     steered = not np.array_equal(rec.u[rec.event == PREDICT], sc.controls())
     runs = STATE_CHECK_RUNS.get(sc.filter.type, 100)
     if sc.slam_sensor is not None:  # a state of 2 L + 3 entries: a second a run, not 1e-4 s
         runs = min(runs, SLAM_CHECK_RUNS)
     # a layout the batched engines do not run goes run by run (as the PF does)
-    return 0 if steered else runs if sc.mapped() else min(runs, STATE_CHECK_RUNS["pf"])
+    return 0 if steered else runs if rules.batched(sc) else min(runs, STATE_CHECK_RUNS["pf"])
 
 
 def _state_verdict(rec: RunRecord, path: Path, runs: int, quiet: bool) -> tuple[Table, str]:
@@ -145,7 +146,7 @@ def _state_verdict(rec: RunRecord, path: Path, runs: int, quiet: bool) -> tuple[
         t.rows.append(
             ["time-averaged NEES", None, len(sc.state_names), None, None, 0, "not judged"]
         )
-        if sc.motion.type == "python" and sc.motion.model is None:
+        if not MOTION_KINDS[sc.motion.type].runnable(sc.motion):
             return t, (
                 "The state is not judged here: the record's models were written in Python, "
                 "and a record keeps their names, not their code (run "

@@ -66,12 +66,15 @@ def turn_bias_keys(t: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def estimate_landmarks_key(t: Mapping[str, Any], path: str, kind: str) -> bool:
+    from beliefsim.scenarios.kinds import SENSOR_KINDS
+
     on = flag(t.get("estimate_landmarks", False), f"{path}.estimate_landmarks")
-    if on and kind == "bearing":
+    if on and SENSOR_KINDS[kind].slam_model is None:
+        can = [k.name for k in SENSOR_KINDS.values() if k.slam_model is not None]
         raise ScenarioError(
             f"{path}.estimate_landmarks",
-            "expected a range_bearing or range sensor (a bearing-only sensor's delayed "
-            "initialisation is not built yet), got type 'bearing'",
+            f"expected a {' or '.join(can)} sensor (a {kind} sensor cannot place its "
+            f"landmarks: its delayed initialisation is not built yet), got type {kind!r}",
         )
     return on
 

@@ -172,28 +172,6 @@ class SensorSpec:
             and self.field_of_view is None
         )
 
-    def simple(self) -> bool:
-        """One measurement model whenever it reports: a linear sensor, or one landmark
-        always in view, with no gate and no bias (the layouts the compiled path runs)."""
-        plain = (
-            self.perfect
-            and self.gate is None
-            and self.bias == 0.0
-            and self.bias_prior is None
-            and self.scale_prior is None
-            and not self.estimate_landmarks
-        )
-        one = not self.is_landmark or (len(self.landmarks) == 1 and self.max_range is None)
-        return plain and one and self.type in ("linear", "range_bearing")
-
-    def batched(self) -> bool:
-        """What the numpy engine runs for every filter: every sensor type (any map,
-        max_range, a range bias known or estimated, a gate, a model in Python that is
-        there: not one read back from a record, which names it only)."""
-        slam_here = self.estimate_landmarks and self.type != "range_bearing"  # run by run
-        there = self.type != "python" or self.model is not None
-        return there and not slam_here and self.perfect  # imperfect sensors: run by run
-
 
 @dataclass(frozen=True)
 class FilterSpec:
@@ -353,23 +331,6 @@ class Scenario:
         association (the filter says which landmark; the truth or the data's label is
         kept to score it)."""
         return any(s.estimate_landmarks or s.association != "known" for s in self.sensors)
-
-    def simple(self) -> bool:
-        """Every sensor one model when it reports (SensorSpec.simple), a simulated run of
-        a linear or diff-drive model (a schedule allowed): what the compiled path takes
-        (with the inputs held and one sensor, ``engine.fast.supports``)."""
-        return self.mapped() and all(s.simple() for s in self.sensors)
-
-    def mapped(self) -> bool:
-        """What the numpy engine runs, for the KF, EKF, UKF and PF alike: a simulated run
-        of a linear, diff-drive, odometry or se2 model (a schedule allowed) whose sensors are
-        batched (SensorSpec.batched: landmark maps with max_range, range-only, bearing-only);
-        anything else runs run by run."""
-        m = self.motion
-        motion = m.type in ("diff_drive", "odometry", "se2", "linear") or (
-            m.type == "python" and m.model is not None
-        )
-        return self.data is None and motion and all(s.batched() for s in self.sensors)
 
     def with_controls(self, u: NDArray[np.float64]) -> Scenario:
         """This scenario over len(u) steps with the inputs u (K, 2) as a schedule: the

@@ -10,6 +10,7 @@ state (robot and placed landmarks) where the truth is known.
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,6 +27,7 @@ from beliefsim.record.model import (
     MapRecord,
     RunRecord,
 )
+from beliefsim.scenarios.kinds import kind_of
 from beliefsim.scenarios.values import Scenario
 from beliefsim.sim.associate import Associator, stands_for
 from beliefsim.sim.map_nees import WholeStates
@@ -58,16 +60,10 @@ class SlamRun(FilterRun):
         spec = scenario.sensors[j]
         self.bias_state = scenario._bias_index(j)
         self.scale_state = scenario._scale_index(j)
-        self.sensor: RangeBearing | RangeOnly = (
-            RangeBearing(np.zeros(2), R)
-            if spec.type == "range_bearing"
-            else RangeOnly(
-                np.zeros(2),
-                R,
-                bias=spec.bias,
-                bias_state=self.bias_state,
-                scale_state=self.scale_state,
-            )
+        slam_model = kind_of(spec).slam_model
+        assert slam_model is not None  # the parser refuses estimate_landmarks otherwise
+        self.sensor = cast(
+            "RangeBearing | RangeOnly", slam_model(spec, R, self.bias_state, self.scale_state)
         )
         self.sigma = math.sqrt(float(R[0, 0]))
         #: range-only: each unplaced landmark's sightings (position estimate, range)

@@ -7,8 +7,13 @@ checked into a SensorSpec, every field named in its errors), ``table`` (what a r
 scenario.toml writes for it after ``type`` and ``every``), ``models`` (the measurement
 models of a spec, one per landmark), ``describe`` (the report's and ``validate``'s
 words) and ``landmark`` (it measures landmarks of a map: the views draw its rays and
-rings, SLAM may estimate them). ``SENSOR_KINDS`` maps each name to its kind; the
-modules beside this one register the shipped kinds.
+rings, SLAM may estimate them). What the views, SLAM and the engines need of a kind it
+declares too: ``position`` and ``polar`` (where a measurement puts the robot or the
+landmark, for the trajectory figure's rays), ``slam_model`` (the model SLAM runs with
+the landmark as a state; None: it cannot estimate its map), ``batched`` (whether the
+numpy engine runs a spec of it) and ``lanes`` (the compiled lanes' kernel families
+that hold its measurement). ``SENSOR_KINDS`` maps each name to its kind; the modules beside this one
+register the shipped kinds.
 """
 
 from __future__ import annotations
@@ -28,6 +33,12 @@ if TYPE_CHECKING:
 Parse = Callable[[Mapping[str, Any], str, "MotionSpec", bool, "Path | None"], "SensorSpec"]
 #: models(spec, the noise covariance to use, the bias state's index, the scale state's)
 Models = Callable[["SensorSpec", Any, "int | None", "int | None"], "tuple[MeasurementModel, ...]"]
+#: slam_model(spec, R, the bias state's index, the scale state's): one model whose
+#: landmark is an argument (``h_at(x, M)``), for every landmark of the filter's map
+SlamModel = Callable[["SensorSpec", Any, "int | None", "int | None"], "MeasurementModel"]
+#: polar(z, the estimate's range to the landmark, its bearing from the heading): the range
+#: and bearing the measurement z says (what it does not measure taken from the estimate)
+Polar = Callable[[Any, float, float], "tuple[float, float]"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +55,20 @@ class SensorKind:
     #: its table's keys, each with its meaning and default (scenarios/keys.py): what the
     #: parser checks and ``beliefsim keys`` lists
     keys: tuple[Key, ...] = ()
+    #: the robot position a measurement z implies by itself, or None (a position sensor)
+    position: Callable[[SensorSpec, Any], Any] | None = None
+    #: a landmark sensor's range and bearing read from z (the trajectory figure's rays)
+    polar: Polar | None = None
+    #: the model SLAM runs (``estimate_landmarks``); None: this kind cannot build a map
+    slam_model: SlamModel | None = None
+    #: the numpy engine runs a spec of this kind (else runs go one by one)
+    batched: Callable[[SensorSpec], bool] = lambda spec: True
+    #: the spec has its model's code (a model written in Python read back from a record
+    #: that describes it, not naming its module, has not: nothing can run it)
+    runnable: Callable[[SensorSpec], bool] = lambda spec: True
+    #: the compiled lanes' kernel families that hold this kind's measurement ("lti": linear
+    #: motion, "dd": the differential drive; engine/fast.py)
+    lanes: tuple[str, ...] = ()
 
 
 SENSOR_KINDS: dict[str, SensorKind] = {}
@@ -69,6 +94,12 @@ class MotionKind:
     shape: Callable[[Mapping[str, Any]], MotionSpec | None]
     writes_noise: Callable[[MotionSpec], bool] = lambda spec: True
     keys: tuple[Key, ...] = ()
+    #: the numpy engine runs a spec of this kind (else runs go one by one)
+    batched: Callable[[MotionSpec], bool] = lambda spec: True
+    #: the spec has its model's code (as SensorKind.runnable)
+    runnable: Callable[[MotionSpec], bool] = lambda spec: True
+    #: the compiled lanes' kernel family for this kind ("lti", "dd"), or None
+    lanes: str | None = None
 
 
 MOTION_KINDS: dict[str, MotionKind] = {}
@@ -96,6 +127,10 @@ MOTION_TYPE = Key("type", "the motion model's kind")
 
 def kind_of(spec: SensorSpec) -> SensorKind:
     return SENSOR_KINDS[spec.type]
+
+
+def motion_kind_of(spec: MotionSpec) -> MotionKind:
+    return MOTION_KINDS[spec.type]
 
 
 def gate_entry(spec: SensorSpec) -> dict[str, Any]:

@@ -58,4 +58,5 @@ KIND = register_motion(MotionKind(
     heading=lambda m: True,
     shape=shape,
     keys=KEYS,
+    lanes="dd",
 ))  # fmt: skip

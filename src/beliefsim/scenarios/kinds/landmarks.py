@@ -171,6 +171,42 @@ def describe(s: SensorSpec) -> str:
     return f"{what} to {[list(p) for p in s.landmarks]}{near}"
 
 
+def _slam_range_bearing(
+    spec: SensorSpec, R: Any, bias_state: int | None, scale_state: int | None
+) -> MeasurementModel:
+    from beliefsim.models import RangeBearing
+
+    return RangeBearing(np.zeros(2), R)  # placed at its first sighting (filters/slam.py)
+
+
+def _slam_range(
+    spec: SensorSpec, R: Any, bias_state: int | None, scale_state: int | None
+) -> MeasurementModel:
+    from beliefsim.models import RangeOnly
+
+    # placed once its sightings make it unambiguous (sim/mapping.py, decision 0020)
+    return RangeOnly(np.zeros(2), R, bias=spec.bias, bias_state=bias_state,
+                     scale_state=scale_state)  # fmt: skip
+
+
+# what each kind's z says of the range and bearing (from the heading) to its landmark:
+# what it does not measure is the estimate's own (its range, its bearing to the landmark)
+POLAR = {
+    "range_bearing": lambda z, seen, toward: (float(z[0]), float(z[1])),
+    "range": lambda z, seen, toward: (float(z[0]), toward),
+    "bearing": lambda z, seen, toward: (seen, float(z[0])),
+}
+SLAM = {"range_bearing": _slam_range_bearing, "range": _slam_range}
+LANES = {"range_bearing": ("dd",)}  # the differential drive's kernel holds range/bearing
+# range-only SLAM runs run by run in the numpy engine's place (SlamStack holds range_bearing)
+BATCHED = {
+    "range_bearing": lambda s: True,
+    "range": lambda s: not s.estimate_landmarks,
+    "bearing": lambda s: True,
+}
+
 for _name in ("range_bearing", "range", "bearing"):
     register(SensorKind(name=_name, parse=_parse(_name), table=table_of, models=_models(_name),
-                        describe=describe, landmark=True, keys=keys_of(_name)))  # fmt: skip
+                        describe=describe, landmark=True, keys=keys_of(_name),
+                        polar=POLAR[_name], slam_model=SLAM.get(_name),
+                        batched=BATCHED[_name], lanes=LANES.get(_name, ())))  # fmt: skip

@@ -87,6 +87,11 @@ def models(
     return (LinearSensor(np.array(spec.C), noise_cov, names=spec.names),)
 
 
+def position(spec: SensorSpec, z: Any) -> Any:
+    """The least-squares position from C (for C = [[1, 0], [0, 2]]: (z_x, z_y / 2))."""
+    return np.linalg.lstsq(np.array(spec.C), z, rcond=None)[0][:2]
+
+
 KIND = register(SensorKind(
     name="linear",
     parse=parse,
@@ -94,6 +99,8 @@ KIND = register(SensorKind(
     models=models,
     describe=lambda s: f"linear C = {[list(r) for r in s.C]}",
     keys=SENSOR_KEYS,
+    position=position,
+    lanes=("lti", "dd"),
 ))  # fmt: skip
 
 
@@ -186,4 +193,5 @@ MOTION = register_motion(MotionKind(
     heading=lambda m: False,
     shape=motion_shape,
     keys=MOTION_KEYS,
+    lanes="lti",
 ))  # fmt: skip

@@ -53,6 +53,7 @@ KIND = register(SensorKind(
     describe=lambda s: f"written in Python: {s.ref.name if s.ref is not None else s.label}",
     writes_noise=lambda s: s.ref is None,
     keys=pytables.SENSOR_KEYS,
+    runnable=lambda s: s.model is not None,
 ))  # fmt: skip
 
 
@@ -92,4 +93,5 @@ MOTION = register_motion(MotionKind(
     shape=lambda raw: None,
     writes_noise=lambda m: m.ref is None,
     keys=pytables.MOTION_KEYS,
+    runnable=lambda m: m.model is not None,
 ))  # fmt: skip
