@@ -159,6 +159,39 @@ def test_bs_report_stays_a_function_after_the_reporting_package_is_imported(
     assert (tmp_path / "r1.html").is_file() and (tmp_path / "r2.html").is_file()
 
 
+def test_one_record_class_whichever_floor_made_it() -> None:
+    """A record has one class (issue 19): the API's RunRecord is the record floor's, a
+    record the runner made draws itself once the API is imported, and before that its
+    plot says how to get the views in one line (a fresh process: nothing imported)."""
+    import subprocess
+    import sys
+
+    from beliefsim.record.model import RunRecord as FloorRecord
+    from beliefsim.sim.runner import run as run_scenario
+
+    assert bs.RunRecord is FloorRecord
+    rec = run_scenario(bs.load_scenario("q1", {"steps": 20}).with_seed(3))
+    assert type(bs.run(bs.load_scenario("q1", {"steps": 20}), seed=3)) is type(rec)
+    assert rec.summary["steps"] == 20 and len(rec["est_x"]) == len(rec.k)
+    assert rec.plot("errors").axes  # the views registered by the API, imported above
+    assert "<table>" in rec._repr_html_()
+    code = (
+        "from beliefsim.scenarios import load\n"
+        "from beliefsim.sim.runner import run\n"
+        "import sys\n"
+        "rec = run(load('q1'))\n"
+        "assert 'beliefsim.api' not in sys.modules\n"
+        "try:\n"
+        "    rec.plot()\n"
+        "except Exception as e:\n"
+        "    print(type(e).__name__, e)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       check=False, env={**os.environ, "MPLBACKEND": "Agg"})  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("BeliefsimError RunRecord.plot: the views are registered by the API")
+
+
 def test_the_literal_types_name_exactly_the_filters_and_engines_there_are() -> None:
     from typing import get_args
 

@@ -135,7 +135,7 @@ def run(
         sc = with_filter(sc, filter_type)
     if seed is not None:
         sc = sc.with_seed(seed)
-    return RunRecord.of(run_scenario(sc))
+    return run_scenario(sc)
 
 
 def load_record(path: str | Path) -> RunRecord | MonteCarlo:
@@ -155,7 +155,7 @@ def load_record(path: str | Path) -> RunRecord | MonteCarlo:
         ))  # fmt: skip
     from beliefsim.record.reader import load_run
 
-    return RunRecord.of(load_run(root))
+    return load_run(root)
 
 
 @shows_users_frames
@@ -203,7 +203,7 @@ def compare(
         sc = sc.with_seed(seed)
     scenarios = [with_filter(sc, f) for f in filters]
     results, rows = table_rows(scenarios)
-    return Comparison({n: RunRecord.of(r) for n, r, _ in results}, rows)
+    return Comparison({n: r for n, r, _ in results}, rows)
 
 
 @shows_users_frames

@@ -8,7 +8,7 @@ import html
 import math
 import tempfile
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -28,114 +28,48 @@ RUN_FIGURES = ("trajectory", "prior", "covariance", "errors", "uncertainty", "co
 MC_FIGURES = ("anees", "anis", "rmse")
 
 
-class RunRecord(_model.RunRecord):
-    """One run: its arrays, and what the commands make of them.
+#: One run's record (record/model.py); the API gives it its views below.
+RunRecord = _model.RunRecord
 
-    ``rec.summary`` is summary.json's document; ``rec["est_x"]`` (any steps.csv column)
-    an array with one entry per row; ``rec.columns`` all of them; ``rec.to_dataframe()``
-    the table as pandas; ``rec.save(dir)`` the run record; ``rec.plot(kind)`` a figure;
-    ``rec.animate()`` the animation inline.
-    """
 
-    @classmethod
-    def of(cls, record: _model.RunRecord) -> RunRecord:
-        """The API's view of a record the library made."""
-        if isinstance(record, cls):
-            return record
-        return cls(**{f.name: getattr(record, f.name) for f in fields(record)})
+def _plot(
+    rec: RunRecord, kind: str = "trajectory", *others: RunRecord, labels: Sequence[str] = ()
+) -> Figure:
+    """``RunRecord.plot``: a figure of ``beliefsim plot``, one of RUN_FIGURES, this record
+    (and ``others`` over the same truth) drawn together."""
+    from beliefsim.viz import plots
 
-    @property
-    def summary(self) -> dict[str, Any]:
-        """summary.json's document (RMSE, mean NEES and NIS, covariance change, ...)."""
-        from beliefsim.record.summary import summarize
+    recs = [rec, *others]
+    names = list(labels) or [plots.label_of(r) for r in recs]
+    labelled = list(zip(names, recs, strict=True))
+    figures = plots.figures_for(labelled)
+    if kind not in figures:
+        raise BeliefsimError(f"plot: expected one of {', '.join(figures)}, got {kind!r}")
+    plots.same_truth(labelled)
+    return _shown_inline(figures[kind](labelled))
 
-        return summarize(self)
 
-    @property
-    def columns(self) -> dict[str, np.ndarray]:
-        """Every steps.csv column as an array (NaN where the file has an empty cell)."""
-        from beliefsim.record.schema import columns as names
-        from beliefsim.record.schema import cov_pairs
+def _animate(
+rec: RunRecord, fps: float = 10.0, speed: float | None = None,
+size: tuple[int, int] = (800, 600),
+) -> Animation:  # fmt: skip
+    """The animation as a GIF a notebook shows inline (needs pygame: the viz extra)."""
+    return _animation([(rec.scenario.filter.type, rec)], fps, speed, size)
 
-        sc = self.scenario
-        out: dict[str, np.ndarray] = {
-            "k": self.k,
-            "t": self.t,
-            "event": np.array([_model.EVENTS[e] for e in self.event.tolist()]),
-        }
-        if sc.labelled:
-            out["sensor"], out["landmark"] = self.sensor, self.landmark
-        for i, u in enumerate(sc.input_names):
-            out[u] = self.u[:, i]
-        s = self.state_names
-        for i, x in enumerate(s):
-            out[f"true_{x}"] = self.truth[:, i]
-        for i, x in enumerate(s):
-            out[f"est_{x}"] = self.mean[:, i]
-        for a, b in cov_pairs(len(s)):
-            out[f"P_{s[a]}_{s[b]}"] = self.cov[:, a, b]
-        for i, m in enumerate(self.measurement_names):
-            out[f"z_{m}"] = self.z[:, i]
-        for i, m in enumerate(self.measurement_names):
-            out[f"nu_{m}"] = self.nu[:, i]
-        out["nis"], out["nees"] = self.nis, self.nees
-        assert list(out) == names(s, self.measurement_names, sc.labelled, sc.input_names)
-        return out
 
-    def __getitem__(self, column: str) -> np.ndarray:
-        cols = self.columns
-        if column not in cols:
-            raise KeyError(f"{column!r}: expected a steps.csv column ({', '.join(cols)})")
-        return cols[column]
+def _html(rec: RunRecord) -> str:
+    s = rec.summary
+    rows = [
+        ("scenario", s["scenario"]), ("filter", s["filter"]), ("seed", s["seed"]),
+        ("steps", s["steps"]), ("updates applied", f"{s['updates_applied']}/{s['updates']}"),
+        ("RMSE position (m)", s["rmse_position_m"]),
+        ("RMSE heading (rad)", s["rmse_heading_rad"]),
+        ("mean NEES", s["mean_nees"]), ("mean NIS", s["mean_nis"]),
+    ]  # fmt: skip
+    return _table(rows) + _figure_html(rec.plot("trajectory"))
 
-    def to_dataframe(self) -> Any:
-        """The steps as a pandas DataFrame, one row per event (needs pandas)."""
-        try:
-            import pandas as pd
-        except ImportError:
-            raise BeliefsimError(
-                "to_dataframe: needs pandas: pip install 'beliefsim[notebook]'"
-            ) from None
-        return pd.DataFrame(self.columns)
 
-    def save(self, out: str | Path) -> Path:
-        """Write the run record to ``out``: the same bytes as ``beliefsim run --out``."""
-        from beliefsim.record.writer import write_run
-
-        return write_run(self, out)
-
-    def plot(
-        self, kind: str = "trajectory", *others: RunRecord, labels: Sequence[str] = ()
-    ) -> Figure:
-        """A figure of ``beliefsim plot``: one of RUN_FIGURES, this record (and ``others``
-        over the same truth) drawn together."""
-        from beliefsim.viz import plots
-
-        recs = [self, *others]
-        names = list(labels) or [plots.label_of(r) for r in recs]
-        labelled = list(zip(names, recs, strict=True))
-        figures = plots.figures_for(labelled)
-        if kind not in figures:
-            raise BeliefsimError(f"plot: expected one of {', '.join(figures)}, got {kind!r}")
-        plots.same_truth(labelled)
-        return _shown_inline(figures[kind](labelled))
-
-    def animate(
-        self, fps: float = 10.0, speed: float | None = None, size: tuple[int, int] = (800, 600)
-    ) -> Animation:
-        """The animation as a GIF a notebook shows inline (needs pygame: the viz extra)."""
-        return _animation([(self.scenario.filter.type, self)], fps, speed, size)
-
-    def _repr_html_(self) -> str:
-        s = self.summary
-        rows = [
-            ("scenario", s["scenario"]), ("filter", s["filter"]), ("seed", s["seed"]),
-            ("steps", s["steps"]), ("updates applied", f"{s['updates_applied']}/{s['updates']}"),
-            ("RMSE position (m)", s["rmse_position_m"]),
-            ("RMSE heading (rad)", s["rmse_heading_rad"]),
-            ("mean NEES", s["mean_nees"]), ("mean NIS", s["mean_nis"]),
-        ]  # fmt: skip
-        return _table(rows) + _figure_html(self.plot("trajectory"))
+_model.VIEWS.update(plot=_plot, animate=_animate, html=_html)
 
 
 class Animation:

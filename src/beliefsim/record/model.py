@@ -7,12 +7,19 @@ singular) hold NaN in memory and are empty in steps.csv.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from beliefsim.errors import BeliefsimError
 from beliefsim.scenarios.values import Scenario
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 Array = NDArray[np.float64]
 
@@ -73,7 +80,12 @@ class Skip:
 
 @dataclass(frozen=True, eq=False)
 class RunRecord:
-    """One run: the scenario and its event arrays.
+    """One run: the scenario and its event arrays, and what the commands make of them.
+
+    ``rec.summary`` is summary.json's document; ``rec["est_x"]`` (any steps.csv column)
+    an array with one entry per row; ``rec.columns`` all of them; ``rec.to_dataframe()``
+    the table as pandas; ``rec.save(dir)`` the run record; ``rec.plot(kind)`` a figure;
+    ``rec.animate()`` the animation inline.
 
     k (E,) step; event (E,) code into EVENTS; sensor (E,) the sensor of an update
     row, -1 elsewhere; landmark (E,) the index in that sensor's landmarks, -1 elsewhere
@@ -140,3 +152,98 @@ class RunRecord:
     def updates(self) -> NDArray[np.intp]:
         """Indices of the update rows."""
         return np.flatnonzero(self.event == UPDATE)
+
+    @property
+    def summary(self) -> dict[str, Any]:
+        """summary.json's document (RMSE, mean NEES and NIS, covariance change, ...)."""
+        from beliefsim.record.summary import summarize
+
+        return summarize(self)
+
+    @property
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every steps.csv column as an array (NaN where the file has an empty cell)."""
+        from beliefsim.record.schema import columns as names
+        from beliefsim.record.schema import cov_pairs
+
+        sc = self.scenario
+        out: dict[str, np.ndarray] = {
+            "k": self.k,
+            "t": self.t,
+            "event": np.array([EVENTS[e] for e in self.event.tolist()]),
+        }
+        if sc.labelled:
+            out["sensor"], out["landmark"] = self.sensor, self.landmark
+        for i, u in enumerate(sc.input_names):
+            out[u] = self.u[:, i]
+        s = self.state_names
+        for i, x in enumerate(s):
+            out[f"true_{x}"] = self.truth[:, i]
+        for i, x in enumerate(s):
+            out[f"est_{x}"] = self.mean[:, i]
+        for a, b in cov_pairs(len(s)):
+            out[f"P_{s[a]}_{s[b]}"] = self.cov[:, a, b]
+        for i, m in enumerate(self.measurement_names):
+            out[f"z_{m}"] = self.z[:, i]
+        for i, m in enumerate(self.measurement_names):
+            out[f"nu_{m}"] = self.nu[:, i]
+        out["nis"], out["nees"] = self.nis, self.nees
+        assert list(out) == names(s, self.measurement_names, sc.labelled, sc.input_names)
+        return out
+
+    def __getitem__(self, column: str) -> np.ndarray:
+        cols = self.columns
+        if column not in cols:
+            raise KeyError(f"{column!r}: expected a steps.csv column ({', '.join(cols)})")
+        return cols[column]
+
+    def to_dataframe(self) -> Any:
+        """The steps as a pandas DataFrame, one row per event (needs pandas)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise BeliefsimError(
+                "to_dataframe: needs pandas: pip install 'beliefsim[notebook]'"
+            ) from None
+        return pd.DataFrame(self.columns)
+
+    def save(self, out: str | Path) -> Path:
+        """Write the run record to ``out``: the same bytes as ``beliefsim run --out``."""
+        from beliefsim.record.writer import write_run
+
+        return write_run(self, out)
+
+    # -- what draws it: the views sit floors above the record, so the API fills VIEWS
+    # (api/results.py) and these call them (docs/ARCHITECTURE.md, "One record class")
+    def plot(
+        self, kind: str = "trajectory", *others: RunRecord, labels: Sequence[str] = ()
+    ) -> Figure:
+        """A figure of ``beliefsim plot``: one of ``beliefsim.api.RUN_FIGURES``, this record
+        (and ``others`` over the same truth) drawn together."""
+        fig: Figure = _view("plot")(self, kind, *others, labels=labels)
+        return fig
+
+    def animate(
+        self, fps: float = 10.0, speed: float | None = None, size: tuple[int, int] = (800, 600)
+    ) -> Any:
+        """The animation as a GIF a notebook shows inline (needs pygame: the viz extra)."""
+        return _view("animate")(self, fps, speed, size)
+
+    def _repr_html_(self) -> str:
+        out: str = _view("html")(self)
+        return out
+
+
+#: What draws a record (``plot``, ``animate``, ``html``): the API registers the views'
+#: functions here when it is imported (``beliefsim.api.results``), so that a record has
+#: one class whichever floor made it.
+VIEWS: dict[str, Callable[..., Any]] = {}
+
+
+def _view(name: str) -> Callable[..., Any]:
+    if name not in VIEWS:
+        raise BeliefsimError(
+            f"RunRecord.{name}: the views are registered by the API: import beliefsim.api "
+            "(import beliefsim as bs; bs.run gives records that draw themselves)"
+        )
+    return VIEWS[name]
