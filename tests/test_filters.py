@@ -225,3 +225,28 @@ def test_the_gate_rejects_exactly_the_nis_above_the_chi_square_quantile() -> Non
         np.testing.assert_array_equal(rec.mean[e], rec.mean[e - 1])
         np.testing.assert_array_equal(rec.cov[e], rec.cov[e - 1])
     assert gate_bounds(sc) == [pytest.approx(bound, rel=1e-12)]
+
+
+@pytest.mark.parametrize("kind", ["ekf", "ukf"])
+def test_the_smoother_on_a_stack_is_each_runs_own_smoothing(kind: str) -> None:
+    """The RTS smoother is written once, on a stack of runs (filters/smoother.rts_stack;
+    one run is a stack of one): three q2b runs of different seeds smoothed together give
+    each run's own smoothed.csv arrays bit for bit."""
+    from beliefsim.filters.smoother import rts_stack
+    from beliefsim.sim.runner import run
+
+    recs = [
+        run(load("q2b", [f"filter.type={kind}", "filter.smooth=true", "steps=60"], seed=s))
+        for s in (1, 2, 3)
+    ]
+    sc = recs[0].scenario
+    ends = recs[0].step_end()
+    pred = np.flatnonzero(recs[0].event == PREDICT)
+    post = (np.stack([r.mean[ends] for r in recs]), np.stack([r.cov[ends] for r in recs]))
+    prior = (np.stack([r.mean[pred] for r in recs]), np.stack([r.cov[pred] for r in recs]))
+    ms, Ps = rts_stack(kind, sc.filter_motion(), sc.filter_params, post, prior, recs[0].u[pred])
+    for i, r in enumerate(recs):
+        assert r.smoothed is not None
+        np.testing.assert_array_equal(ms[i], r.smoothed[0])
+        np.testing.assert_array_equal(Ps[i], r.smoothed[1])
+    assert not np.array_equal(ms[0], ms[1])  # the runs differ: a real stack

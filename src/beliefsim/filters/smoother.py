@@ -28,22 +28,23 @@ SMOOTHABLE = ("kf", "ekf", "ukf")
 
 
 def _cross_linear(motion, m: Array, P: Array, u: Array) -> Array:  # type: ignore[no-untyped-def]
+    """Cov(x_k, x_k+1) of each run: P F^T, F = df/dx at the run's own estimate."""
     F = motion.F_x(m, u)
-    out: Array = P @ F.T
+    out: Array = np.matmul(P, F.swapaxes(-1, -2))
     return out
 
 
 def _cross_unscented(motion, m: Array, P: Array, u: Array, params: Mapping[str, float]) -> Array:  # type: ignore[no-untyped-def]
-    """Cov(x_k, x_k+1): the UKF's own transform of the step (``filters.ukf.transform``)."""
+    """Cov(x_k, x_k+1) of each run: the UKF's own transform of the step
+    (``filters.ukf.transform``)."""
     from beliefsim.filters.ukf import deviations, sigma_weights, spread, transform
 
     n = motion.n
     w = sigma_weights(n + motion.nw, params["alpha"], params["beta"], params["kappa"])
-    X, Y, y_mean = transform(m[None], P[None], u, motion, w)
+    X, Y, y_mean = transform(m, P, u, motion, w)
     dy = deviations(Y, y_mean, motion.residual)
-    dx = deviations(X[..., :n], m[None], motion.residual)
-    out: Array = spread(dx, w.Wc, dy)[0]
-    return out
+    dx = deviations(X[..., :n], m, motion.residual)
+    return spread(dx, w.Wc, dy)
 
 
 def rts(
@@ -54,32 +55,51 @@ def rts(
     prior: tuple[Array, Array],
     controls: Array,
 ) -> tuple[Array, Array]:
-    """Smoothed means (K + 1, n) and covariances (K + 1, n, n) at the end of each step.
+    """One run's smoothed means (K + 1, n) and covariances (K + 1, n, n): ``rts_stack``
+    on a stack of one (the arguments of rts_stack without their first axis)."""
+    ms, Ps = rts_stack(
+        kind, motion, params, (post[0][None], post[1][None]), (prior[0][None], prior[1][None]),
+        controls,
+    )  # fmt: skip
+    return ms[0], Ps[0]
 
-    ``post``: the filter's belief at the end of each step k = 0..K, means (K + 1, n)
-    and covariances (K + 1, n, n); ``prior``: its prediction of each step k = 1..K,
-    (K, n) and (K, n, n); ``controls`` (K, p) the inputs of those predictions;
-    ``kind`` the filter (kf, ekf, ukf) and ``params`` its options (the UKF's spread).
-    ``motion``: the filter's motion model, or one per step k = 1..K (a data run's steps
-    have their own lengths); each step is relinearised at its own filtered estimate.
+
+def rts_stack(
+    kind: str,
+    motion: MotionModel | Sequence[MotionModel],
+    params: Mapping[str, float],
+    post: tuple[Array, Array],
+    prior: tuple[Array, Array],
+    controls: Array,
+) -> tuple[Array, Array]:
+    """Each run's smoothed means (N, K + 1, n) and covariances (N, K + 1, n, n) at the end
+    of each step: the smoother written once, on a stack of runs.
+
+    ``post``: the filter's belief at the end of each step k = 0..K, means (N, K + 1, n)
+    and covariances (N, K + 1, n, n); ``prior``: its prediction of each step k = 1..K,
+    (N, K, n) and (N, K, n, n); ``controls`` (K, p) the inputs of those predictions, the
+    same for every run (as a batch's runs share their schedule); ``kind`` the filter
+    (kf, ekf, ukf) and ``params`` its options (the UKF's spread). ``motion``: the
+    filter's motion model, or one per step k = 1..K (a data run's steps have their own
+    lengths); each run's step is relinearised at its own filtered estimate.
     """
     if kind not in SMOOTHABLE:
         raise ModelError(
             f"--smooth: expected filter.type one of {', '.join(SMOOTHABLE)}, got {kind!r}"
         )
-    K = len(post[0]) - 1
+    means, covs = post
+    prior_means, prior_covs = prior
+    N, K = means.shape[0], means.shape[1] - 1
     motions: list[MotionModel] = (
         list(motion) if isinstance(motion, list | tuple) else [motion] * K  # type: ignore[list-item]
     )
-    means, covs = post
-    prior_means, prior_covs = prior
     ms = np.empty_like(means)
     Ps = np.empty_like(covs)
-    ms[K] = means[K]
-    Ps[K] = covs[K]
+    ms[:, K] = means[:, K]
+    Ps[:, K] = covs[:, K]
     for k in range(K - 1, -1, -1):
-        m, P = means[k], covs[k]
-        mp, Pp = prior_means[k], prior_covs[k]
+        m, P = means[:, k], covs[:, k]
+        mp, Pp = prior_means[:, k], prior_covs[:, k]
         u = controls[k]
         step = motions[k]
         D = (
@@ -87,9 +107,11 @@ def rts(
             if kind == "ukf"
             else _cross_linear(step, m, P, u)
         )
-        C = np.linalg.lstsq(Pp, D.T, rcond=1e-12)[0].T  # D Pp^+ (Pp symmetric)
-        dm = step.residual(ms[k + 1][None, :], mp[None, :])[0]
-        ms[k] = wrap_components(m + C @ dm, step.angular)
-        Pk = P + C @ (Ps[k + 1] - Pp) @ C.T
-        Ps[k] = 0.5 * (Pk + Pk.T)
+        # C = D Pp^+ (Pp symmetric): a least-squares solve per run (numpy's lstsq takes
+        # one matrix; the pseudo-inverse because the seed's first priors are singular)
+        C = np.stack([np.linalg.lstsq(Pp[i], D[i].T, rcond=1e-12)[0].T for i in range(N)])
+        dm = step.residual(ms[:, k + 1], mp)
+        ms[:, k] = wrap_components(m + np.matmul(C, dm[..., None])[..., 0], step.angular)
+        Pk = P + np.matmul(np.matmul(C, Ps[:, k + 1] - Pp), C.swapaxes(-1, -2))
+        Ps[:, k] = 0.5 * (Pk + Pk.swapaxes(-1, -2))
     return ms, Ps
