@@ -181,30 +181,20 @@ def _kalman_update_3x2(s: dict[str, Any]) -> list[Any]:
     return [*out_mean, *upper, nis, ok]
 
 
-class _Landmark:
-    """A landmark whose coordinates are symbols (what RangeBearing reads of its own)."""
-
-    def __init__(self, mx: Sym, my: Sym) -> None:
-        self.xy = [mx, my]
-
-    def tolist(self) -> list[Sym]:
-        return self.xy
-
-
 def _range_bearing(s: dict[str, Any]) -> list[Any]:
-    """RangeBearing's batch forms (h, H, where it is singular) at a state (x, y, theta)
+    """RangeBearing's entry forms (h, H, where it is singular) at a state (x, y, theta)
     and a landmark (mx, my) that are symbols; its module's wrap traced."""
-    from types import SimpleNamespace
     from unittest import mock
 
     from beliefsim.models import sensors
 
-    me = SimpleNamespace(landmark=_Landmark(s["mx"], s["my"]))
     x = [s["x"], s["y"], s["theta"]]
+    mx, my = s["mx"], s["my"]
+    me = sensors.RangeBearing(np.zeros(2), np.eye(2))  # h_of and H_of read no field
     with mock.patch.object(sensors, "wrap", _wrap):
-        h = sensors.RangeBearing.h_entries(me, x)  # type: ignore[arg-type]
-        H = sensors.RangeBearing.H_entries(me, x)  # type: ignore[arg-type]
-        singular = sensors.RangeBearing.singular_entries(me, x)  # type: ignore[arg-type]
+        h = me.h_of(x, mx, my)
+        H = me.H_of(x, mx, my)
+        singular = sensors.singular_of(x, mx, my)
     return [*h, *H[0], *H[1], singular]
 
 

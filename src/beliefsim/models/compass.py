@@ -15,12 +15,13 @@ from numpy.typing import NDArray
 from beliefsim import entries as en
 from beliefsim.angles import wrap
 from beliefsim.errors import ModelError
+from beliefsim.models.shapes import FromEntries
 
 Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)
-class Compass:
+class Compass(FromEntries):
     """The heading (rad) of a pose state [x, y, theta, ...]."""
 
     noise_cov: Array
@@ -35,32 +36,10 @@ class Compass:
         R.setflags(write=False)
         object.__setattr__(self, "noise_cov", R)
 
-    def h(self, x: Array) -> Array:
-        out: Array = wrap(np.asarray(x[..., 2]))[..., None]
-        return out
-
-    def H(self, x: Array) -> Array:
-        J = np.zeros((*np.shape(x)[:-1], 1, np.shape(x)[-1]))
-        J[..., 0, 2] = 1.0
-        return J
-
-    def measure(self, x: Array, noise: Array) -> Array:
-        out: Array = wrap(self.h(x) + noise)
-        return out
-
-    def residual(self, z: Array, z_hat: Array) -> Array:
-        out: Array = wrap(z - z_hat)
-        return out
-
-    def singularity(self, x: Array) -> str | None:
-        return None
-
-    # -- batch forms (one array per entry): the numpy engine
+    # -- its entry forms (one float or array per entry): every other shape comes from
+    # them (models.shapes.FromEntries)
     def h_entries(self, x: en.Vec) -> en.Vec:
         return [wrap(np.asarray(x[2]))]
 
     def H_entries(self, x: en.Vec) -> en.Mat:
         return [[0.0, 0.0, 1.0, *([0.0] * (len(x) - 3))]]
-
-    def singular_entries(self, x: en.Vec) -> en.Mask:
-        return False

@@ -1,4 +1,7 @@
-"""Measurement models (SPEC, scenarios q1/q2a and q2b).
+"""Measurement models (SPEC, scenarios q1/q2a and q2b), each written once as its entry
+forms (``h_entries``, ``H_entries``, ``singular_entries``; a landmark sensor's with the
+landmark as an argument, ``h_of``/``H_of``, which SLAM calls with its estimate); the
+shapes on states and stacks come from ``models.shapes.FromEntries``.
 
 LinearSensor: z = C x + n, n ~ N(0, R).
 RangeBearing: with d = M - p (p the robot position, M the landmark),
@@ -10,8 +13,8 @@ RangeBearing: with d = M - p (p the robot position, M the landmark),
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,6 +22,7 @@ from numpy.typing import NDArray
 from beliefsim import entries as en
 from beliefsim.angles import wrap
 from beliefsim.errors import ModelError
+from beliefsim.models.shapes import FromEntries, matrix, split, vector
 
 Array = NDArray[np.float64]
 
@@ -33,7 +37,7 @@ def _frozen(a: Array) -> Array:
 
 
 @dataclass(frozen=True, eq=False)
-class LinearSensor:
+class LinearSensor(FromEntries):
     """z = C x + n; C (m, n), noise_cov R (m, m)."""
 
     C: Array
@@ -58,26 +62,8 @@ class LinearSensor:
         return int(self.C.shape[0])
 
     @property
-    def angular(self) -> tuple[bool, ...]:
+    def angular(self) -> tuple[bool, ...]:  # type: ignore[override]
         return (False,) * self.m
-
-    def h(self, x: Array) -> Array:
-        out: Array = x @ self.C.T
-        return out
-
-    def H(self, x: Array) -> Array:
-        return np.broadcast_to(self.C, x.shape[:-1] + self.C.shape)
-
-    def measure(self, x: Array, noise: Array) -> Array:
-        return self.h(x) + noise
-
-    def residual(self, z: Array, z_hat: Array) -> Array:
-        return z - z_hat
-
-    def singularity(self, x: Array) -> str | None:
-        return None
-
-    # ---- batches, one array per entry (beliefsim.entries)
 
     def h_entries(self, x: en.Vec) -> en.Vec:
         return en.matvec(en.const_mat(self.C), x)
@@ -85,13 +71,62 @@ class LinearSensor:
     def H_entries(self, x: en.Vec) -> en.Mat:
         return en.const_mat(self.C)
 
+
+def singular_of(x: en.Vec, mx: Any, my: Any) -> en.Mask:
+    """Where the estimate is within LANDMARK_EPSILON of the landmark (mx, my)."""
+    return np.asarray(np.hypot(mx - x[0], my - x[1]) < LANDMARK_EPSILON)
+
+
+class _LandmarkSensor(FromEntries):
+    """A sensor of one landmark M, written once as ``h_of(x, mx, my)`` and ``H_of`` on
+    entries: with the sensor's own landmark (the entry forms, ``h``, ``H``) or with any
+    (``h_at``/``H_at``: SLAM's estimate, a stack of them)."""
+
+    landmark: Array
+    #: what is undefined on the landmark (the singularity's words)
+    UNDEFINED = "bearing undefined"
+
+    def h_of(self, x: en.Vec, mx: Any, my: Any) -> en.Vec:
+        raise NotImplementedError
+
+    def H_of(self, x: en.Vec, mx: Any, my: Any) -> en.Mat:
+        raise NotImplementedError
+
+    def h_entries(self, x: en.Vec) -> en.Vec:
+        mx, my = self.landmark.tolist()
+        return self.h_of(x, mx, my)
+
+    def H_entries(self, x: en.Vec) -> en.Mat:
+        mx, my = self.landmark.tolist()
+        return self.H_of(x, mx, my)
+
     def singular_entries(self, x: en.Vec) -> en.Mask:
-        """Where the model cannot be linearised: nowhere."""
-        return False
+        mx, my = self.landmark.tolist()
+        return singular_of(x, mx, my)
+
+    def singular_reason(self, x: Array) -> str:
+        rho = float(np.hypot(self.landmark[0] - x[0], self.landmark[1] - x[1]))
+        return (
+            f"estimate within {LANDMARK_EPSILON:g} m of the landmark (range {rho:.3g} m): "
+            f"{self.UNDEFINED}"
+        )
+
+    def h_at(self, x: Array, M: Array) -> Array:
+        """h for robot states x (..., n) and landmark positions M (..., 2)."""
+        lead = np.broadcast_shapes(np.shape(x)[:-1], np.shape(M)[:-1])
+        return vector(self.h_of(split(x), M[..., 0], M[..., 1]), lead)
+
+    def H_at(self, x: Array, M: Array) -> Array:
+        """dh/dx (..., m, n) at robot states x (..., n) and landmarks M (..., 2); the
+        measurement depends on M - p only, so dh/dM = -dh/dx[..., :2]."""
+        lead = np.broadcast_shapes(np.shape(x)[:-1], np.shape(M)[:-1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rows = self.H_of(split(x), M[..., 0], M[..., 1])
+        return matrix(rows, lead, np.shape(x)[-1])
 
 
 @dataclass(frozen=True, eq=False)
-class RangeBearing:
+class RangeBearing(_LandmarkSensor):
     """Range (m) and bearing (rad, relative to the heading) to a landmark M = (mx, my)."""
 
     landmark: Array
@@ -113,47 +148,19 @@ class RangeBearing:
     def m(self) -> int:
         return 2
 
-    def h(self, x: Array) -> Array:
-        if x.ndim == 1:  # the one-run hot path: scalar maths
-            px, py, th = x.tolist()
-            mx, my = self.landmark.tolist()
-            ddx, ddy = mx - px, my - py
-            return np.array([math.hypot(ddx, ddy), wrap(math.atan2(ddy, ddx) - th)])
-        return self.h_at(x, self.landmark)
+    def h_of(self, x: en.Vec, mx: Any, my: Any) -> en.Vec:
+        dx = mx - x[0]
+        dy = my - x[1]
+        return [np.hypot(dx, dy), wrap(np.asarray(np.arctan2(dy, dx) - x[2]))]
 
-    def H(self, x: Array) -> Array:
-        if x.ndim == 1:
-            px, py, _ = x.tolist()
-            mx, my = self.landmark.tolist()
-            ddx, ddy = mx - px, my - py
-            qq = ddx * ddx + ddy * ddy
-            r = math.sqrt(qq)
-            pad = [0.0] * (len(x) - 3)  # states after the pose (a bias) do not enter h
-            return np.array([[-ddx / r, -ddy / r, 0.0, *pad], [ddy / qq, -ddx / qq, -1.0, *pad]])
-        return self.H_at(x, self.landmark)
-
-    # ---- the landmark as an argument: SLAM estimates it (beliefsim.filters.slam)
-
-    def h_at(self, x: Array, M: Array) -> Array:
-        """h for robot states x (..., n) and landmark positions M (..., 2)."""
-        dx = M[..., 0] - x[..., 0]
-        dy = M[..., 1] - x[..., 1]
-        return np.stack([np.hypot(dx, dy), wrap(np.arctan2(dy, dx) - x[..., 2])], axis=-1)
-
-    def H_at(self, x: Array, M: Array) -> Array:
-        """dh/dx (..., 2, n) at robot states x (..., n) and landmarks M (..., 2); the
-        measurement depends on M - p only, so dh/dM = -dh/dx[..., :2]."""
-        dx = M[..., 0] - x[..., 0]
-        dy = M[..., 1] - x[..., 1]
+    def H_of(self, x: en.Vec, mx: Any, my: Any) -> en.Mat:
+        dx = mx - x[0]
+        dy = my - x[1]
         q = dx * dx + dy * dy
-        rho = np.sqrt(q)
-        J = np.zeros((*np.broadcast_shapes(x.shape[:-1], M.shape[:-1]), 2, x.shape[-1]))
-        J[..., 0, 0] = -dx / rho
-        J[..., 0, 1] = -dy / rho
-        J[..., 1, 0] = dy / q
-        J[..., 1, 1] = -dx / q
-        J[..., 1, 2] = -1.0
-        return J
+        pad = [0.0] * (len(x) - 3)  # states after the pose (a bias) do not enter h
+        with np.errstate(divide="ignore", invalid="ignore"):  # masked by singular_entries
+            r = np.sqrt(q)
+            return [[-dx / r, -dy / r, 0.0, *pad], [dy / q, -dx / q, -1.0, *pad]]
 
     def place(self, x: Array, z: Array) -> tuple[Array, Array, Array]:
         """The inverse observation: the landmark M = p + r (cos a, sin a), a = theta + b,
@@ -170,60 +177,6 @@ class RangeBearing:
         Gz = np.stack([np.stack([c, -r * s], axis=-1), np.stack([s, r * c], axis=-1)], axis=-2)
         return M, Gx, Gz
 
-    def measure(self, x: Array, noise: Array) -> Array:
-        z = self.h(x) + noise
-        z[..., 1] = wrap(z[..., 1])
-        return z
-
-    def residual(self, z: Array, z_hat: Array) -> Array:
-        d = z - z_hat
-        d[..., 1] = wrap(d[..., 1])
-        return d
-
-    def singularity(self, x: Array) -> str | None:
-        rho = float(np.hypot(self.landmark[0] - x[0], self.landmark[1] - x[1]))
-        if rho < LANDMARK_EPSILON:
-            return (
-                f"estimate within {LANDMARK_EPSILON:g} m of the landmark "
-                f"(range {rho:.3g} m): bearing undefined"
-            )
-        return None
-
-    # ---- batches, one array per entry (beliefsim.entries)
-
-    def h_entries(self, x: en.Vec) -> en.Vec:
-        mx, my = self.landmark.tolist()
-        dx = mx - x[0]
-        dy = my - x[1]
-        return [np.hypot(dx, dy), wrap(np.asarray(np.arctan2(dy, dx) - x[2]))]
-
-    def H_entries(self, x: en.Vec) -> en.Mat:
-        mx, my = self.landmark.tolist()
-        dx = mx - x[0]
-        dy = my - x[1]
-        q = dx * dx + dy * dy
-        pad = [0.0] * (len(x) - 3)  # states after the pose (a bias) do not enter h
-        with np.errstate(divide="ignore", invalid="ignore"):  # masked by singular_entries
-            r = np.sqrt(q)
-            return [[-dx / r, -dy / r, 0.0, *pad], [dy / q, -dx / q, -1.0, *pad]]
-
-    def singular_entries(self, x: en.Vec) -> en.Mask:
-        """Where the estimate is within LANDMARK_EPSILON of the landmark."""
-        mx, my = self.landmark.tolist()
-        return np.asarray(np.hypot(mx - x[0], my - x[1]) < LANDMARK_EPSILON)
-
-
-def _offset(landmark: Array, x: Array) -> tuple[Array, Array]:
-    """d = M - p for a state (n,) or a stack (..., n) whose first two components are p."""
-    return landmark[0] - x[..., 0], landmark[1] - x[..., 1]
-
-
-def _near(landmark: Array, x: Array, what: str) -> str | None:
-    rho = float(np.hypot(*_offset(landmark, x)))
-    if rho < LANDMARK_EPSILON:
-        return f"estimate within {LANDMARK_EPSILON:g} m of the landmark (range {rho:.3g} m): {what}"
-    return None
-
 
 def _one_component(obj: object, landmark: Array, noise_cov: Array) -> None:
     """Validate and freeze a one-component landmark sensor's map point and R (1, 1)."""
@@ -239,7 +192,7 @@ def _one_component(obj: object, landmark: Array, noise_cov: Array) -> None:
 
 
 @dataclass(frozen=True, eq=False)
-class RangeOnly:
+class RangeOnly(_LandmarkSensor):
     """Range (m) to a landmark M: z = sqrt(dx^2 + dy^2) + bias + n, H = [-dx/r, -dy/r, 0...].
 
     ``bias`` is a known offset of every reading (a radio's range that reads long);
@@ -256,59 +209,19 @@ class RangeOnly:
     names: tuple[str, ...] = ("range",)
     angular: tuple[bool, ...] = (False,)
     m: int = 1
+    UNDEFINED = "range gradient undefined"
 
     def __post_init__(self) -> None:
         _one_component(self, self.landmark, self.noise_cov)
 
-    def h(self, x: Array) -> Array:
-        return self.h_at(x, self.landmark)
-
-    def H(self, x: Array) -> Array:
-        return self.H_at(x, self.landmark)
-
-    # -- the landmark as an argument: SLAM estimates it (beliefsim.filters.slam)
-    def h_at(self, x: Array, M: Array) -> Array:
-        """h for robot states x (..., n) and landmark positions M (..., 2)."""
-        dx, dy = M[..., 0] - x[..., 0], M[..., 1] - x[..., 1]
-        b = self.bias if self.bias_state is None else self.bias + x[..., self.bias_state]
-        k = 1.0 if self.scale_state is None else 1.0 + x[..., self.scale_state]
-        out: Array = np.asarray(k * np.hypot(dx, dy) + b)[..., None]
-        return out
-
-    def H_at(self, x: Array, M: Array) -> Array:
-        """dh/dx (..., 1, n); dh/dM = -dh/dx[..., :2] (h depends on M - p)."""
-        dx, dy = M[..., 0] - x[..., 0], M[..., 1] - x[..., 1]
-        r = np.hypot(dx, dy)
-        k = 1.0 if self.scale_state is None else 1.0 + x[..., self.scale_state]
-        J = np.zeros((*np.broadcast_shapes(x.shape[:-1], M.shape[:-1]), 1, x.shape[-1]))
-        J[..., 0, 0] = -k * dx / r
-        J[..., 0, 1] = -k * dy / r
-        if self.bias_state is not None:
-            J[..., 0, self.bias_state] = 1.0
-        if self.scale_state is not None:
-            J[..., 0, self.scale_state] = r
-        return J
-
-    def measure(self, x: Array, noise: Array) -> Array:
-        return self.h(x) + noise
-
-    def residual(self, z: Array, z_hat: Array) -> Array:
-        return z - z_hat
-
-    def singularity(self, x: Array) -> str | None:
-        return _near(self.landmark, x, "range gradient undefined")
-
-    # -- batch forms (one array per entry): the numpy engine
-    def h_entries(self, x: en.Vec) -> en.Vec:
-        mx, my = self.landmark.tolist()
+    def h_of(self, x: en.Vec, mx: Any, my: Any) -> en.Vec:
         b: en.Entry = self.bias if self.bias_state is None else self.bias + x[self.bias_state]
         r = np.hypot(mx - x[0], my - x[1])
         if self.scale_state is not None:
             r = r * (1.0 + x[self.scale_state])
         return [en.add(r, b)]
 
-    def H_entries(self, x: en.Vec) -> en.Mat:
-        mx, my = self.landmark.tolist()
+    def H_of(self, x: en.Vec, mx: Any, my: Any) -> en.Mat:
         dx = mx - x[0]
         dy = my - x[1]
         k: en.Entry = 1.0 if self.scale_state is None else 1.0 + x[self.scale_state]
@@ -321,14 +234,9 @@ class RangeOnly:
             row[self.scale_state] = r
         return [row]
 
-    def singular_entries(self, x: en.Vec) -> en.Mask:
-        """Where the estimate is within LANDMARK_EPSILON of the landmark."""
-        mx, my = self.landmark.tolist()
-        return np.asarray(np.hypot(mx - x[0], my - x[1]) < LANDMARK_EPSILON)
-
 
 @dataclass(frozen=True, eq=False)
-class BearingOnly:
+class BearingOnly(_LandmarkSensor):
     """Bearing (rad, relative to the heading x[2]) to a landmark M: z = wrap(atan2(dy, dx)
     - theta) + n, H = [dy/q, -dx/q, -1, 0...]."""
 
@@ -341,45 +249,12 @@ class BearingOnly:
     def __post_init__(self) -> None:
         _one_component(self, self.landmark, self.noise_cov)
 
-    def h(self, x: Array) -> Array:
-        dx, dy = _offset(self.landmark, x)
-        out: Array = wrap(np.asarray(np.arctan2(dy, dx) - x[..., 2]))[..., None]
-        return out
-
-    def H(self, x: Array) -> Array:
-        dx, dy = _offset(self.landmark, x)
-        q = dx * dx + dy * dy
-        J = np.zeros((*x.shape[:-1], 1, x.shape[-1]))
-        J[..., 0, 0] = dy / q
-        J[..., 0, 1] = -dx / q
-        J[..., 0, 2] = -1.0
-        return J
-
-    def measure(self, x: Array, noise: Array) -> Array:
-        out: Array = wrap(self.h(x) + noise)
-        return out
-
-    def residual(self, z: Array, z_hat: Array) -> Array:
-        out: Array = wrap(z - z_hat)
-        return out
-
-    def singularity(self, x: Array) -> str | None:
-        return _near(self.landmark, x, "bearing undefined")
-
-    # -- batch forms (one array per entry): the numpy engine
-    def h_entries(self, x: en.Vec) -> en.Vec:
-        mx, my = self.landmark.tolist()
+    def h_of(self, x: en.Vec, mx: Any, my: Any) -> en.Vec:
         return [wrap(np.asarray(np.arctan2(my - x[1], mx - x[0]) - x[2]))]
 
-    def H_entries(self, x: en.Vec) -> en.Mat:
-        mx, my = self.landmark.tolist()
+    def H_of(self, x: en.Vec, mx: Any, my: Any) -> en.Mat:
         dx = mx - x[0]
         dy = my - x[1]
         q = dx * dx + dy * dy
         with np.errstate(divide="ignore", invalid="ignore"):  # masked by singular_entries
             return [[dy / q, -dx / q, -1.0, *([0.0] * (len(x) - 3))]]
-
-    def singular_entries(self, x: en.Vec) -> en.Mask:
-        """Where the estimate is within LANDMARK_EPSILON of the landmark."""
-        mx, my = self.landmark.tolist()
-        return np.asarray(np.hypot(mx - x[0], my - x[1]) < LANDMARK_EPSILON)
