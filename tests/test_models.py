@@ -208,3 +208,88 @@ def test_increments_compose_poses_and_their_jacobians(
     got_P = np.array([[float(np.asarray(bP[i][j]).ravel()[0]) for j in range(3)]
                       for i in range(3)])  # fmt: skip
     np.testing.assert_allclose(got_P, cov, rtol=1e-12, atol=1e-12 * np.abs(cov).max())
+
+
+def test_the_protocol_of_models_written_in_python_is_the_one_the_built_in_models_satisfy() -> None:
+    """models.base.OwnMotionModel / OwnMeasurementModel say what a user's class provides;
+    every built-in model satisfies them (issue 19), and so do the pendulum example's
+    classes (examples/pendulum), while an object missing a method does not."""
+    import importlib.util
+
+    from beliefsim.models import OwnMeasurementModel, OwnMotionModel
+    from beliefsim.models.compass import Compass
+    from beliefsim.models.increments import Increments
+    from beliefsim.models.odometry import Augmented, Odometry
+    from beliefsim.models.sensors import BearingOnly, RangeOnly
+    from beliefsim.models.turn_bias import TurnBiased
+    from conftest import ROOT
+
+    dd = DiffDrive(wheel_radius=0.1, wheelbase=0.5, dt=0.1, noise_cov=np.eye(2))
+    odo = Odometry(dt=0.1)
+    motions = [
+        dd, odo, Increments(dt=0.1), TurnBiased(base=odo, walk=1e-6),
+        Augmented(base=dd, extra=("bias_0",), walk=(0.0,)),
+        LinearMotion(A=np.eye(2), B=np.zeros((2, 0)), dt=1.0, noise_cov=np.eye(2)),
+    ]  # fmt: skip
+    R2, R1 = np.eye(2), np.eye(1)
+    L = np.array([1.0, 2.0])
+    sensors = [
+        LinearSensor(C=np.eye(2), noise_cov=R2), RangeBearing(L, R2), RangeOnly(L, R1),
+        BearingOnly(L, R1), Compass(R1),
+    ]  # fmt: skip
+    assert all(isinstance(m, OwnMotionModel) for m in motions)
+    assert all(isinstance(s, OwnMeasurementModel) for s in sensors)
+    spec = importlib.util.spec_from_file_location(
+        "pendulum_models", ROOT / "examples" / "pendulum" / "pendulum_models.py"
+    )
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert isinstance(mod.Pendulum(), OwnMotionModel)
+    assert isinstance(mod.Horizontal(), OwnMeasurementModel)
+
+    class NoJacobian:
+        state_names = ("x",)
+        noise_cov = np.eye(1)
+
+        def f(self, x, u, w=None):  # type: ignore[no-untyped-def]
+            return x
+
+    assert not isinstance(NoJacobian(), OwnMotionModel)
+
+
+def test_derived_shapes_equal_the_entry_forms_on_a_stack_and_one_state() -> None:
+    """The shapes FromEntries / MotionFromEntries derive (models/shapes.py): f, F_x, F_w
+    and h, H on a stack (N, n) equal the entry forms on its columns, and on one state the
+    same numbers as that state's row of the stack."""
+    from beliefsim.models.odometry import Odometry
+    from beliefsim.models.turn_bias import TurnBiased
+
+    g = np.random.default_rng(4)
+    X = np.column_stack([g.uniform(-5, 5, 50), g.uniform(-5, 5, 50), g.uniform(-3, 3, 50),
+                         g.normal(0, 0.01, 50)])  # fmt: skip
+    u = np.array([0.3, 0.05])
+    for motion, n in ((TurnBiased(base=Odometry(dt=0.1, distance_noise=0.1), walk=1e-6), 4),
+                      (DiffDrive(wheel_radius=0.1, wheelbase=0.5, dt=0.1,
+                                 noise_cov=np.diag([0.1, 0.01])), 3)):  # fmt: skip
+        Xn = X[:, :n]
+        cols = [Xn[:, i] for i in range(n)]
+        np.testing.assert_array_equal(
+            motion.f(Xn, u)[:, 0], motion.f_entries(cols, list(u), None)[0]
+        )
+        F = motion.F_x(Xn, u)
+        Fe = motion.F_entries(cols, list(u))
+        for i in range(n):
+            for j in range(n):
+                np.testing.assert_array_equal(F[:, i, j], np.broadcast_to(Fe[i][j], (50,)))
+        for k in (0, 17):
+            np.testing.assert_allclose(motion.f(Xn[k], u), motion.f(Xn, u)[k], rtol=1e-15)
+            np.testing.assert_allclose(motion.F_x(Xn[k], u), F[k], rtol=1e-15, atol=1e-300)
+            np.testing.assert_allclose(motion.F_w(Xn[k], u), motion.F_w(Xn, u)[k], rtol=1e-15)
+    sensor = RangeBearing(np.array([1.0, 2.0]), np.eye(2))
+    Xp = X[:, :3]
+    H = sensor.H(Xp)
+    for k in (0, 9):
+        np.testing.assert_allclose(sensor.h(Xp[k]), sensor.h(Xp)[k], rtol=1e-15)
+        np.testing.assert_allclose(sensor.H(Xp[k]), H[k], rtol=1e-15)
+        np.testing.assert_allclose(sensor.h_at(Xp[k], sensor.landmark), sensor.h(Xp)[k], rtol=1e-15)

@@ -32,6 +32,18 @@ Vec = list[Entry]
 Mat = list[list[Entry]]
 
 
+def cos(a: Any) -> Any:
+    """cos of an entry: libm's on a float (one run), numpy's on an array (a batch). A
+    float gives a numpy scalar, so what follows divides as numpy does (inf, not an
+    exception, at a zero: a robot on its landmark, masked by the singularity check)."""
+    return np.float64(math.cos(a)) if isinstance(a, float) else np.cos(a)
+
+
+def sin(a: Any) -> Any:
+    """sin of an entry (as ``cos``)."""
+    return np.float64(math.sin(a)) if isinstance(a, float) else np.sin(a)
+
+
 def is_const(a: Entry, value: float) -> bool:
     """True when ``a`` is the Python float ``value`` (a structural constant)."""
     return isinstance(a, float) and a == value

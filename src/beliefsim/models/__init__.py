@@ -17,11 +17,17 @@ scenario:
     tower = RangeBearing(landmark=np.array([5.0, 1.0]), noise_cov=np.diag([0.01, 1e-4]))
     belief, info = EKF().update(belief, [5.0, 0.1], tower)
 
-A model written in Python (``beliefsim.models.python`` lists its methods) joins them
-through ``python_motion(mine, dt)`` and ``python_sensor(mine)``.
+A model written in Python satisfies ``OwnMotionModel`` or ``OwnMeasurementModel`` (the
+protocols every built-in model satisfies too; ``beliefsim.models.python`` says more) and
+joins them through ``python_motion(mine, dt)`` and ``python_sensor(mine)``.
 """
 
-from beliefsim.models.base import MeasurementModel, MotionModel
+from beliefsim.models.base import (
+    MeasurementModel,
+    MotionModel,
+    OwnMeasurementModel,
+    OwnMotionModel,
+)
 from beliefsim.models.motion import DiffDrive, LinearMotion
 from beliefsim.models.python import python_motion, python_sensor
 from beliefsim.models.sensors import BearingOnly, LinearSensor, RangeBearing, RangeOnly
@@ -33,6 +39,8 @@ __all__ = [
     "LinearSensor",
     "MeasurementModel",
     "MotionModel",
+    "OwnMeasurementModel",
+    "OwnMotionModel",
     "RangeBearing",
     "RangeOnly",
     "python_motion",

@@ -1,8 +1,18 @@
-"""The two model roles, as protocols: a motion model and a measurement model."""
+"""The two model roles, as protocols: a motion model and a measurement model.
+
+``OwnMotionModel`` and ``OwnMeasurementModel`` are what a model written in Python
+provides (``models/python.py``: a class named in a scenario file or passed to
+``beliefsim.build_scenario``); every built-in model satisfies them too. ``MotionModel``
+and ``MeasurementModel`` extend them with what the library's filters and engines call
+(the entry forms of the numpy batch, the wrapped measurement, the EKF prior): the
+adapters of ``models/python.py`` give a user's model those, the built-in models derive
+them from their entry forms (``models/shapes.py``).
+"""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,7 +35,37 @@ def freeze_noise(model: object, shape: tuple[int, int]) -> None:
     object.__setattr__(model, "noise_cov", S)
 
 
-class MotionModel(Protocol):
+@runtime_checkable
+class OwnMotionModel(Protocol):
+    """A motion model as a user writes it: x_k = f(x_{k-1}, u_k, w_k), w ~ N(0,
+    noise_cov). ``f`` takes a stack of states (..., n) and w (..., nw) or None; ``F_x``
+    and ``F_w`` are df/dx (n, n) and df/dw (n, nw) at w = 0 (each may also take a
+    keyword ``dt``). Optional: ``angular`` (one flag per state), ``input_names``."""
+
+    @property
+    def state_names(self) -> tuple[str, ...]: ...
+    @property
+    def noise_cov(self) -> Array: ...
+    def f(self, x: Array, u: Array, w: Array | None = None) -> Array: ...
+    def F_x(self, x: Array, u: Array) -> Array: ...
+    def F_w(self, x: Array, u: Array) -> Array: ...
+
+
+@runtime_checkable
+class OwnMeasurementModel(Protocol):
+    """A measurement model as a user writes it: z = h(x) + n, n ~ N(0, noise_cov). ``h``
+    takes a stack of states (..., n); ``H`` is dh/dx (m, n). Optional: ``angular``, and
+    ``singularity(x)`` (a reason to skip an update, or None)."""
+
+    @property
+    def names(self) -> tuple[str, ...]: ...
+    @property
+    def noise_cov(self) -> Array: ...
+    def h(self, x: Array) -> Array: ...
+    def H(self, x: Array) -> Array: ...
+
+
+class MotionModel(OwnMotionModel, Protocol):
     """x_k = f(x_{k-1}, u_k, w_k), w_k ~ N(0, noise_cov), one step of ``dt`` seconds."""
 
     @property
@@ -75,18 +115,16 @@ class MotionModel(Protocol):
         """
         ...
 
-    def f_entries(self, x: en.Vec, u: tuple[float, ...], w: en.Vec | None) -> en.Vec:
+    def f_entries(self, x: en.Vec, u: Sequence[Any], w: en.Vec | None) -> en.Vec:
         """f for a batch of runs, one array (or float) per component (beliefsim.entries)."""
         ...
 
-    def moments_entries(
-        self, mean: en.Vec, P: en.Mat, u: tuple[float, ...]
-    ) -> tuple[en.Vec, en.Mat]:
+    def moments_entries(self, mean: en.Vec, P: en.Mat, u: Sequence[Any]) -> tuple[en.Vec, en.Mat]:
         """predict_moments for a batch of runs, one array (or float) per entry."""
         ...
 
 
-class MeasurementModel(Protocol):
+class MeasurementModel(OwnMeasurementModel, Protocol):
     """z = h(x) + n, n ~ N(0, noise_cov)."""
 
     @property

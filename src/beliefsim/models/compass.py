@@ -39,7 +39,7 @@ class Compass(FromEntries):
     # -- its entry forms (one float or array per entry): every other shape comes from
     # them (models.shapes.FromEntries)
     def h_entries(self, x: en.Vec) -> en.Vec:
-        return [wrap(np.asarray(x[2]))]
+        return [wrap(x[2])]
 
     def H_entries(self, x: en.Vec) -> en.Mat:
         return [[0.0, 0.0, 1.0, *([0.0] * (len(x) - 3))]]

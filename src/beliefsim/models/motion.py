@@ -12,7 +12,7 @@ with u_w = (u_r + u_l)/2, u_psi = u_r - u_l, w = [w_v, w_omega] ~ N(0, Sigma_w).
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,6 +23,7 @@ from beliefsim import entries as en
 from beliefsim.angles import wrap
 from beliefsim.errors import ModelError
 from beliefsim.models.base import freeze_noise
+from beliefsim.models.shapes import MotionFromEntries, closed_form_moments
 
 Array = NDArray[np.float64]
 
@@ -34,7 +35,7 @@ def _frozen(a: Array) -> Array:
 
 
 @dataclass(frozen=True, eq=False)
-class LinearMotion:
+class LinearMotion(MotionFromEntries):
     """x_k = A x + B u + dt w; A (n, n), B (n, p), noise_cov Sigma_w (n, n) on the velocity.
 
     ``per_step``: noise_cov is the per-step process covariance Q itself (``process_cov``:
@@ -85,69 +86,42 @@ class LinearMotion:
     def nw(self) -> int:
         return self.n
 
-    def f(self, x: Array, u: Array, w: Array | None = None) -> Array:
-        out: Array = x @ self.A.T + u @ self.B.T
-        if w is not None:
-            out = out + (1.0 if self.per_step else self.dt) * w
-        return out
-
-    def F_x(self, x: Array, u: Array) -> Array:
-        if x.ndim == 1:
-            return self.A
-        return np.broadcast_to(self.A, x.shape[:-1] + self.A.shape)
-
-    def F_w(self, x: Array, u: Array) -> Array:
-        G: Array = self._G  # type: ignore[attr-defined]
-        return np.broadcast_to(G, x.shape[:-1] + G.shape)
-
-    def Q(self, x: Array, u: Array) -> Array:
-        Q: Array = self._Q  # type: ignore[attr-defined]
-        if x.ndim == 1:
-            return Q
-        return np.broadcast_to(Q, x.shape[:-1] + Q.shape)
-
     @property
     def Q_step(self) -> Array:
         """The per-step process covariance T^2 Sigma_w (state independent), (n, n)."""
         Q: Array = self._Q  # type: ignore[attr-defined]
         return Q
 
-    def residual(self, a: Array, b: Array) -> Array:
-        return a - b
+    # ---- written once, on entries (models.shapes.MotionFromEntries derives the rest)
 
-    # ---- batches, one array per entry (beliefsim.entries)
-
-    def f_entries(self, x: en.Vec, u: tuple[float, ...], w: en.Vec | None) -> en.Vec:
-        """f for a batch: x (n entries), u the same in every run, w (n entries) or None."""
+    def f_entries(self, x: en.Vec, u: Sequence[Any], w: en.Vec | None) -> en.Vec:
+        """A x + B u (+ dt w): x (n entries), u (p entries), w (n entries) or None."""
         A = en.const_mat(self.A)
-        Bu = (self.B @ np.asarray(u, dtype=np.float64)).tolist()
-        out = [en.add(a, float(b)) for a, b in zip(en.matvec(A, x), Bu, strict=True)]
+        Bu = list(self.B @ np.asarray(u, dtype=np.float64)) if len(u) else [0.0] * self.n
+        out = [en.add(a, b) for a, b in zip(en.matvec(A, x), Bu, strict=True)]
         if w is not None:
             g = 1.0 if self.per_step else self.dt
             out = [en.add(o, en.mul(g, wi)) for o, wi in zip(out, w, strict=True)]
         return out
 
-    def moments_entries(
-        self, mean: en.Vec, P: en.Mat, u: tuple[float, ...]
-    ) -> tuple[en.Vec, en.Mat]:
-        """predict_moments for a batch: (A mu + B u, A P A^T + Q)."""
+    def F_entries(self, x: en.Vec, u: Sequence[Any]) -> en.Mat:
+        return en.const_mat(self.A)
+
+    def W_entries(self, x: en.Vec, u: Sequence[Any]) -> en.Mat:
+        G: Array = self._G  # type: ignore[attr-defined]
+        return en.const_mat(G)
+
+    def Q(self, x: Array, u: Array) -> Array:
+        """The per-step covariance, the same at every state: Q_step (T^2 Sigma_w)."""
+        return np.broadcast_to(self.Q_step, np.shape(x)[:-1] + self.Q_step.shape)
+
+    def moments_entries(self, mean: en.Vec, P: en.Mat, u: Sequence[Any]) -> tuple[en.Vec, en.Mat]:
+        """The prior (A mu + B u, A P A^T + Q): with A = I (q1) no product with A."""
         P_new = P if self.A_is_identity else en.congruence(en.const_mat(self.A), P)
         return self.f_entries(mean, u, None), en.madd(P_new, en.const_mat(self.Q_step))
 
     def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
-        Q: Array = self._Q  # type: ignore[attr-defined]
-        mu: Array = self.B.dot(u)
-        if self.A_is_identity:
-            # P + Q of two symmetric matrices is exactly symmetric: nothing to fix
-            mu += mean
-            P: Array = cov + Q
-            return mu, P
-        mu += self.A.dot(mean)
-        P = self.A.dot(cov).dot(self.A.T)
-        P += Q
-        P += P.T
-        P *= 0.5
-        return mu, P
+        return closed_form_moments(self, mean, cov, u)
 
 
 def diff_drive_prior(
@@ -184,7 +158,7 @@ def diff_drive_prior(
 
 
 @dataclass(frozen=True, eq=False)
-class DiffDrive:
+class DiffDrive(MotionFromEntries):
     """Differential drive, state [x, y, theta]; wheel_radius r, wheelbase L (m)."""
 
     wheel_radius: float
@@ -207,118 +181,48 @@ class DiffDrive:
 
     def speeds(self, u: Array) -> tuple[Array, Array]:
         """Forward speed v = r (u_r + u_l)/2 (m/s), turn rate omega = (r/L)(u_r - u_l) (rad/s)."""
-        u_r = u[..., 0]
-        u_l = u[..., 1]
-        v = self.wheel_radius * 0.5 * (u_r + u_l)
-        omega = (self.wheel_radius / self.wheelbase) * (u_r - u_l)
+        v, omega = self.speeds_entries([u[..., 0], u[..., 1]])
         return v, omega
 
-    def f(self, x: Array, u: Array, w: Array | None = None) -> Array:
-        if x.ndim == 1 and u.ndim == 1:  # the one-run hot path: scalar maths
-            x0, y0, th0 = x.tolist()
-            u_r, u_l = u.tolist()
-            vs = self.wheel_radius * 0.5 * (u_r + u_l)
-            om = (self.wheel_radius / self.wheelbase) * (u_r - u_l)
-            if w is not None:
-                vs += float(w[0])
-                om += float(w[1])
-            T = self.dt
-            return np.array(
-                [x0 + T * vs * math.cos(th0), y0 + T * vs * math.sin(th0), wrap(th0 + T * om)]
-            )
-        v, omega = self.speeds(u)
-        if w is not None:
-            v = v + w[..., 0]
-            omega = omega + w[..., 1]
-        th = x[..., 2]
-        T = self.dt
-        return np.stack(
-            [x[..., 0] + T * v * np.cos(th), x[..., 1] + T * v * np.sin(th), wrap(th + T * omega)],
-            axis=-1,
-        )
+    # ---- written once, on entries (models.shapes.MotionFromEntries derives the rest;
+    # the EKF prior has its closed form, diff_drive_prior)
 
-    def F_x(self, x: Array, u: Array) -> Array:
-        T = self.dt
-        if x.ndim == 1 and u.ndim == 1:
-            th0 = float(x[2])
-            vs = self.wheel_radius * 0.5 * (float(u[0]) + float(u[1]))
-            return np.array(
-                [
-                    [1.0, 0.0, -T * vs * math.sin(th0)],
-                    [0.0, 1.0, T * vs * math.cos(th0)],
-                    [0.0, 0.0, 1.0],
-                ]
-            )
-        v, _ = self.speeds(u)
-        th = x[..., 2]
-        F = np.zeros((*np.broadcast_shapes(x.shape[:-1], np.shape(v)), 3, 3))
-        F[..., 0, 0] = 1.0
-        F[..., 1, 1] = 1.0
-        F[..., 2, 2] = 1.0
-        F[..., 0, 2] = -T * v * np.sin(th)
-        F[..., 1, 2] = T * v * np.cos(th)
-        return F
-
-    def F_w(self, x: Array, u: Array) -> Array:
-        T = self.dt
-        if x.ndim == 1:
-            th0 = float(x[2])
-            return np.array([[T * math.cos(th0), 0.0], [T * math.sin(th0), 0.0], [0.0, T]])
-        th = x[..., 2]
-        W = np.zeros((*x.shape[:-1], 3, 2))
-        W[..., 0, 0] = T * np.cos(th)
-        W[..., 1, 0] = T * np.sin(th)
-        W[..., 2, 1] = T
-        return W
-
-    def Q(self, x: Array, u: Array) -> Array:
-        if x.ndim == 1:  # W Sigma W^T written out, W = [[T c, 0], [T s, 0], [0, T]]
-            c = math.cos(float(x[2]))
-            s = math.sin(float(x[2]))
-            (a, b), (_, d) = self.noise_cov.tolist()
-            T2 = self.dt * self.dt
-            return np.array(
-                [
-                    [T2 * c * c * a, T2 * c * s * a, T2 * c * b],
-                    [T2 * c * s * a, T2 * s * s * a, T2 * s * b],
-                    [T2 * c * b, T2 * s * b, T2 * d],
-                ]
-            )
-        W = self.F_w(x, u)
-        Q: Array = W @ self.noise_cov @ W.swapaxes(-1, -2)
-        return Q
-
-    def residual(self, a: Array, b: Array) -> Array:
-        d = a - b
-        d[..., 2] = wrap(d[..., 2])
-        return d
-
-    # ---- batches, one array per entry (beliefsim.entries)
-
-    def f_entries(self, x: en.Vec, u: tuple[float, ...], w: en.Vec | None) -> en.Vec:
-        """f for a batch: x (3 entries), u the same in every run, w (2 entries) or None."""
-        u_r, u_l = float(u[0]), float(u[1])
-        vs: en.Entry = self.wheel_radius * 0.5 * (u_r + u_l)
-        om: en.Entry = (self.wheel_radius / self.wheelbase) * (u_r - u_l)
+    def f_entries(self, x: en.Vec, u: Sequence[Any], w: en.Vec | None) -> en.Vec:
+        """x (3 entries), u (2: the wheel rates), w (2) or None."""
+        vs, om = self.speeds_entries(u)
         if w is not None:
             vs = vs + w[0]
             om = om + w[1]
         T = self.dt
         th = x[2]
         return [
-            x[0] + T * vs * np.cos(th),
-            x[1] + T * vs * np.sin(th),
-            wrap(np.asarray(th + T * om)),
+            x[0] + T * vs * en.cos(th),
+            x[1] + T * vs * en.sin(th),
+            wrap(th + T * om),
         ]
+
+    def speeds_entries(self, u: Sequence[Any]) -> tuple[Any, Any]:
+        u_r, u_l = u[0], u[1]
+        vs = self.wheel_radius * 0.5 * (u_r + u_l)
+        om = (self.wheel_radius / self.wheelbase) * (u_r - u_l)
+        return vs, om
+
+    def F_entries(self, x: en.Vec, u: Sequence[Any]) -> en.Mat:
+        vs, _ = self.speeds_entries(u)
+        T, th = self.dt, x[2]
+        return [[1.0, 0.0, -T * vs * en.sin(th)], [0.0, 1.0, T * vs * en.cos(th)],
+                [0.0, 0.0, 1.0]]  # fmt: skip
+
+    def W_entries(self, x: en.Vec, u: Sequence[Any]) -> en.Mat:
+        T, th = self.dt, x[2]
+        return [[T * en.cos(th), 0.0], [T * en.sin(th), 0.0], [0.0, T]]
 
     def _moments(self, x: Any, y: Any, th: Any, c: Any, s: Any, P6: Any, u: Any) -> Any:
         """The closed-form EKF prior (diff_drive_prior), for floats (one run) or arrays (a
         batch). P6 is the upper triangle (p00, p01, p02, p11, p12, p22); c, s = cos, sin
         of theta.
         """
-        u_r, u_l = float(u[0]), float(u[1])
-        vs = self.wheel_radius * 0.5 * (u_r + u_l)
-        om = (self.wheel_radius / self.wheelbase) * (u_r - u_l)
+        vs, om = self.speeds_entries(u)
         (sv, svw), (_, sw) = self.noise_cov.tolist()
         p00, p01, p02, p11, p12, p22 = P6
         x1, y1, th1, n00, n01, n02, n11, n12, n22 = diff_drive_prior(
@@ -326,19 +230,12 @@ class DiffDrive:
         )
         return (x1, y1, wrap(th1)), ((n00, n01, n02), (n01, n11, n12), (n02, n12, n22))
 
-    def moments_entries(
-        self, mean: en.Vec, P: en.Mat, u: tuple[float, ...]
-    ) -> tuple[en.Vec, en.Mat]:
-        """predict_moments for a batch: one vector op per term of the closed form."""
-        th = np.asarray(mean[2])
+    def moments_entries(self, mean: en.Vec, P: en.Mat, u: Sequence[Any]) -> tuple[en.Vec, en.Mat]:
+        """The EKF prior on entries: one operation per term of the closed form."""
+        th = mean[2]
         P6 = (P[0][0], P[0][1], P[0][2], P[1][1], P[1][2], P[2][2])
-        mu, rows = self._moments(mean[0], mean[1], th, np.cos(th), np.sin(th), P6, u)
+        mu, rows = self._moments(mean[0], mean[1], th, en.cos(th), en.sin(th), P6, u)
         return list(mu), [list(r) for r in rows]
 
     def predict_moments(self, mean: Array, cov: Array, u: Array) -> tuple[Array, Array]:
-        # Scalars: a handful of multiply-adds instead of four small-matrix numpy calls.
-        x0, y0, th0 = mean.tolist()
-        (p00, p01, p02), (_, p11, p12), (_, _, p22) = cov.tolist()
-        P6 = (p00, p01, p02, p11, p12, p22)
-        mu, rows = self._moments(x0, y0, th0, math.cos(th0), math.sin(th0), P6, u)
-        return np.array(mu), np.array(rows)
+        return closed_form_moments(self, mean, cov, u)

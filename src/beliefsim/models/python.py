@@ -1,7 +1,9 @@
 """Your own models, written in Python: the adapters that give every filter and view a
 user's class, and the check of its Jacobians.
 
-A motion model is any object with
+What a class provides is the protocol ``models.base.OwnMotionModel`` or
+``OwnMeasurementModel``, which the built-in models satisfy too. A motion model is any
+object with
 
     state_names  tuple of names (the record's columns; "x", "y" first for the views)
     input_names  tuple of names of the inputs u (may be empty)
@@ -126,6 +128,14 @@ class PyMotion(GenericPrior):
     def f_entries(self, x: en.Vec, u: Any, w: en.Vec | None) -> en.Vec:
         out = self.f(stack(x), np.asarray(u, dtype=np.float64), None if w is None else stack(w))
         return [out[..., i] for i in range(out.shape[-1])]
+
+    def F_entries(self, x: en.Vec, u: Any) -> en.Mat:
+        F = self.F_x(stack(x), np.asarray(u, dtype=np.float64))
+        return [[F[..., i, j] for j in range(F.shape[-1])] for i in range(F.shape[-2])]
+
+    def W_entries(self, x: en.Vec, u: Any) -> en.Mat:
+        W = self.F_w(stack(x), np.asarray(u, dtype=np.float64))
+        return [[W[..., i, j] for j in range(W.shape[-1])] for i in range(W.shape[-2])]
 
     def moments_entries(self, mean: en.Vec, P: en.Mat, u: Any) -> tuple[en.Vec, en.Mat]:
         return self.f_entries(mean, u, None), stack_moments(self, mean, P, u)

@@ -22,7 +22,16 @@ from numpy.typing import NDArray
 from beliefsim import entries as en
 from beliefsim.angles import wrap
 from beliefsim.errors import ModelError
-from beliefsim.models.shapes import FromEntries, matrix, split, vector
+from beliefsim.models.shapes import (
+    FromEntries,
+    floats,
+    lead_of,
+    matrix,
+    one_state,
+    scalars,
+    split,
+    vector,
+)
 
 Array = NDArray[np.float64]
 
@@ -113,16 +122,23 @@ class _LandmarkSensor(FromEntries):
 
     def h_at(self, x: Array, M: Array) -> Array:
         """h for robot states x (..., n) and landmark positions M (..., 2)."""
-        lead = np.broadcast_shapes(np.shape(x)[:-1], np.shape(M)[:-1])
-        return vector(self.h_of(split(x), M[..., 0], M[..., 1]), lead)
+        one = one_state(x, M)
+        if one is not None:  # one state and landmark (a SLAM run's): floats
+            mx, my = floats(M)
+            return vector(self.h_of(floats(x), mx, my), ()).reshape(*one, -1)
+        return vector(self.h_of(split(x), M[..., 0], M[..., 1]), lead_of(x, M))
 
     def H_at(self, x: Array, M: Array) -> Array:
         """dh/dx (..., m, n) at robot states x (..., n) and landmarks M (..., 2); the
         measurement depends on M - p only, so dh/dM = -dh/dx[..., :2]."""
-        lead = np.broadcast_shapes(np.shape(x)[:-1], np.shape(M)[:-1])
+        n = np.shape(x)[-1]
+        one = one_state(x, M)
         with np.errstate(divide="ignore", invalid="ignore"):
+            if one is not None:
+                mx, my = scalars(M)
+                return matrix(self.H_of(scalars(x), mx, my), (), n).reshape(*one, -1, n)
             rows = self.H_of(split(x), M[..., 0], M[..., 1])
-        return matrix(rows, lead, np.shape(x)[-1])
+        return matrix(rows, lead_of(x, M), n)
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,7 +167,7 @@ class RangeBearing(_LandmarkSensor):
     def h_of(self, x: en.Vec, mx: Any, my: Any) -> en.Vec:
         dx = mx - x[0]
         dy = my - x[1]
-        return [np.hypot(dx, dy), wrap(np.asarray(np.arctan2(dy, dx) - x[2]))]
+        return [np.hypot(dx, dy), wrap(np.arctan2(dy, dx) - x[2])]
 
     def H_of(self, x: en.Vec, mx: Any, my: Any) -> en.Mat:
         dx = mx - x[0]
@@ -250,7 +266,7 @@ class BearingOnly(_LandmarkSensor):
         _one_component(self, self.landmark, self.noise_cov)
 
     def h_of(self, x: en.Vec, mx: Any, my: Any) -> en.Vec:
-        return [wrap(np.asarray(np.arctan2(my - x[1], mx - x[0]) - x[2]))]
+        return [wrap(np.arctan2(my - x[1], mx - x[0]) - x[2])]
 
     def H_of(self, x: en.Vec, mx: Any, my: Any) -> en.Mat:
         dx = mx - x[0]

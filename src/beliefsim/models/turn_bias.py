@@ -22,7 +22,9 @@ waits would otherwise build the map rotated).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,13 +32,14 @@ from numpy.typing import NDArray
 from beliefsim import entries as en
 from beliefsim.angles import wrap
 from beliefsim.errors import ModelError
-from beliefsim.models.odometry import GenericPrior, Odometry, stack_moments
+from beliefsim.models.odometry import Odometry
+from beliefsim.models.shapes import MotionFromEntries
 
 Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)
-class TurnBiased(GenericPrior):
+class TurnBiased(MotionFromEntries):
     """``base`` (an Odometry) with a heading-rate bias state ``turn_bias`` after theta."""
 
     base: Odometry
@@ -74,61 +77,42 @@ class TurnBiased(GenericPrior):
     def nw(self) -> int:
         return 3
 
-    def _turned(self, x: Array, u: Array) -> Array:
-        """u with the turn corrected by each state's bias: (..., 2)."""
-        out = np.array(np.broadcast_to(u, (*np.broadcast_shapes(x.shape[:-1], u.shape[:-1]), 2)))
-        out[..., 1] = out[..., 1] - x[..., 3] * self.dt
-        return out
-
-    def f(self, x: Array, u: Array, w: Array | None = None) -> Array:
-        uc = self._turned(x, u)
-        s_d, s_t = self.base.sigmas(np.asarray(u, dtype=np.float64))
-        d, dth = uc[..., 0], uc[..., 1]
-        b = x[..., 3]
+    # -- written once, on entries (models.shapes.MotionFromEntries derives the rest)
+    def f_entries(self, x: en.Vec, u: Sequence[Any], w: en.Vec | None) -> en.Vec:
+        """x (4 entries: the pose and b), u (2: distance, turn as read), w (3) or None."""
+        s_d, s_t = self.base.sigmas(u)
+        d: Any = u[0]
+        dth: Any = u[1] - x[3] * self.dt
+        b: Any = x[3]
         if w is not None:
-            d = d + s_d * w[..., 0]
-            dth = dth + s_t * w[..., 1]
-            b = b + math.sqrt(self.dt) * w[..., 2]
-        th = x[..., 2] + 0.5 * dth
-        return np.stack(
-            [x[..., 0] + d * np.cos(th), x[..., 1] + d * np.sin(th),
-             wrap(np.asarray(x[..., 2] + dth)), np.broadcast_to(b, th.shape)],
-            axis=-1,
-        )  # fmt: skip
+            d = d + s_d * w[0]
+            dth = dth + s_t * w[1]
+            b = b + math.sqrt(self.dt) * w[2]
+        th = x[2] + 0.5 * dth
+        return [x[0] + d * en.cos(th), x[1] + d * en.sin(th), wrap(x[2] + dth), b]
 
-    def F_x(self, x: Array, u: Array) -> Array:
-        uc = self._turned(x, u)
-        d = uc[..., 0]
-        th = x[..., 2] + 0.5 * uc[..., 1]
-        s, c, T = np.sin(th), np.cos(th), self.dt
-        F = np.zeros((*th.shape, 4, 4))
-        F[..., 0, 0] = F[..., 1, 1] = F[..., 2, 2] = F[..., 3, 3] = 1.0
-        F[..., 0, 2] = -d * s
-        F[..., 1, 2] = d * c
-        F[..., 0, 3] = 0.5 * T * d * s  # d/db of the turn (-T) through theta_m
-        F[..., 1, 3] = -0.5 * T * d * c
-        F[..., 2, 3] = -T
-        return F
+    def F_entries(self, x: en.Vec, u: Sequence[Any]) -> en.Mat:
+        d = u[0]
+        th = x[2] + 0.5 * (u[1] - x[3] * self.dt)
+        s, c, T = en.sin(th), en.cos(th), self.dt
+        return [
+            [1.0, 0.0, -d * s, 0.5 * T * d * s],  # d/db of the turn (-T) through theta_m
+            [0.0, 1.0, d * c, -0.5 * T * d * c],
+            [0.0, 0.0, 1.0, -T],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
 
-    def F_w(self, x: Array, u: Array) -> Array:
-        uc = self._turned(x, u)
-        d = uc[..., 0]
-        th = x[..., 2] + 0.5 * uc[..., 1]
-        s_d, s_t = self.base.sigmas(np.asarray(u, dtype=np.float64))
-        s, c = np.sin(th), np.cos(th)
-        W = np.zeros((*th.shape, 4, 3))
-        W[..., 0, 0] = s_d * c
-        W[..., 1, 0] = s_d * s
-        W[..., 0, 1] = -0.5 * d * s * s_t
-        W[..., 1, 1] = 0.5 * d * c * s_t
-        W[..., 2, 1] = s_t
-        W[..., 3, 2] = math.sqrt(self.dt)
-        return W
-
-    def Q(self, x: Array, u: Array) -> Array:
-        W = self.F_w(x, u)
-        Q: Array = W @ self.noise_cov @ W.swapaxes(-1, -2)
-        return Q
+    def W_entries(self, x: en.Vec, u: Sequence[Any]) -> en.Mat:
+        d = u[0]
+        th = x[2] + 0.5 * (u[1] - x[3] * self.dt)
+        s_d, s_t = self.base.sigmas(u)
+        s, c = en.sin(th), en.cos(th)
+        return [
+            [s_d * c, -0.5 * d * s * s_t, 0.0],
+            [s_d * s, 0.5 * d * c * s_t, 0.0],
+            [0.0, s_t, 0.0],
+            [0.0, 0.0, math.sqrt(self.dt)],
+        ]
 
     def standing(self, u: Array) -> bool:
         """Whether the interval's input u (2,) says the robot stood still."""
@@ -138,23 +122,3 @@ class TurnBiased(GenericPrior):
         """Standing still, the turn read measures the bias: z = dtheta = b dt + n, with
         n the turn reading's floor: (z, dz/db, var n)."""
         return float(u[1]), self.dt, float(self.base.floor[1]) ** 2
-
-    def residual(self, a: Array, b: Array) -> Array:
-        out = a - b
-        out[..., 2] = wrap(np.asarray(out[..., 2]))
-        return out
-
-    # -- batch forms (one array per entry, beliefsim.entries): the numpy engine
-    def f_entries(self, x: en.Vec, u: tuple[float, ...], w: en.Vec | None) -> en.Vec:
-        X = np.stack(np.broadcast_arrays(*(np.asarray(e, dtype=np.float64) for e in x)), -1)
-        W = None
-        if w is not None:
-            W = np.stack(np.broadcast_arrays(*(np.asarray(e, dtype=np.float64) for e in w)), -1)
-        out = self.f(X, np.asarray(u, dtype=np.float64), W)
-        return [out[..., i] for i in range(4)]
-
-    def moments_entries(
-        self, mean: en.Vec, P: en.Mat, u: tuple[float, ...]
-    ) -> tuple[en.Vec, en.Mat]:
-        """The EKF prior for a batch, from the stack forms (``stack_moments``)."""
-        return self.f_entries(mean, u, None), stack_moments(self, mean, P, u)
