@@ -259,3 +259,18 @@ def test_report_tables_do_not_wrap_or_hide_in_a_small_box(cli, records, tmp_path
     css = out.read_text("utf-8").split("<style>")[1].split("</style>")[0]
     assert "white-space:nowrap" in css  # a gain cell stays on one line
     assert ".scroll{max-height:75vh" in css and "position:sticky" in css  # most of a screen
+
+
+def test_a_run_without_updates_gets_no_empty_update_figure(cli, tmp_path: Path) -> None:
+    """Dead reckoning (no measurement in the run) once got an empty updates-0.png and an
+    empty table; the section now says so in one line and draws nothing."""
+    rec = tmp_path / "dr"
+    args = ("run", "q2b", "--set", "steps=30", "--set", "sensors[0].every=100", "--out", str(rec))
+    assert cli(*args).code == 0
+    out = tmp_path / "r.html"
+    r = cli("report", str(rec), "--out", str(out))
+    assert r.code == 0, r.err
+    doc = parse(out)
+    assert "updates-0" not in doc.tables
+    assert not (tmp_path / "r_figures" / "updates-0.png").exists()
+    assert "No measurement updated this run" in out.read_text(encoding="utf-8")

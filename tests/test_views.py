@@ -419,3 +419,33 @@ def test_a_legend_column_holds_the_nees_strip_on_its_band(q2b_full: Path) -> Non
     assert (early == SERIES[0]).all(axis=1).sum() < (box == SERIES[0]).all(axis=1).sum() / 5
     wide = Scene([("ekf", rec)], size=(1400, 500), interactive=False)  # a top band: no room
     assert wide.layout.strip is None or wide.layout.strip[3] >= 110
+
+
+def test_a_maps_anis_is_pooled_by_time_with_its_own_band() -> None:
+    """mc-slam's ANIS figure drew one slot per (step, landmark), each with the band of its
+    own number of runs: the band jumped within one report. Slots of one time are now
+    pooled: the runs' NIS over all of them, with the band chi2(N m)/N of their count N
+    (scipy's quantiles here, not the project's)."""
+    from scipy import stats
+
+    import beliefsim as bs
+    from beliefsim.viz.mc_figures import anis_by_time
+
+    mc = bs.monte_carlo("slam", runs=12, seed=3)
+    a = mc.arrays
+    t, anis, lo, hi, n = anis_by_time(a, mc.scenario.dt)
+    k = a["update_k"]
+    assert len(np.unique(k)) < len(k)  # several landmarks per report: there is pooling
+    assert len(t) == len(np.unique(k)) and np.all(np.diff(t) > 0)
+    m = int(a["nis_dof"][0])
+    slots = np.array([np.sum(k == kk) for kk in np.unique(k)])
+    busiest = int(np.argmax(np.where(slots > 1, n, -1)))  # a pooled time with most runs
+    here = (k == np.unique(k)[busiest]) & np.isfinite(a["anis"]) & (a["anis_runs"] > 0)
+    N = a["anis_runs"][here].sum()
+    assert slots[busiest] > 1 and N > 0 and n[busiest] == N
+    assert anis[busiest] == pytest.approx((a["anis"][here] * a["anis_runs"][here]).sum() / N)
+    assert lo[busiest] == pytest.approx(stats.chi2.ppf(0.025, N * m) / N, rel=1e-9)
+    assert hi[busiest] == pytest.approx(stats.chi2.ppf(0.975, N * m) / N, rel=1e-9)
+    fig = mc.plot("anis")
+    label = fig.axes[0].get_legend_handles_labels()[1][0]
+    assert "N = runs measured at that time" in label

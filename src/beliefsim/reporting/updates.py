@@ -48,6 +48,9 @@ def updates_sections(i: int, label: str, rec: RunRecord) -> Section:
     effects = update_effects(rec)
     mnames = rec.measurement_names
     sec = Section(f"What happens when a measurement arrives — {label}")
+    if not effects:  # dead reckoning, or nothing in view: no table or figure to show
+        sec.text.append("No measurement updated this run: the estimate is the prediction alone.")
+        return sec
     st = effect_statistics(effects)
     if effects:
         tr = st["trace reduction (%)"]

@@ -103,21 +103,17 @@ def mc_figure(
             raise BeliefsimError("plot anis: expected updates in the batch, got none")
         fig = fixed_figure(9, 4.5)
         ax = fig.add_subplot()
-        tk = a["update_k"] * scenario.dt
-        okn = np.isfinite(a["anis"])
+        tk, anis, lo, hi, n_runs = anis_by_time(a, scenario.dt)
+        okn = np.isfinite(anis)
         m = int(a["nis_dof"][0])
-        ax.fill_between(
-            tk,
-            a["anis_lo"],
-            a["anis_hi"],
-            color=BAND,
-            alpha=0.25,
-            step="mid",
-            label=f"95% band of chi2({runs}·{m})/{runs}",
+        n_lo, n_hi = (int(n_runs[okn].min()), int(n_runs[okn].max())) if okn.any() else (0, 0)
+        band = (
+            f"95% band of chi2({n_hi}·{m})/{n_hi}"
+            if n_lo == n_hi
+            else f"95% band of chi2(N·{m})/N, N = runs measured at that time ({n_lo} to {n_hi})"
         )
-        ax.plot(
-            tk[okn], a["anis"][okn], "o-", ms=2.5, lw=0.8, color=MEASURE, label="ANIS per update"
-        )
+        ax.fill_between(tk, lo, hi, color=BAND, alpha=0.25, step="mid", label=band)
+        ax.plot(tk[okn], anis[okn], "o-", ms=2.5, lw=0.8, color=MEASURE, label="ANIS per update")
         ax.axhline(m, color="k", lw=0.8, ls="--", label=f"m = {m}")
         ax.set(
             xlabel="time t (s)",
@@ -146,3 +142,33 @@ def mc_figure(
     else:
         legend_outside(ax)
     return fig
+
+
+def anis_by_time(a: dict[str, np.ndarray], dt: float) -> tuple[np.ndarray, ...]:
+    """The batch's ANIS at each update time, with its 95% band and the runs measured then.
+
+    A map has one slot per (step, landmark): slots of one time are pooled (the NIS of every
+    run that measured any of them, over their runs' count N), so that the band, chi2(N m)/N,
+    is the pooled mean's own and does not jump between the landmarks of one report. Slots
+    of sensors with different dof are not pooled (each keeps its own band)."""
+    from beliefsim.metrics import chi2_band
+
+    k, anis, n = a["update_k"], a["anis"], np.asarray(a.get("anis_runs", []), dtype=float)
+    dof = a["nis_dof"]
+    if len(n) != len(k) or len(np.unique(dof)) != 1 or len(np.unique(k)) == len(k):
+        runs = n if len(n) == len(k) else np.full(len(k), np.nan)
+        return k * dt, anis, a["anis_lo"], a["anis_hi"], runs
+    keys = np.unique(k)
+    at = np.searchsorted(keys, k)
+    ok = np.isfinite(anis) & (n > 0)
+    total, count = np.zeros(len(keys)), np.zeros(len(keys))
+    np.add.at(total, at[ok], (anis * n)[ok])
+    np.add.at(count, at[ok], n[ok])
+    m = int(dof[0])
+    lo, hi = np.full(len(keys), np.nan), np.full(len(keys), np.nan)
+    for i, c in enumerate(count.tolist()):
+        if c > 0:
+            lo[i], hi[i] = chi2_band(m, int(c))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pooled = np.where(count > 0, total / np.where(count > 0, count, 1.0), np.nan)
+    return keys * dt, pooled, lo, hi, count
