@@ -449,3 +449,19 @@ def test_a_maps_anis_is_pooled_by_time_with_its_own_band() -> None:
     fig = mc.plot("anis")
     label = fig.axes[0].get_legend_handles_labels()[1][0]
     assert "N = runs measured at that time" in label
+
+
+def test_a_one_run_consistency_figure_says_how_much_lies_in_the_band() -> None:
+    """The one-run consistency figure's NEES label gives the share of steps inside the
+    95% band of chi2(n) (computed here with scipy's quantiles from the record's NEES)."""
+    from scipy import stats
+
+    import beliefsim as bs
+
+    rec = bs.run(bs.load_scenario("q2b"), seed=7)
+    ends = rec.step_end()
+    v = rec.nees[ends][np.isfinite(rec.nees[ends])]
+    lo, hi = stats.chi2.ppf([0.025, 0.975], 3)
+    pct = 100.0 * np.mean((v >= lo) & (v <= hi))
+    labels = rec.plot("consistency").axes[0].get_legend_handles_labels()[1]
+    assert any(f"{pct:.0f}% of steps in the band" in lab for lab in labels), labels

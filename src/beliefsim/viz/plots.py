@@ -9,6 +9,7 @@ Every figure is a function of records only.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -344,15 +345,21 @@ def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
         lo, hi, color="#2ca02c", alpha=0.15, label=f"{100 * confidence:g}% band of chi2({n})"
     )
     ms: set[int] = set()
+    inside: list[float] = []  # each run's steps in the band, in its legend label
+    low = math.inf  # the smallest positive NEES drawn
     for i, (label, rec) in enumerate(records):
         ends = rec.step_end()
         ok = np.isfinite(rec.nees[ends])
+        v = rec.nees[ends][ok]
+        if ok.any():
+            inside.append(100.0 * float(np.mean((v >= lo) & (v <= hi))))
+            low = min(low, float(v[v > 0].min())) if (v > 0).any() else low
         ax1.plot(
             rec.t[ends][ok],
-            rec.nees[ends][ok],
+            v,
             color=_colour(i),
             lw=0.6,
-            label=f"NEES: {label} (mean {np.mean(rec.nees[ends][ok]):.2f})"
+            label=f"NEES: {label} (mean {np.mean(v):.2f}, {inside[-1]:.0f}% of steps in the band)"
             if ok.any()
             else f"NEES: {label} (none: no full truth)",
         )
@@ -378,11 +385,13 @@ def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
         )
         ax2.axhline(m, color="k", lw=0.6, ls="--")  # its mean: a consistent NIS averages m
     ax1.axhline(n, color="k", lw=0.6, ls="--")
-    ax1.set(
-        ylabel="NEES",
-        title=_title(records, "consistency of one run: NEES per step, NIS per update"),
-    )
+    what = "consistency of one run: NEES per step, NIS per update"
+    ax1.set(ylabel="NEES", title=_title(records, what))
     ax1.set_yscale("log")
+    if math.isfinite(low) and low < lo / 1000:
+        # a start at the truth (NEES ~ 0) would stretch the axis over many decades
+        # below the band: keep three (a NEES below them is off the axis)
+        ax1.set_ylim(bottom=lo / 1000)
     ax2.set(ylabel="NIS", xlabel="time t (s)")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
