@@ -465,3 +465,28 @@ def test_a_one_run_consistency_figure_says_how_much_lies_in_the_band() -> None:
     pct = 100.0 * np.mean((v >= lo) & (v <= hi))
     labels = rec.plot("consistency").axes[0].get_legend_handles_labels()[1]
     assert any(f"{pct:.0f}% of steps in the band" in lab for lab in labels), labels
+
+
+def test_dead_reckoning_beside_a_filter_does_not_swamp_the_figures() -> None:
+    """Plaza2's errors and uncertainty figures drew the filter flat under dead
+    reckoning's ±300 m bands (and a ±12 rad heading band). An angle's band now stops at
+    ±pi, a panel whose bands lie over 5x apart is scaled to the errors and the narrow
+    bands (naming the band that leaves it), and the uncertainty axes go log when the
+    records' largest values lie over 20 times apart (here 25); a single record keeps
+    its linear axes."""
+    import beliefsim as bs
+
+    sc = bs.load_scenario("q2b")
+    rec = bs.run(sc, seed=2)
+    drift = bs.run(bs.load_scenario("q2b", {"sensors[0].gate": 1e-12}), seed=2)
+    fig = rec.plot("errors", drift, labels=["ekf", "dead"])
+    theta = fig.axes[2]
+    for coll in theta.collections:
+        for path in coll.get_paths():
+            assert np.abs(path.vertices[:, 1]).max() <= math.pi + 1e-12
+    texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+    assert any("±3σ beyond the axis: dead" in t for t in texts), texts
+    unc = rec.plot("uncertainty", drift, labels=["ekf", "dead"])
+    assert unc.axes[0].get_yscale() == "log"
+    assert rec.plot("uncertainty").axes[0].get_yscale() == "linear"
+    assert "mixed units" in unc.axes[0].get_ylabel()

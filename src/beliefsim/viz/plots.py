@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -268,6 +268,25 @@ def _unit(name: str) -> str:
     return f" ({UNITS[name]})" if name in UNITS else ""
 
 
+def _fit_bands(ax: Any, spans: list[tuple[str, float, float, float]]) -> None:
+    """Keep a panel's y axis on what can be read: where one record's band is over 5 times
+    the narrowest's (dead reckoning beside a filter), the axis spans every error and the
+    other bands, and the panel names the bands that leave it."""
+    if len(spans) < 2:
+        return
+    narrow = min(med for _, _, med, _ in spans)
+    wide = [lab for lab, _, med, _ in spans if med > 5 * max(narrow, 1e-300)]
+    if not wide:
+        return
+    kept = [top for lab, _, _, top in spans if lab not in wide]
+    lim = 1.15 * max([e for _, e, _, _ in spans] + kept)
+    if not (math.isfinite(lim) and lim > 0):
+        return
+    ax.set_ylim(-lim, lim)
+    ax.text(0.99, 0.95, f"±3σ beyond the axis: {', '.join(wide)}", transform=ax.transAxes,
+            ha="right", va="top", fontsize=8)  # fmt: skip
+
+
 def errors_figure(records: Labelled) -> Figure:
     """Per-state error truth - estimate with the +-3 sigma band from the recorded P (one
     legend, on the first panel; a state the truth lacks shows its band only, and says so)."""
@@ -276,20 +295,27 @@ def errors_figure(records: Labelled) -> Figure:
     fig = new_figure(9, 2.4 * len(names) + 0.6)
     axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
     known = np.zeros(len(names), dtype=bool)
+    #: per state, each record's (label, largest |error|, median and largest band)
+    spans: list[list[tuple[str, float, float, float]]] = [[] for _ in names]
     for i, (label, rec) in enumerate(records):
         ends = rec.step_end()
         t = rec.t[ends]
         for s in range(len(names)):
             err = rec.truth[ends, s] - rec.mean[ends, s]
+            band = 3 * np.sqrt(np.clip(rec.cov[ends, s, s], 0.0, None))
             if s < len(angular) and angular[s]:
                 err = wrap(err)
+                band = np.minimum(band, math.pi)  # an angle's error is within ±pi
             known[s] |= bool(np.isfinite(err).any())
-            sd = np.sqrt(np.clip(rec.cov[ends, s, s], 0.0, None))
             ax = axes[s]
             ax.plot(t, err, color=_colour(i), lw=0.9, label=f"error: {label}")
-            ax.fill_between(
-                t, -3 * sd, 3 * sd, color=_colour(i), alpha=0.15, label=f"±3σ from P: {label}"
-            )
+            ax.fill_between(t, -band, band, color=_colour(i), alpha=0.15,
+                            label=f"±3σ from P: {label}")  # fmt: skip
+            fin = np.isfinite(err)
+            spans[s].append((label, float(np.abs(err[fin]).max()) if fin.any() else 0.0,
+                             float(np.nanmedian(band)), float(np.nanmax(band))))  # fmt: skip
+    for s in range(len(names)):
+        _fit_bands(axes[s], spans[s])
     for s, name in enumerate(names):
         axes[s].set_ylabel(f"{name} error{_unit(name)}")
         axes[s].axhline(0.0, color="k", lw=0.5)
@@ -300,7 +326,7 @@ def errors_figure(records: Labelled) -> Figure:
     legend_outside(axes[0])
     axes[-1].set_xlabel("time t (s)")
     what = "estimation error and its ±3σ band" if known.any() else "±3σ bands only (no truth)"
-    wrapped = " (angles wrapped)" if any(angular) and known.any() else ""
+    wrapped = " (angles wrapped, their bands at most ±π)" if any(angular) and known.any() else ""
     axes[0].set_title(_title(records, what + wrapped))
     return fig
 
@@ -321,8 +347,11 @@ def uncertainty_figure(records: Labelled, confidence: float = 0.95) -> Figure:
         up = rec.event == UPDATE
         ax1.plot(t[up], tr[up], "v", ms=3, color=_colour(i))
         ax2.plot(t[up], area[up], "v", ms=3, color=_colour(i))
+    names = records[0][1].state_names
+    units = {_unit(n).strip(" ()") for n in names}
+    unit = " (m²)" if units == {"m"} else " (mixed units)"  # a sum over states of m², rad²...
     ax1.set(
-        ylabel="trace(P)",
+        ylabel=f"trace(P){unit}",
         title=_title(records, "uncertainty: grows at each predict, drops at each update (▼)"),
     )
     sc = records[0][1].scenario
@@ -331,7 +360,22 @@ def uncertainty_figure(records: Labelled, confidence: float = 0.95) -> Figure:
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         legend_outside(ax)
+        _log_when_apart(ax)
     return fig
+
+
+def _log_when_apart(ax: Any) -> None:
+    """A log y axis where the records' largest values lie over 20 times apart (dead
+    reckoning's uncertainty beside a filter's: on a linear axis the filter's would be a
+    flat line in the bottom twentieth). One record keeps its linear axis."""
+    tops = []
+    for line in ax.get_lines():
+        y = np.asarray(line.get_ydata(), dtype=float)
+        y = y[np.isfinite(y) & (y > 0)]
+        if y.size:
+            tops.append(float(y.max()))
+    if len(tops) > 1 and max(tops) > 20 * min(tops):
+        ax.set_yscale("log")
 
 
 def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
