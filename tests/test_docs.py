@@ -15,6 +15,7 @@ from pathlib import Path
 
 import beliefsim
 from beliefsim import api
+from conftest import doc_pages
 
 PUBLIC = [api, beliefsim, importlib.import_module("beliefsim.errors")]
 
@@ -151,3 +152,65 @@ def test_the_readmes_first_ten_minutes_run_as_written(tmp_path: Path) -> None:
     assert (tmp_path / "out" / "q2b" / "steps.csv").read_bytes() == (
         tmp_path / "out" / "q2b-again" / "steps.csv"
     ).read_bytes()
+
+
+#: docs lines a test cannot run as written, and why (each is run elsewhere or needs a person)
+_NOT_HERE = (
+    (r"^make ", "make demo and make test are what CI itself runs"),
+    (r"--animate\b|^beliefsim (animate|drive) (?!.*--save)", "opens a window (tested under Xvfb)"),
+    (r"^python -m beliefsim \.\.\.", "stands for any command"),
+    (r"^beliefsim run examples/victoria-park/data", "50 s here; tests/test_victoria.py and "
+     "test_readme.py run these files"),
+    (r"--save \S+\.mp4", "30 s of encoding here; tests/test_animation.py writes one and reads "
+     "it back"),
+)  # fmt: skip
+
+
+def _doc_shell_lines() -> list[tuple[str, str]]:
+    """(page, line) for every line of every sh block of the docs pages (the README's
+    first ten minutes has its own test), comments cut, continuation-free."""
+    out: list[tuple[str, str]] = []
+    for page in doc_pages():
+        if page.name == "README.md":
+            continue
+        text = page.read_text(encoding="utf-8")
+        for block in re.findall(r"```(?:sh|bash)\n(.*?)\n```", text, flags=re.S):
+            for raw in block.splitlines():
+                line = raw.split("  #", 1)[0].strip()
+                if line and not line.startswith("#"):
+                    out.append((page.name, line))
+    return out
+
+
+def test_every_shell_line_of_the_docs_runs(tmp_path: Path) -> None:
+    """Every command of the docs' shell blocks, in order, in bash, in an empty folder that
+    sees the repository's examples/ (as a user in a clone would), with the venv first on
+    PATH and HOME in the folder (a completion script lands there, not in yours). Batch
+    sizes are capped at 3 runs (this checks that each command works as written, not how
+    long a big batch takes: bench/ does that). Lines that cannot run here are named in
+    _NOT_HERE with the reason."""
+    root = Path(__file__).parents[1]
+    (tmp_path / "examples").symlink_to(root / "examples")
+    (tmp_path / ".local" / "share" / "bash-completion" / "completions").mkdir(parents=True)
+    env = {**os.environ, "HOME": str(tmp_path),
+           "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}  # fmt: skip
+    lines = _doc_shell_lines()
+    assert len(lines) >= 30
+    ran = 0
+    for page, line in lines:
+        if any(re.search(pat, line) for pat, _ in _NOT_HERE):
+            continue
+        cmd = re.sub(r"--runs (\d+)", lambda m: f"--runs {min(int(m.group(1)), 3)}", line)
+        r = subprocess.run(["bash", "-c", cmd], cwd=tmp_path, env=env, capture_output=True,
+                           text=True, timeout=600)  # fmt: skip
+        assert r.returncode == 0, f"{page}: {line}\n{r.stderr[-2000:]}"
+        ran += 1
+    assert ran >= len(lines) - 10
+    assert (tmp_path / "out" / "q1" / "steps.csv").read_bytes() == (
+        tmp_path / "out" / "q1-again" / "steps.csv"
+    ).read_bytes()
+    assert (
+        (tmp_path / ".local" / "share" / "bash-completion" / "completions" / "beliefsim")
+        .stat()
+        .st_size
+    )
