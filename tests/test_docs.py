@@ -161,8 +161,8 @@ _NOT_HERE = (
     (r"^python -m beliefsim \.\.\.", "stands for any command"),
     (r"^beliefsim run examples/victoria-park/data", "50 s here; tests/test_victoria.py and "
      "test_readme.py run these files"),
-    (r"--save \S+\.mp4", "30 s of encoding here; tests/test_animation.py writes one and reads "
-     "it back"),
+    (r"--save \S+\.(mp4|gif)", "15-30 s of encoding q2b here; tests/test_animation.py writes a "
+     "GIF and an MP4 and reads their frames back"),
 )  # fmt: skip
 
 
@@ -186,7 +186,7 @@ def test_every_shell_line_of_the_docs_runs(tmp_path: Path) -> None:
     """Every command of the docs' shell blocks, in order, in bash, in an empty folder that
     sees the repository's examples/ (as a user in a clone would), with the venv first on
     PATH and HOME in the folder (a completion script lands there, not in yours). Batch
-    sizes are capped at 3 runs (this checks that each command works as written, not how
+    sizes are capped at 2 runs (this checks that each command works as written, not how
     long a big batch takes: bench/ does that). Lines that cannot run here are named in
     _NOT_HERE with the reason."""
     root = Path(__file__).parents[1]
@@ -200,12 +200,12 @@ def test_every_shell_line_of_the_docs_runs(tmp_path: Path) -> None:
     for page, line in lines:
         if any(re.search(pat, line) for pat, _ in _NOT_HERE):
             continue
-        cmd = re.sub(r"--runs (\d+)", lambda m: f"--runs {min(int(m.group(1)), 3)}", line)
+        cmd = re.sub(r"--runs (\d+)", lambda m: f"--runs {min(int(m.group(1)), 2)}", line)
         r = subprocess.run(["bash", "-c", cmd], cwd=tmp_path, env=env, capture_output=True,
                            text=True, timeout=600)  # fmt: skip
         assert r.returncode == 0, f"{page}: {line}\n{r.stderr[-2000:]}"
         ran += 1
-    assert ran >= len(lines) - 10
+    assert ran >= len(lines) - 11  # the lines _NOT_HERE names (11 today)
     assert (tmp_path / "out" / "q1" / "steps.csv").read_bytes() == (
         tmp_path / "out" / "q1-again" / "steps.csv"
     ).read_bytes()

@@ -490,3 +490,35 @@ def test_dead_reckoning_beside_a_filter_does_not_swamp_the_figures() -> None:
     assert unc.axes[0].get_yscale() == "log"
     assert rec.plot("uncertainty").axes[0].get_yscale() == "linear"
     assert "mixed units" in unc.axes[0].get_ylabel()
+
+
+def test_a_consistency_figure_without_truth_says_so_instead_of_a_bare_band() -> None:
+    """Plaza2's truth is the GPS position alone, so no NEES can be computed: its NEES
+    panel showed the chi-square band over nothing. It now says why it is empty."""
+    import beliefsim as bs
+
+    rec = bs.run(bs.load_scenario("examples/plaza2/data"))
+    assert not np.isfinite(rec.nees).any()
+    ax = rec.plot("consistency").axes[0]
+    assert [t.get_text() for t in ax.texts] == [
+        "no truth: the NEES cannot be computed (the NIS below needs none)"
+    ]
+    assert not ax.collections and not ax.get_lines()
+
+
+def test_the_hud_names_a_slam_measurement_by_its_map_id_and_the_truths() -> None:
+    """slam-clutter's GIF named each measurement by the filter's map id while the stars
+    carry the truth's numbers; the HUD now gives both ("map landmark 4 = true 7"), and
+    says "clutter" for a measurement of no true landmark."""
+    import beliefsim as bs
+
+    rec = bs.run(bs.load_scenario("slam-clutter"), seed=7)
+    scene = Scene([("ekf", rec)], interactive=False)
+    assert rec.true_landmark is not None
+    rows = np.flatnonzero((rec.event == 2) & (rec.landmark >= 0) & np.isfinite(rec.nis))
+    differ = [u for u in rows.tolist() if rec.true_landmark[u] >= 0
+              and rec.true_landmark[u] != rec.landmark[u]]  # fmt: skip
+    assert differ
+    u = differ[0]
+    want = f"map landmark {int(rec.landmark[u])} = true {int(rec.true_landmark[u])}"
+    assert want in scene.update_text(u, rec)[0]

@@ -209,7 +209,14 @@ class Panels:
             return [f"update at k={int(rec.k[u])} skipped (see summary.json)"]
         nu_s = ", ".join(f"{n} {v:+.3f}" for n, v in zip(names, nu.tolist(), strict=True))
         lm = int(rec.landmark[u])
-        src = f" (sensor {j}, landmark {lm})" if sc.labelled and lm >= 0 else ""
+        true = -1 if rec.true_landmark is None else int(rec.true_landmark[u])
+        if rec.true_landmark is not None and lm >= 0:
+            # SLAM or an unknown association: the filter's own id, and the truth's (the
+            # stars' numbers) where the measurement was of a true landmark
+            what = f"map landmark {lm}" + (f" = true {true}" if true >= 0 else ", clutter")
+        else:
+            what = f"landmark {lm}"
+        src = f" (sensor {j}, {what})" if sc.labelled and lm >= 0 else ""
         src = f" (sensor {j})" if sc.labelled and lm < 0 else src
         return [
             f"measurement at k={int(rec.k[u])}{src}: trace(P) {tb:.4g} -> {ta:.4g} "

@@ -440,6 +440,11 @@ def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         legend_outside(ax)
+    if not inside:  # no record has a truth to score the state against: say so, no bare band
+        ax1.cla()
+        ax1.text(0.5, 0.5, "no truth: the NEES cannot be computed (the NIS below needs none)",
+                 ha="center", va="center", transform=ax1.transAxes, color="0.35")  # fmt: skip
+        ax1.set(ylabel="NEES", yticks=[], title=_title(records, what))
     return fig
 
 
