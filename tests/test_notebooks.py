@@ -3,11 +3,15 @@ event loop or thread a test left behind reaches it), and they are kept in git wi
 their outputs.
 
 nbclient sometimes waits out a cell's whole timeout on the cell that shows ipywidgets
-sliders (jupyter/nbclient#312, open: the kernel's "idle" on iopub never arrives; the
-cell's outputs are complete and nbclient moves on without an error). Measured here:
-1 run in 5 of notebook 02 took 34 s instead of 5 s with a 30 s timeout, and 242 s
-with 240 s. The cells take under 15 s, so the timeout is 90 s: a stall costs at most
-that, and the child prints when each cell started and ended for a failure message.
+sliders (jupyter/nbclient#312, open). The cause: the execute reply reaches the shell
+socket while nobody waits on it, and zmq's poll is not woken again, so
+`shell_channel.get_msg(timeout=T)` returns that reply only when T runs out (the cell's
+outputs are complete and nbclient moves on without an error). Measured here: 1 run in
+12 of notebook 02 took 96 s instead of 8 s with a 90 s timeout. The child below
+therefore polls its channels again every 0.25 s until the caller's timeout, which
+finds a reply that is already there: 0 stalls in 60 runs. The timeout (120 s, cells
+take under 15 s) is then only for a real hang, and the child prints when each cell
+started and ended for the failure message.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.i
 
 RUN = """
 import sys, time
+from queue import Empty
 import nbformat
 from nbclient import NotebookClient
 src, out = sys.argv[1], sys.argv[2]
@@ -30,11 +35,28 @@ nb = nbformat.read(src, as_version=4)
 t0 = time.monotonic()
 def said(what, **kw):  # where a stalled run stood, for the failure message
     print(f"{time.monotonic() - t0:7.1f} s {what} {kw.get('cell_index', '')}", file=sys.stderr)
-NotebookClient(nb, timeout=90, kernel_name="python3",
-               resources={"metadata": {"path": sys.argv[3]}},
-               on_notebook_start=lambda **kw: said("kernel started"),
-               on_cell_start=lambda **kw: said("cell", **kw),
-               on_cell_executed=lambda **kw: said("done", **kw)).execute()
+def polled(channel):  # the lost wake-up of nbclient#312: look again every 0.25 s
+    get = channel.get_msg
+    async def get_msg(timeout=None):
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            left = 0.25 if deadline is None else max(0.0, deadline - time.monotonic())
+            try:
+                return await get(timeout=min(0.25, left))
+            except Empty:
+                if deadline is not None and time.monotonic() >= deadline:
+                    raise
+    channel.get_msg = get_msg
+def started(**kw):
+    polled(client.kc.shell_channel)
+    polled(client.kc.iopub_channel)
+    said("kernel started")
+client = NotebookClient(nb, timeout=120, kernel_name="python3",
+                        resources={"metadata": {"path": sys.argv[3]}},
+                        on_notebook_start=started,
+                        on_cell_start=lambda **kw: said("cell", **kw),
+                        on_cell_executed=lambda **kw: said("done", **kw))
+client.execute()
 said("shut down")
 nbformat.write(nb, out)
 """

@@ -11,7 +11,7 @@ import pytest
 from beliefsim.analysis.geometry import ellipse_axes, ellipse_points
 from beliefsim.record.reader import load_run
 from beliefsim.viz.scene import Scene
-from beliefsim.viz.view import LAYERS, SERIES, TRUTH, View, ViewState
+from beliefsim.viz.view import LAYERS, SERIES, TICK_SIZE, TRUTH, View, ViewState
 
 
 def _rot(deg: float) -> np.ndarray:
@@ -522,3 +522,45 @@ def test_the_hud_names_a_slam_measurement_by_its_map_id_and_the_truths() -> None
     u = differ[0]
     want = f"map landmark {int(rec.landmark[u])} = true {int(rec.true_landmark[u])}"
     assert want in scene.update_text(u, rec)[0]
+
+
+def test_a_gifs_labels_are_whole_and_the_maps_numbers_lie_over_its_ellipses() -> None:
+    """Frames looked at one by one: the grid's leftmost x label was cut by the map's edge,
+    the NEES strip's scale was written over its curve and past the panel's edge, and the
+    filter's ellipses were drawn over the landmarks' numbers (slam-clutter's 5, 6, 11)."""
+    import pygame
+
+    import beliefsim as bs
+
+    rec = bs.run(bs.load_scenario("slam-clutter"), seed=7)
+    sc = Scene([("ekf", rec)], size=(1000, 760), interactive=False)
+    blits: list[tuple[pygame.Rect, pygame.Rect | None]] = []
+
+    class Recording(pygame.Surface):
+        def blit(self, source, dest, *a, **kw):  # type: ignore[no-untyped-def, override]
+            rect = pygame.Rect(dest[:2], source.get_size())
+            blits.append((rect, self.get_clip() if self.get_clip() != self.get_rect() else None))
+            return super().blit(source, dest, *a, **kw)
+
+    e = sc.n_events - 1
+    surf = Recording((1000, 760))
+    sc.draw(surf, e, ViewState(play_time=float(sc.t_disp[e])))
+    clipped = [(r, c) for r, c in blits if c is not None]
+    assert len(clipped) > 10 and all(c.contains(r) for r, c in clipped)  # no label cut
+    assert sc.layout.strip is not None
+    strip = pygame.Rect(sc.layout.strip)
+    scale = [r for r, c in blits if c is None and strip.contains(r) and r.h < 20]
+    assert len(scale) >= 3 and all(r.right <= strip.right - 4 for r in scale)
+    img = pygame.surfarray.array3d(surf).transpose(1, 0, 2)
+    star = 11 if len(sc.landmarks) < 20 else 7  # the stars' size
+    hidden = []  # a landmark's number with something drawn over its glyphs
+    for M, j in zip(sc.landmarks, sc.landmark_ids, strict=True):
+        cx, cy = sc.view.px(float(M[0]), float(M[1]))
+        label = next((r for r, c in clipped if r.topleft == (cx + star, cy - star - 4)), None)
+        assert label is not None, j
+        glyphs = sc.font(TICK_SIZE).render(str(j), True, TRUTH)
+        ink = pygame.surfarray.array_alpha(glyphs).T == 255  # the glyphs' solid pixels
+        box = img[label.top : label.bottom, label.left : label.right]
+        if (box[ink] == TRUTH).all(axis=1).mean() < 0.95:
+            hidden.append(j)
+    assert len(hidden) <= 1, hidden  # only where the robot itself passes

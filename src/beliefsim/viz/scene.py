@@ -179,12 +179,8 @@ class Scene(Panels):
         k = int(base.k[e])
         step_rows = self.ends[: k + 1]
         r_star = 11 if len(self.landmarks) < 20 else 7
-        tag = self.font(TICK_SIZE)
-        for M, j in zip(self.landmarks, self.landmark_ids, strict=True):
-            c = self.view.px(float(M[0]), float(M[1]))
-            self._star(surf, c, r_star)
-            if len(self.landmarks) > 1:  # numbered as the HUD and the record name them
-                surf.blit(tag.render(str(j), True, TRUTH), (c[0] + r_star, c[1] - r_star - 4))
+        for M in self.landmarks:
+            self._star(surf, self.view.px(float(M[0]), float(M[1])), r_star)
         if L["measurements"]:
             self._used_landmarks(surf, e, r_star)
         if L["measurements"]:
@@ -192,6 +188,8 @@ class Scene(Panels):
         for i, (_, rec) in enumerate(self.records):
             if rec.slam is not None and L["ellipse"]:
                 self._estimated_map(surf, rec, k, SERIES[i % len(SERIES)])
+        if len(self.landmarks) > 1:  # numbered as the HUD and the record name them
+            self._landmark_numbers(surf, r_star)
         for i, (_, rec) in enumerate(self.records):
             col = SERIES[i % len(SERIES)]
             if L["particles"] and self.particles[i] is not None:
@@ -236,7 +234,9 @@ class Scene(Panels):
         while x <= x1:
             px, _ = v.px(x, 0.0)
             pygame.draw.line(surf, GRID, (px, ay), (px, ay + ah), 1)
-            surf.blit(f.render(f"{x:g}", True, GRID_TEXT), (px + 3, ay + ah - th - 1))
+            label = f.render(f"{x:g}", True, GRID_TEXT)
+            if ax <= px and px + 3 + label.get_width() <= ax + aw:  # whole, or not at all
+                surf.blit(label, (px + 3, ay + ah - th - 1))
             x += step
         y = math.floor(y0 / step) * step
         while y <= y1:
@@ -253,6 +253,14 @@ class Scene(Panels):
         pygame.draw.line(surf, TRUTH, (bx, by - 5), (bx, by + 5), 2)
         pygame.draw.line(surf, TRUTH, (bx + blen, by - 5), (bx + blen, by + 5), 2)
         surf.blit(f.render(f"{bar:g} m", True, TRUTH), (bx + blen // 2 - 12, by - 20))
+
+    def _landmark_numbers(self, surf: pygame.Surface, r: int) -> None:
+        """Each true landmark's number at its star's upper right, drawn over the map's
+        ellipses (a backing would hide the ellipses' ends instead)."""
+        tag = self.font(TICK_SIZE)
+        for M, j in zip(self.landmarks, self.landmark_ids, strict=True):
+            cx, cy = self.view.px(float(M[0]), float(M[1]))
+            surf.blit(tag.render(str(j), True, TRUTH), (cx + r, cy - r - 4))
 
     def _estimated_map(self, surf: pygame.Surface, rec: RunRecord, k: int, col: RGB) -> None:
         """A SLAM record's landmarks as the filter has them after step k's reports: a cross
