@@ -183,7 +183,7 @@ def test_odometry_jacobians_match_finite_differences() -> None:
     m = Odometry(0.1, np.eye(2), 0.05, 0.05, 0.01, (1e-3, 1e-3))
     rng = np.random.default_rng(2)
     for _ in range(10):
-        x, u, w = rng.normal(size=3), rng.normal(size=2) * [1, 0.3], rng.normal(size=2)
+        x, u = rng.normal(size=3), rng.normal(size=2) * [1, 0.3]
         for J, arg, fn in (
             (m.F_x(x, u), x, lambda a, u=u: m.f(a, u, np.zeros(2))),
             (m.F_w(x, u), np.zeros(2), lambda a, x=x, u=u: m.f(x, u, a)),
@@ -194,11 +194,15 @@ def test_odometry_jacobians_match_finite_differences() -> None:
                 d[c] = 1e-6
                 num[:, c] = m.residual(fn(arg + d), fn(arg - d)) / 2e-6
             np.testing.assert_allclose(J, num, atol=1e-7)
-        # the noise grows with the distance and the turn
-        s_d, s_t = m.sigmas(np.array([2.0, 0.5]))
-        assert s_d == pytest.approx(math.hypot(1e-3, 0.1))
-        assert s_t == pytest.approx(math.sqrt(1e-6 + 0.025**2 + 0.02**2))
-        del w
+    # the noise grows with the distance and the turn, from floors that differ (a swap of
+    # the distance's floor and the turn's moves both numbers): the SPEC's
+    # s_d^2 = f_d^2 + (a_d d)^2, s_t^2 = f_t^2 + (a_t dtheta)^2 + (k d)^2
+    m = Odometry(0.1, np.eye(2), 0.05, 0.05, 0.01, (2e-3, 7e-3))
+    s_d, s_t = m.sigmas(np.array([2.0, 0.5]))
+    assert s_d == pytest.approx(math.sqrt(2e-3**2 + (0.05 * 2.0) ** 2), rel=1e-14)
+    assert s_t == pytest.approx(math.sqrt(7e-3**2 + (0.05 * 0.5) ** 2 + (0.01 * 2.0) ** 2),
+                                rel=1e-14)  # fmt: skip
+    assert m.sigmas(np.zeros(2)) == pytest.approx((2e-3, 7e-3), rel=1e-14)  # standing still
 
 
 def test_plaza2_import_reproduces_the_committed_conversion(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
@@ -231,7 +235,12 @@ def plaza_records() -> dict[str, object]:
 
 def test_plaza2_position_rmse_within_the_target(plaza_records) -> None:  # type: ignore[no-untyped-def]
     rmse = {k: summarize(v)["rmse_position_m"] for k, v in plaza_records.items() if k != "scenario"}
-    assert rmse["ekf"] <= 1.2 and rmse["ukf"] <= 1.2 and rmse["pf"] <= 1.2, rmse
+    # deterministic on this log (the PF's stream is seeded): EKF 0.358 m, UKF 0.352 m
+    # measured; the PF 0.54 m with its seed and 0.37-0.53 m with seeds 1-3. Bounds a few
+    # per cent over what was measured: a change of the method moves them, a CPU's
+    # rounding does not (the README's table pins the digits)
+    assert 0.33 < rmse["ekf"] < 0.37 and 0.33 < rmse["ukf"] < 0.37, rmse
+    assert rmse["pf"] < 0.6, rmse
     assert 30 < rmse["dead reckoning"] < 34, rmse  # the odometry alone drifts ~32 m
     s = summarize(plaza_records["ekf"])
     assert s["mean_nees"] is None and "NEES left out" in s["truth"]
@@ -288,7 +297,8 @@ def plaza_ablation(tmp_path: Path) -> tuple[list[float], float]:
 def test_what_each_step_buys_on_plaza2(tmp_path: Path) -> None:
     steps, bias = plaza_ablation(tmp_path)
     assert 3.5 < steps[0] < 4.5  # trusting the ranges as unbiased: little better than 4 m
-    assert steps[1] < 1.2 and steps[2] <= steps[1] and steps[3] <= 1.2
+    # deterministic; measured 1.018, 0.949, 0.949 m (the gate rejects nothing here)
+    assert steps[1] < 1.06 and steps[2] < 0.97 * steps[1] and steps[3] <= steps[2] < 0.99
     assert steps[4] < 0.8 * steps[3] and steps[5] < 0.8 * steps[4]  # each model earns a fifth
     assert 2.0 < bias < 4.0
 

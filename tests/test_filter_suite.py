@@ -148,18 +148,20 @@ def test_systematic_resampling_keeps_the_proportions() -> None:
 
 
 def _batch_least_squares(sc, rec) -> np.ndarray:
-    """The MAP trajectory of q1 given all measurements: one linear solve (x_0 known)."""
-    m = sc.filter_motion()
-    s = sc.filter_sensors()[0]
+    """The MAP trajectory of q1 given all measurements: one linear solve (x_0 known).
+    q1's model from the SPEC, with this test's own constants (none of the project's
+    objects): x_k = x_(k-1) + B u + T w, B = (rT/2) [[1, 1], [1, 1]], u = (0.1, 0.1),
+    Q = T^2 diag(0.1, 0.15); z = C x + n, C = [[1, 0], [0, 2]], R = diag(0.05, 0.075)."""
+    T, r = 1.0 / 8.0, 0.1
     K = sc.steps
-    Qi = np.linalg.inv(m.Q_step)
-    Ri = np.linalg.inv(s.noise_cov)
-    C = np.asarray(s.C)
-    Bu = m.B @ np.array(sc.control)
+    Qi = np.linalg.inv(T**2 * np.diag([0.1, 0.15]))
+    Ri = np.linalg.inv(np.diag([0.05, 0.075]))
+    C = np.array([[1.0, 0.0], [0.0, 2.0]])
+    Bu = (r * T / 2) * np.array([[1.0, 1.0], [1.0, 1.0]]) @ np.array([0.1, 0.1])
     n = 2
     A = np.zeros((n * K, n * K))  # unknowns x_1..x_K
     b = np.zeros(n * K)
-    x0 = np.array(sc.initial_state)
+    x0 = np.zeros(2)
     for k in range(1, K + 1):
         i = slice(n * (k - 1), n * k)
         # (x_k - x_{k-1} - Bu)^T Qi (...)

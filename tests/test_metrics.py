@@ -110,3 +110,32 @@ def test_the_compiled_nees_is_the_batchs_own_formula() -> None:
     np.testing.assert_array_equal(ok_l, ok_a)
     assert not ok_a[:1000].any() and ok_a[1000:].all()
     np.testing.assert_array_equal(q_l[ok_l], np.asarray(q_a)[ok_a])  # bit for bit
+
+
+@pytest.mark.parametrize(
+    ("shift", "verdict"),
+    [(0.20, "consistent"), (0.32, "overconfident"), (-0.32, "pessimistic"), (0.0, "consistent")],
+)
+def test_the_verdict_is_the_95_percent_interval_of_the_run_means_against_n(
+    shift: float, verdict: str
+) -> None:
+    """The rule written here from the SPEC: the mean over runs of each run's time-averaged
+    NEES, +- z(0.975) s / sqrt(N) (s the runs' standard deviation, ddof 1); n inside it:
+    consistent. The shifts sit where a mutant goes wrong: 0.20 puts the mean above n
+    with n still inside (a rule `mean > n` says overconfident); 0.32 puts the lower end
+    just above n with z = 1.96, not with z = 2.576."""
+    import statistics
+
+    from beliefsim.analysis.montecarlo import verdict_of
+
+    dof = 3
+    runs = [dof + shift + (1.0 if i % 2 else -1.0) for i in range(50)]
+    mean = statistics.fmean(runs)
+    half = stats.norm.ppf(0.975) * statistics.stdev(runs) / math.sqrt(len(runs))
+    v = verdict_of(np.array([*runs, math.nan]), dof)  # an undefined run is left out
+    assert v["verdict"] == verdict and v["runs"] == 50
+    assert v["value"] == pytest.approx(mean, rel=1e-14)
+    assert v["ci95"] == pytest.approx([mean - half, mean + half], rel=1e-12)
+    if shift == 0.32:
+        assert mean - half > dof > mean - stats.norm.ppf(0.995) * (half / stats.norm.ppf(0.975))
+    assert verdict_of(np.array([3.0, math.nan]), dof)["verdict"] == "undetermined"

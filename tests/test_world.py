@@ -162,22 +162,37 @@ def test_two_landmark_sensors_share_columns_and_the_record_reads_back(tmp_path: 
     [
         RangeBearing(np.array([3.0, -1.0]), np.eye(2)),
         RangeOnly(np.array([3.0, -1.0]), np.eye(1), bias=0.7),
+        RangeOnly(np.array([3.0, -1.0]), np.eye(1), bias=0.7, bias_state=3),
         BearingOnly(np.array([3.0, -1.0]), np.eye(1)),
     ],
-    ids=["range_bearing", "range", "bearing"],
+    ids=["range_bearing", "range", "range_bias_state", "bearing"],
 )
 def test_landmark_jacobians_match_finite_differences(model) -> None:  # type: ignore[no-untyped-def]
+    """Every column, the estimated bias's too (x[3] where the model has one), against
+    central differences; and h against its formula written here (SPEC: range
+    sqrt(dx^2 + dy^2) + bias + x[bias_state], bearing atan2(dy, dx) - theta wrapped)."""
     rng = np.random.default_rng(4)
+    n = 4 if getattr(model, "bias_state", None) is not None else 3
     for _ in range(20):
-        x = rng.uniform(-5, 5, 3)
+        x = rng.uniform(-5, 5, n)
         H = model.H(x)
+        assert H.shape == (model.m, n)
         num = np.empty_like(H)
-        for c in range(3):
-            dx = np.zeros(3)
+        for c in range(n):
+            dx = np.zeros(n)
             dx[c] = 1e-6
             num[:, c] = model.residual(model.h(x + dx), model.h(x - dx)) / 2e-6
         np.testing.assert_allclose(H, num, rtol=1e-6, atol=1e-7)
         np.testing.assert_allclose(model.H(x[None])[0], H)  # a stack gives the same rows
+        r = math.hypot(3.0 - x[0], -1.0 - x[1])
+        b = math.remainder(math.atan2(-1.0 - x[1], 3.0 - x[0]) - x[2], 2 * math.pi)
+        want = {"range_bearing": [r, b], "range": [r + 0.7], "bearing": [b]}.get(
+            "range_bearing" if model.m == 2 else "bearing" if model.angular[0] else "range"
+        )
+        if n == 4:
+            want = [r + 0.7 + x[3]]
+            assert H[0, 3] == 1.0  # the bias adds one to one
+        np.testing.assert_allclose(model.h(x), want, rtol=1e-13, atol=1e-13)
 
 
 @pytest.mark.parametrize(("kind", "cov"), [("range", [[0.05]]), ("bearing", [[0.004]])])
@@ -190,7 +205,9 @@ def test_range_only_and_bearing_only_maps_filter(kind: str, cov: list[list[float
         assert rec.scenario.measurement_names == (kind,)
         ends = rec.step_end()
         err = np.hypot(*(rec.mean[ends, :2] - rec.truth[ends, :2]).T)
-        assert np.sqrt(np.mean(err**2)) < 0.5, filt  # every landmark always seen: it holds
+        # every landmark always seen: 0.10-0.13 m over seeds 0-3 for either filter and
+        # sensor (their spread about 0.01 m), so 0.16 leaves room for a seed, not a bug
+        assert np.sqrt(np.mean(err**2)) < 0.16, filt
         assert np.isfinite(rec.nis[rec.updates()]).all()
 
 
@@ -244,7 +261,18 @@ def test_monte_carlo_over_a_map_batches_and_counts_unseen_slots_as_none() -> Non
     rec = run(sc.with_seed(int(a["seeds"][0])))
     # every slot is a (k, landmark) pair; a landmark out of view in every run has none
     assert len(a["update_k"]) == (sc.steps // 5) * len(MAP)
-    assert (a["anis_runs"] <= 4).all() and (a["anis_runs"] == 0).any()
+    # each slot's count of runs is the runs that updated on that landmark at that step,
+    # counted here from the four runs' own records
+    seen: dict[tuple[int, int], int] = {}
+    for s in a["seeds"].tolist():
+        one = run(sc.with_seed(int(s)))
+        for u in one.updates().tolist():
+            if np.isfinite(one.nis[u]):
+                key = (int(one.k[u]), int(one.landmark[u]))
+                seen[key] = seen.get(key, 0) + 1
+    want = [seen.get((int(k), i % len(MAP)), 0) for i, k in enumerate(a["update_k"])]
+    np.testing.assert_array_equal(a["anis_runs"], want)
+    assert (a["anis_runs"] == 0).any() and (a["anis_runs"] == 4).any()
     assert np.isfinite(a["run_mean_nees"]).all()
     assert a["run_mean_nis"][0] == pytest.approx(np.nanmean(rec.nis[rec.updates()]), rel=1e-12)
 
