@@ -24,6 +24,7 @@ from functools import cache
 import numpy as np
 import pytest
 
+from beliefsim.engine.batch import run_chunk
 from beliefsim.metrics import chi2_band
 from beliefsim.scenarios import load
 from beliefsim.sim import run
@@ -33,14 +34,18 @@ RUNS = 200
 
 @cache
 def nees_table(name: str, overrides: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray, int]:
-    """NEES at the end of every step (N, K) and NIS per update (N, U), with n."""
-    rows, nis = [], []
-    for seed in range(RUNS):
-        rec = run(load(name, list(overrides), seed=seed))
-        ends = rec.step_end()[1:]
-        rows.append(rec.nees[ends])
-        nis.append(rec.nis[rec.updates()])
-    return np.array(rows), np.array(nis), len(rec.state_names)
+    """NEES at the end of every step (N, K) and NIS per update (N, U), with n: the runs of
+    seeds 0..N-1, each the run `beliefsim run NAME --seed s` gives, filtered together in
+    the numpy engine (40x faster than one by one); three of them are checked here
+    against the one-run path."""
+    sc = load(name, list(overrides))
+    kept = run_chunk(sc, np.arange(RUNS, dtype=np.uint64), keep=True).kept
+    nees, nis = kept["nees"][:, 1:], kept["nis"]
+    for seed in (0, 101, RUNS - 1):
+        rec = run(sc.with_seed(seed))
+        np.testing.assert_allclose(nees[seed], rec.nees[rec.step_end()[1:]], rtol=1e-9)
+        np.testing.assert_allclose(nis[seed], rec.nis[rec.updates()], rtol=1e-9)
+    return nees, nis, len(sc.state_names)
 
 
 @pytest.mark.parametrize("name", ["q1", "q2a"])
