@@ -180,6 +180,20 @@ def test_plaza_as_slam() -> None:
              f"{s['map_rmse_m']:.3f} | {placed} |")  # fmt: skip
 
 
+def test_ukf_slam() -> None:
+    """`beliefsim run slam --seed 7 --set filter.type=ukf` (and ekf), and Plaza2 with the
+    beacons unknown with either filter: the guide's UKF-SLAM sentence."""
+    s = {f: summarize(run(load("slam", [f"filter.type={f}"], seed=7))) for f in ("ukf", "ekf")}
+    data = str(ROOT / "examples" / "plaza2" / "data")
+    p = {f: summarize(run(load(data, ["sensors[0].estimate_landmarks=true",
+                                      f"filter.type={f}"]))) for f in ("ukf", "ekf")}  # fmt: skip
+    assert p["ukf"]["rmse_position_m"] <= 1.5 and p["ukf"]["map_rmse_m"] <= 2.3  # issue 20
+    says(f"(mean robot NEES {s['ukf']['mean_nees']:.1f} against {s['ekf']['mean_nees']:.1f})")
+    says(f"it ends {p['ukf']['rmse_position_m']:.3f} m from the GPS and its beacons "
+         f"{p['ukf']['map_rmse_m']:.3f} m RMS from the surveyed ones (EKF "
+         f"{p['ekf']['rmse_position_m']:.3f} m and {p['ekf']['map_rmse_m']:.3f} m)")  # fmt: skip
+
+
 def test_tune_a_filter_sweep_of_q2b(tmp_path: Path) -> None:
     """README "Tune a filter": the 1-key sweep's table and cost, the 2-key claim."""
     import beliefsim as bs

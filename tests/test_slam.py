@@ -39,7 +39,9 @@ def _slam_raw(**sensor: object) -> dict[str, object]:
         ({"sensors": [{"type": "bearing", "every": 8, "landmarks": [[1.0, 2.0]],
                        "noise_cov": [[0.1]], "estimate_landmarks": True}]},
          "sensors[0].estimate_landmarks", "delayed initialisation"),
-        ({"filter": {"type": "ukf"}}, "filter.type", "expected ekf"),
+        ({"filter": {"type": "pf"}}, "filter.type", "expected ekf or ukf"),
+        ({"filter": {"type": "ukf", "jacobians": "first_estimates"}}, "filter.jacobians",
+         "expected standard with filter.type = \"ukf\""),
         ({"filter": {"type": "ekf", "jacobians": "fej"}}, "filter.jacobians",
          "standard, first_estimates"),
     ],
@@ -134,14 +136,17 @@ def _end_nees(overrides: list[str], seeds: range) -> tuple[np.ndarray, np.ndarra
     return np.array(whole), np.array(dof), np.array(robot)
 
 
-def test_nearly_linear_slam_is_consistent():
-    """With noise 100x smaller the EKF's linearisation errors vanish: the sum over 30
-    runs of the whole state's NEES at the end is chi-square with the sum of their dofs
-    (every placed landmark's cross-covariances must be right for that)."""
+@pytest.mark.parametrize("filt", ["ekf", "ukf"])
+def test_nearly_linear_slam_is_consistent(filt: str):
+    """With noise 100x smaller the linearisation errors vanish: the sum over 30 runs of
+    the whole state's NEES at the end is chi-square with the sum of their dofs (every
+    placed landmark's cross-covariances must be right for that), for EKF-SLAM and
+    UKF-SLAM (whose cross-covariances come from the regression, decision 0026)."""
     small = [
         "sensors[0].noise_cov=[[0.0001,0.0],[0.0,0.000003]]",
         "motion.noise_cov=[[0.001,0.0],[0.0,0.0001]]",
         "steps=400",
+        f"filter.type={filt}",
     ]
     whole, dof, robot = _end_nees(small, range(30))
     lo, hi = chi2.ppf([0.0005, 0.9995], dof.sum())
@@ -197,3 +202,45 @@ def test_a_large_map_keeps_its_whole_states_within_a_budget(monkeypatch) -> None
     assert 0 < kept.sum() < np.isfinite(full.nees_map).sum()
     np.testing.assert_array_equal(thin.nees_map[kept], full.nees_map[kept])
     assert np.isnan(thin.nees_map[~kept]).all()
+
+
+def test_ukf_slam_steps_equal_the_ekfs_where_the_model_is_linear():
+    """The UKF's regression is its statistical linearisation: for a linear motion its
+    predict carries the map's cross-covariance by F exactly as the EKF does, and a
+    linear sensor of the robot updates as the Kalman filter (P - K S K^T against the
+    Joseph form); the blocks' sigma points see nothing of the padded slots."""
+    from beliefsim.filters import slam, slam_ukf
+    from beliefsim.filters.ukf import UKF
+    from beliefsim.models import LinearMotion, LinearSensor
+
+    rng = np.random.default_rng(5)
+    lay = slam.MapLayout(3, 4, (False, False, False))
+    A = rng.normal(size=(3, 3)) * 0.3 + np.eye(3)
+    motion = LinearMotion(A=A, B=rng.normal(size=(3, 2)), dt=0.1,
+                          noise_cov=np.diag([0.3, 0.2, 0.1]), state_names=("x", "y", "c"),
+                          angular=(False,) * 3)  # fmt: skip
+    G = rng.normal(size=(2, lay.n, lay.n))
+    cov = np.matmul(G, G.swapaxes(1, 2)) * 0.05
+    cov[:, lay.at(2), :] = cov[:, :, lay.at(2)] = 0.0  # a slot not placed
+    mean = rng.normal(size=(2, lay.n))
+    mean[:, lay.at(2)] = 0.0
+    u = np.array([0.4, -0.2])
+    ukf = UKF(alpha=0.7, beta=2.0, kappa=1.0)
+    m_u, P_u = slam_ukf.predict_stack(lay, mean, cov, u, motion, ukf)
+    m_e, P_e = slam.predict_stack(lay, mean, cov, u, motion)
+    np.testing.assert_allclose(m_u, m_e, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(P_u, P_e, rtol=0, atol=1e-12)
+    assert not P_u[:, lay.at(2), :].any() and not P_u[:, :, lay.at(2)].any()
+    sensor = LinearSensor(
+        C=np.array([[1.0, 0.0, 0.5], [0.0, 2.0, 0.0]]), noise_cov=np.diag([0.2, 0.1])
+    )
+    z = rng.normal(size=(2, 2))
+    cols = np.arange(3)
+    got = slam_ukf.update_block(lay, m_e, P_e, cols, sensor.h, sensor.residual,
+                                sensor.noise_cov, z, ukf)  # fmt: skip
+    Hs = np.broadcast_to(sensor.C, (2, 2, 3))
+    z_hat = m_e[:, :3] @ sensor.C.T
+    want = slam.kalman_update_cols(lay, m_e, P_e, z - z_hat, z_hat, Hs, cols, sensor.noise_cov)
+    for name in ("mean", "cov", "S", "nis"):
+        np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=1e-10,
+                                   atol=1e-12, err_msg=name)  # fmt: skip

@@ -7,7 +7,9 @@ new kind says once where it runs.
   max_range, range-only, bearing-only, a gate, a known or estimated range bias, a model
   written in Python that is there: not one read back from a record, which names it
   only), every sensor perfect (no missed detections, clutter, field of view or unknown
-  association: those run run by run). Anything else runs run by run.
+  association: those run run by run). A map the filter estimates runs batched with the
+  EKF only (engine/slam_stack.py); UKF-SLAM runs run by run. Anything else runs run by
+  run.
 - ``lanes``: the compiled lanes' layouts: batched, and every sensor one model whenever it
   reports (a linear sensor, or one landmark always in view) with no gate, bias or map to
   estimate; ``engine.fast.supports`` adds the filter, the motion's kernel family and one
@@ -33,6 +35,7 @@ def batched(sc: Scenario) -> bool:
         and m.batched(sc.motion)
         and m.runnable(sc.motion)
         and all(sensor_batched(s) for s in sc.sensors)
+        and (sc.slam_sensor is None or sc.filter.type == "ekf")
     )
 
 

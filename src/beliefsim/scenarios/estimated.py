@@ -102,11 +102,17 @@ def slam_filter(
             f"sensors[{slam[1]}].estimate_landmarks",
             f"expected one sensor that builds the map, got sensors {slam[0]} and {slam[1]}",
         )
-    if kind != "ekf":
+    if kind not in ("ekf", "ukf"):
         raise ScenarioError(
             "filter.type",
-            f"expected ekf with sensors[{slam[0]}].estimate_landmarks (the UKF on the "
-            f"augmented state and FastSLAM are not built yet), got {kind!r}",
+            f"expected ekf or ukf with sensors[{slam[0]}].estimate_landmarks (FastSLAM, "
+            f"the particle filter's map, is not built yet), got {kind!r}",
+        )
+    if kind == "ukf" and jac != "standard":
+        raise ScenarioError(
+            "filter.jacobians",
+            f'expected standard with filter.type = "ukf" (the UKF takes no Jacobians; '
+            f"first_estimates is the EKF's), got {jac!r}",
         )
     if jac == "first_estimates" and motion.type not in ("diff_drive", "odometry", "se2"):
         raise ScenarioError(

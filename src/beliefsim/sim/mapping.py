@@ -15,9 +15,10 @@ from typing import cast
 import numpy as np
 from numpy.typing import NDArray
 
-from beliefsim.filters import slam
+from beliefsim.filters import slam, slam_ukf
 from beliefsim.filters.base import Belief, Filter, StackUpdate, UpdateInfo
 from beliefsim.filters.ekf import NOT_PD
+from beliefsim.filters.ukf import UKF
 from beliefsim.models.sensors import LANDMARK_EPSILON, RangeBearing, RangeOnly
 from beliefsim.record.model import (
     DEFERRED,
@@ -40,7 +41,7 @@ Array = np.ndarray
 class SlamRun(FilterRun):
     """FilterRun for a scenario whose sensor ``scenario.slam_sensor`` estimates its
     landmarks: the EKF on the robot and the map (``filter.jacobians`` standard or
-    first_estimates)."""
+    first_estimates), or the UKF (filters/slam_ukf.py)."""
 
     def __init__(self, scenario: Scenario, filt: Filter) -> None:
         super().__init__(scenario, filt)
@@ -70,6 +71,8 @@ class SlamRun(FilterRun):
         self.pending: dict[int, list[tuple[Array, float]]] = {}
         self.deferred_rows: list[int] = []  # which updates (in order) were kept for later
         self.fej = scenario.filter.jacobians == "first_estimates"
+        #: the unscented filter on the same state (None: the EKF)
+        self.ukf = filt if isinstance(filt, UKF) else None
         self.first_pose = self.mean[:, :2].copy()
         self.first_robot = self.mean[:, :r].copy()
         self.first_landmark = np.zeros((L, 2))
@@ -99,8 +102,12 @@ class SlamRun(FilterRun):
             motion = self._motions.get(dt) or self._motions.setdefault(
                 dt, self.scenario.filter_motion(dt)
             )
-        first = self.first_pose if self.fej else None
-        mean, cov = slam.predict_stack(self.layout, self.mean, self.cov, u, motion, first)
+        if self.ukf is not None:
+            mean, cov = slam_ukf.predict_stack(self.layout, self.mean, self.cov, u, motion,
+                                               self.ukf)  # fmt: skip
+        else:
+            first = self.first_pose if self.fej else None
+            mean, cov = slam.predict_stack(self.layout, self.mean, self.cov, u, motion, first)
         self.first_pose = mean[:, :2].copy()  # pose k's first estimate: its prior
         self.first_robot = mean[:, : self.layout.r].copy()
         self._set(mean, cov)
@@ -134,8 +141,12 @@ class SlamRun(FilterRun):
         if landmark >= self.layout.slots:
             self._grow(landmark + 1)
         assert isinstance(self.sensor, RangeBearing)
-        mean, cov = slam.place_stack(self.layout, self.mean, self.cov, landmark, z[None],
-                                     self.sensor)  # fmt: skip
+        if self.ukf is not None:
+            mean, cov = slam_ukf.place_stack(self.layout, self.mean, self.cov, landmark,
+                                             z[None], self.sensor, self.ukf)  # fmt: skip
+        else:
+            mean, cov = slam.place_stack(self.layout, self.mean, self.cov, landmark, z[None],
+                                         self.sensor)  # fmt: skip
         self._placed(k, landmark, z, mean, cov)
 
     def _placed(self, k: int, landmark: int, z: Array, mean: Array, cov: Array) -> None:
@@ -186,9 +197,13 @@ class SlamRun(FilterRun):
             self._skip(k, j, z, f"estimate within {LANDMARK_EPSILON:g} m of landmark "
                        f"{landmark}'s estimate (range {rho:.3g} m): not linearisable")  # fmt: skip
             return
-        first = (self.first_robot, self.first_landmark[landmark][None]) if self.fej else None
-        out = slam.landmark_update(self.layout, self.mean, self.cov, landmark, z[None],
-                                   self.sensor, first)  # fmt: skip
+        if self.ukf is not None:
+            out = slam_ukf.landmark_update(self.layout, self.mean, self.cov, landmark, z[None],
+                                           self.sensor, self.ukf)  # fmt: skip
+        else:
+            first = (self.first_robot, self.first_landmark[landmark][None]) if self.fej else None
+            out = slam.landmark_update(self.layout, self.mean, self.cov, landmark, z[None],
+                                       self.sensor, first)  # fmt: skip
         self._apply(k, j, z, out, landmark)
 
     def _delayed(self, landmark: int, z: float) -> tuple[Array, Array] | None:
@@ -219,6 +234,13 @@ class SlamRun(FilterRun):
         reason = model.singularity(xr)
         if reason is not None:
             self._skip(k, j, z, reason)
+            return
+        if self.ukf is not None:
+            out = slam_ukf.update_block(
+                self.layout, self.mean, self.cov, np.arange(r), model.h, model.residual,
+                model.noise_cov, np.asarray(z, dtype=np.float64)[None], self.ukf,
+            )  # fmt: skip
+            self._apply(k, j, z, out, None)
             return
         H = np.asarray(model.H(xr))
         Hs = np.zeros((1, model.m, r))
