@@ -64,7 +64,9 @@ demo: $(VENV)/.installed-demo
 	$(BIN)/beliefsim run examples/pendulum/data.toml --out $(OUT)/pendulum-data
 	$(BIN)/beliefsim plot $(OUT)/pendulum-data --out $(OUT)/pendulum-data/figures >/dev/null
 	@echo "wrote:"; find $(OUT) -maxdepth 2 -type f \( -name '*.gif' -o -name '*.mp4' -o -name '*.html' -o -name '*.json' -o -name '*.png' \) | sort
-	@echo "building the compiled Monte Carlo engine once (numba's cache; about a minute the first time)"
+	@for d in $$(find $(OUT) -mindepth 2 -maxdepth 2 -type d -name figures | sort); do \
+	  echo "$$d/: $$(ls $$d | grep -c '\.png$$') figures"; done
+	@echo "building the compiled Monte Carlo engine once (numba's cache; one to two minutes the first time)"
 	$(BIN)/beliefsim compile
 	@if [ -n "$$DISPLAY$$WAYLAND_DISPLAY" ]; then $(BIN)/beliefsim animate $(OUT)/q2b $(OUT)/q2b-mistuned; \
 	 else echo "no display: skipping the window (open $(OUT)/q2b/q2b.gif instead)"; fi

@@ -274,3 +274,21 @@ def test_a_run_without_updates_gets_no_empty_update_figure(cli, tmp_path: Path) 
     assert "updates-0" not in doc.tables
     assert not (tmp_path / "r_figures" / "updates-0.png").exists()
     assert "No measurement updated this run" in out.read_text(encoding="utf-8")
+
+
+def test_a_slam_reports_update_table_has_no_column_of_nan_gains(cli, tmp_path: Path) -> None:
+    """slam's report read "gain K [nan nan; ...]" in every row: the gain spans the map,
+    which the record does not keep. The column goes and the table says why; a run of a
+    known map keeps it."""
+    rec = tmp_path / "s"
+    assert cli("run", "slam", "--set", "steps=120", "--out", str(rec)).code == 0
+    out = tmp_path / "r.html"
+    assert cli("report", str(rec), "--out", str(out)).code == 0
+    text = out.read_text(encoding="utf-8")
+    assert "nan nan" not in text and "gain K" not in text.replace(
+        "the gain K spans the map in SLAM and is not recorded", ""
+    )
+    assert "the gain K spans the map in SLAM and is not recorded" in text
+    assert cli("run", "q2b", "--set", "steps=40", "--out", str(tmp_path / "q")).code == 0
+    assert cli("report", str(tmp_path / "q"), "--out", str(tmp_path / "q.html")).code == 0
+    assert "gain K" in (tmp_path / "q.html").read_text(encoding="utf-8")

@@ -448,7 +448,7 @@ def test_a_maps_anis_is_pooled_by_time_with_its_own_band() -> None:
     assert hi[busiest] == pytest.approx(stats.chi2.ppf(0.975, N * m) / N, rel=1e-9)
     fig = mc.plot("anis")
     label = fig.axes[0].get_legend_handles_labels()[1][0]
-    assert "N = runs measured at that time" in label
+    assert "N = measurements at that time, over runs and landmarks" in label
 
 
 def test_a_one_run_consistency_figure_says_how_much_lies_in_the_band() -> None:
@@ -499,11 +499,18 @@ def test_a_consistency_figure_without_truth_says_so_instead_of_a_bare_band() -> 
 
     rec = bs.run(bs.load_scenario("examples/plaza2/data"))
     assert not np.isfinite(rec.nees).any()
-    ax = rec.plot("consistency").axes[0]
-    assert [t.get_text() for t in ax.texts] == [
-        "no truth: the NEES cannot be computed (the NIS below needs none)"
-    ]
-    assert not ax.collections and not ax.get_lines()
+    fig = rec.plot("consistency")
+    assert len(fig.axes) == 1  # the NIS alone (an empty NEES panel had reset its time axis)
+    ax = fig.axes[0]
+    title = fig.get_suptitle().replace("\n", " ")
+    assert "no NEES: the truth has no turn_bias, bias_0, scale_0" in title
+    up = rec.nis[(rec.event == 2) & np.isfinite(rec.nis)]
+    t = rec.t[(rec.event == 2) & np.isfinite(rec.nis)]
+    lo, hi = ax.get_xlim()
+    assert lo <= t.min() and t.max() <= hi and len(ax.get_lines()[0].get_xdata()) == len(up)
+    dead = bs.run(bs.load_scenario("examples/plaza2/data", {"sensors[0].gate": 1e-9}))
+    both = rec.plot("consistency", dead, labels=["ekf", "dead"]).axes[0]
+    assert not any("dead" in t.get_text() for t in both.get_legend().get_texts())
 
 
 def test_the_hud_names_a_slam_measurement_by_its_map_id_and_the_truths() -> None:
@@ -564,3 +571,51 @@ def test_a_gifs_labels_are_whole_and_the_maps_numbers_lie_over_its_ellipses() ->
         if (box[ink] == TRUTH).all(axis=1).mean() < 0.95:
             hidden.append(j)
     assert len(hidden) <= 1, hidden  # only where the robot itself passes
+
+
+def test_a_figures_title_stays_inside_it_beside_a_wide_legend() -> None:
+    """slam's, slam-clutter's and pendulum-data's consistency figures lost the start of
+    their titles past the left edge: a long legend beside narrow axes, and the title
+    centred on the axes."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    import beliefsim as bs
+    from beliefsim.viz.plots import figures_for
+
+    rec = bs.run(bs.load_scenario("slam", {"steps": 300}), seed=7)
+    fej = bs.run(bs.load_scenario("slam", {"steps": 300, "filter.jacobians": "first_estimates"}),
+                 seed=7)  # fmt: skip
+    records = [("ekf (slam)", rec), ("ekf (slam-first-estimates)", fej)]
+    for name, make in figures_for(records).items():
+        fig = make(records)
+        FigureCanvasAgg(fig)
+        fig.draw_without_rendering()
+        whole = fig.bbox
+        texts = [ax.title for ax in fig.axes] + ([fig._suptitle] if fig._suptitle else [])
+        for t in texts:
+            if t.get_text():
+                box = t.get_window_extent()
+                assert whole.x0 - 1 <= box.x0 and box.x1 <= whole.x1 + 1, (name, t.get_text())
+
+
+def test_two_records_ellipses_before_an_update_are_told_apart(q2b_full: Path) -> None:
+    """q2b-compare's covariance figure drew both runs' prior ellipses orange and dashed,
+    with two identical legend entries; each record's now has its own colour, and the
+    estimate's path is in the legend."""
+    import dataclasses
+
+    from matplotlib.colors import to_hex
+
+    from beliefsim.viz.plots import covariance_figure
+
+    rec = load_run(q2b_full)
+    other = dataclasses.replace(rec, cov=rec.cov * 4.0)
+    fig = covariance_figure([("ekf (a)", rec), ("ekf (b)", other)])
+    ax = fig.axes[0]
+    style = {}
+    for line in ax.get_lines():
+        if line.get_label().endswith("before update"):
+            style[line.get_label()] = (to_hex(line.get_color()), line.get_linestyle())
+    assert len(style) == 2 and len(set(style.values())) == 2, style
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "ekf (a): estimate" in labels and "ekf (b): estimate" in labels

@@ -494,7 +494,7 @@ def _cmd_compile(args: argparse.Namespace) -> int:
         raise MonteCarloError(
             "compile: the compiled engine needs numba: pip install 'beliefsim[fast]'"
         )
-    print("compiling the Monte Carlo kernels into numba's cache (about a minute the first time)")
+    print("compiling the Monte Carlo kernels into numba's cache (one to two minutes at first)")
     for names, seconds in fast.build():
         print(f"  {names}: {seconds:.1f} s")
     return 0

@@ -232,7 +232,7 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
 
     sub.add_parser(
         "compile",
-        help="build the compiled Monte Carlo engine once (numba, about a minute)",
+        help="build the compiled Monte Carlo engine once (numba, one to two minutes)",
         description="Compile the kernels of the compiled Monte Carlo engine (the `fast` "
         "extra) into numba's cache on disk. `mc --engine auto` runs a big batch on them "
         "only once they are built, so a first batch never waits for a compile; after this "

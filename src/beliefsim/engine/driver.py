@@ -161,7 +161,7 @@ def would_compile(scenario: Scenario, keep_runs: bool = False, runs: int | None 
 #: What ``auto`` says when it ran the numpy path for want of a compile.
 COMPILE_HINT = (
     "note: the compiled engine would run this batch faster, but its kernels are not "
-    "built yet: `beliefsim compile` builds them once (about a minute)"
+    "built yet: `beliefsim compile` builds them once (one to two minutes)"
 )
 
 

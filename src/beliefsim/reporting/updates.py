@@ -92,10 +92,16 @@ def updates_sections(i: int, label: str, rec: RunRecord) -> Section:
         ]
     )
     sc = rec.scenario
+    # a SLAM update's gain spans the map, which the record does not keep (nor can a model
+    # read back without its code give one): the column goes, and the table says why
+    gains = any(math.isfinite(g) for u in effects for row in u.gain for g in row)
+    if not gains:
+        header.remove("gain K")
     if sc.labelled:
         header[2:2] = ["sensor", "landmark"]
         sec.tables.append(_per_landmark_table(i, effects))
-    t = Table(f"updates-{i}", "Every update", header)
+    t = Table(f"updates-{i}", "Every update" if gains else "Every update (the gain K "
+              "spans the map in SLAM and is not recorded)", header)  # fmt: skip
     for u in effects:
         zs: list[Cell] = [None] * len(mnames)
         nus: list[Cell] = [None] * len(mnames)
@@ -112,7 +118,7 @@ def updates_sections(i: int, label: str, rec: RunRecord) -> Section:
                 *zs,
                 *nus,
                 u.nis,
-                gain,
+                *([gain] if gains else []),
                 u.trace_before,
                 u.trace_after,
                 u.trace_reduction_pct,

@@ -5,9 +5,13 @@ from __future__ import annotations
 import io
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
+
+    from beliefsim.record.model import RunRecord
 
 FORMATS = ("png", "svg", "pdf")
 
@@ -103,3 +107,12 @@ def figure_bytes(fig: Figure, fmt: str = "png") -> bytes:
         metadata = {"CreationDate": None, "ModDate": None, "Creator": MARK_TEXT}
     fig.savefig(buf, format=fmt, metadata=metadata)
     return buf.getvalue()
+
+
+def why_no_nees(rec: RunRecord) -> str:
+    """Why a record has no NEES to show: the states its truth lacks (a data run's truth
+    holds the pose, not the biases it estimates), or no truth at all."""
+    seen = np.atleast_1d(np.isfinite(np.asarray(rec.truth, dtype=np.float64)).any(axis=0))
+    finite = [bool(v) for v in seen]
+    missing = [s for s, ok in zip(rec.state_names, finite, strict=True) if not ok]
+    return f"the truth has no {', '.join(missing)}" if missing and any(finite) else "no truth"

@@ -19,7 +19,7 @@ import numpy as np
 from beliefsim.analysis.geometry import ellipse_points
 from beliefsim.metrics import chi2_quantile
 from beliefsim.record.model import RunRecord
-from beliefsim.viz._mpl import SERIES, legend_outside, new_figure
+from beliefsim.viz._mpl import SERIES, legend_outside, new_figure, why_no_nees
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -109,9 +109,14 @@ def draw_associations(ax: Axes, rec: RunRecord) -> None:
 def map_figure(records: Labelled) -> Figure:
     """The map's error over time against what the filter claims, and the whole state's
     NEES with its band (records without a map are left out)."""
-    fig = new_figure(11, 7)
-    top, bottom = fig.subplots(2, 1, sharex=True)
     mapped = [(i, label, rec) for i, (label, rec) in enumerate(records) if rec.slam is not None]
+    scored = any(np.isfinite(rec.slam.nees_map).any() for _, _, rec in mapped if rec.slam)
+    if scored:
+        fig = new_figure(11, 7)
+        top, bottom = fig.subplots(2, 1, sharex=True)
+    else:  # no truth to score the state against: the map's error alone, saying why
+        fig = new_figure(11, 4.5)
+        top = fig.add_subplot()
     for i, label, rec in mapped:
         mp = rec.slam
         assert mp is not None
@@ -124,6 +129,8 @@ def map_figure(records: Labelled) -> Figure:
         claimed = np.nanmean(mp.trace_cov[:, :, 0, 0] + mp.trace_cov[:, :, 1, 1], axis=1)
         top.plot(t, np.sqrt(claimed), color=colour, lw=1.0, ls="--",
                  label=f"RMS the filter claims: {label}")  # fmt: skip
+        if not scored:
+            continue
         ends = rec.step_end()
         placed_at = np.searchsorted(np.sort(mp.created[mp.placed]), ends, side="right")
         dof = len(rec.state_names) + 2 * placed_at
@@ -137,16 +144,16 @@ def map_figure(records: Labelled) -> Figure:
     top.set(ylabel="landmark position (m)")
     top.set_ylim(bottom=0)
     top.grid(alpha=0.3)
+    sc = records[0][1].scenario
+    legend_outside(top, "right")
+    if not scored:
+        top.set(xlabel="t (s)")
+        why = why_no_nees(mapped[0][2]) if mapped else "no map"
+        top.set_title(f"{sc.name} (seed {sc.seed}): the map and its error (no NEES of robot "
+                      f"and map: {why})")  # fmt: skip
+        return fig
+    top.set_title(f"{sc.name} (seed {sc.seed}): the map, its error and its consistency")
     bottom.set(xlabel="t (s)", ylabel="NEES (robot and placed landmarks)", yscale="log")
     bottom.grid(alpha=0.3)
-    sc = records[0][1].scenario
-    top.set_title(f"{sc.name} (seed {sc.seed}): the map, its error and its consistency")
-    legend_outside(top, "right")
-    if not any(np.isfinite(rec.slam.nees_map).any() for _, _, rec in mapped if rec.slam):
-        bottom.cla()  # no truth to score the state against: say so, not an empty band
-        bottom.text(0.5, 0.5, "no truth: the NEES of robot and map cannot be computed",
-                    ha="center", va="center", transform=bottom.transAxes, color="0.35")  # fmt: skip
-        bottom.set(xlabel="t (s)", yticks=[])
-        return fig
     legend_outside(bottom, "right")
     return fig

@@ -110,7 +110,8 @@ def mc_figure(
         band = (
             f"95% band of chi2({n_hi}·{m})/{n_hi}"
             if n_lo == n_hi
-            else f"95% band of chi2(N·{m})/N, N = runs measured at that time ({n_lo} to {n_hi})"
+            else f"95% band of chi2(N·{m})/N, N = measurements at that time, over runs and "
+            f"landmarks ({n_lo} to {n_hi})"
         )
         ax.fill_between(tk, lo, hi, color=BAND, alpha=0.25, step="mid", label=band)
         ax.plot(tk[okn], anis[okn], "o-", ms=2.5, lw=0.8, color=MEASURE, label="ANIS per update")

@@ -32,6 +32,7 @@ from beliefsim.viz._mpl import (
     figure_bytes,
     legend_outside,
     new_figure,
+    why_no_nees,
 )
 
 if TYPE_CHECKING:
@@ -228,16 +229,20 @@ def covariance_figure(records: Labelled, confidence: float = 0.95, scale: float 
     ax = _world_axes(fig, records)
     _truth(ax, records[0][1])
     step, total = 1, 0
-    for i, (_, rec) in enumerate(records):
+    for i, (label, rec) in enumerate(records):
         ends = rec.step_end()
-        ax.plot(rec.mean[ends, 0], rec.mean[ends, 1], color=_colour(i), lw=0.8, alpha=0.6)
+        ax.plot(rec.mean[ends, 0], rec.mean[ends, 1], color=_colour(i), lw=0.8, alpha=0.6,
+                label=f"{label}: estimate")  # fmt: skip
         ups = np.flatnonzero(rec.event == UPDATE)
         total = max(total, len(ups))
         step = max(step, -(-len(ups) // MAX_ELLIPSES))
     for i, (label, rec) in enumerate(records):
         first = True
         for e in np.flatnonzero(rec.event == UPDATE)[::step].tolist():
-            for row, style, col in ((e - 1, "--", PRIOR), (e, "-", _colour(i))):
+            # one record: the prior in the prior's colour; several: each in its own
+            # colour, dashed before the update (two orange sets could not be told apart)
+            before = PRIOR if len(records) == 1 else _colour(i)
+            for row, style, col in ((e - 1, "--", before), (e, "-", _colour(i))):
                 pts = ellipse_points(rec.mean[row, :2], rec.cov[row, :2, :2], confidence, scale)
                 ax.plot(
                     pts[:, 0],
@@ -379,15 +384,21 @@ def _log_when_apart(ax: Any) -> None:
 
 
 def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
-    """NEES per step and NIS per update of each run, with the two-sided chi-square band."""
-    fig = new_figure(9, 6)
-    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    """NEES per step and NIS per update of each run, with the two-sided chi-square band;
+    the NIS alone, saying why, where no record has a truth to score its state against."""
     q = (1.0 - confidence) / 2.0
     n = len(records[0][1].state_names)
     lo, hi = chi2_quantile(q, n), chi2_quantile(1 - q, n)
-    ax1.axhspan(
-        lo, hi, color="#2ca02c", alpha=0.15, label=f"{100 * confidence:g}% band of chi2({n})"
-    )
+    scored = any(np.isfinite(rec.nees).any() for _, rec in records)
+    if scored:
+        fig = new_figure(9, 6)
+        ax1, ax2 = fig.subplots(2, 1, sharex=True)
+        ax1.axhspan(
+            lo, hi, color="#2ca02c", alpha=0.15, label=f"{100 * confidence:g}% band of chi2({n})"
+        )
+    else:
+        fig = new_figure(9, 4)
+        ax2 = fig.add_subplot()
     ms: set[int] = set()
     inside: list[float] = []  # each run's steps in the band, in its legend label
     low = math.inf  # the smallest positive NEES drawn
@@ -395,19 +406,23 @@ def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
         ends = rec.step_end()
         ok = np.isfinite(rec.nees[ends])
         v = rec.nees[ends][ok]
-        if ok.any():
-            inside.append(100.0 * float(np.mean((v >= lo) & (v <= hi))))
-            low = min(low, float(v[v > 0].min())) if (v > 0).any() else low
-        ax1.plot(
-            rec.t[ends][ok],
-            v,
-            color=_colour(i),
-            lw=0.6,
-            label=f"NEES: {label} (mean {np.mean(v):.2f}, {inside[-1]:.0f}% of steps in the band)"
-            if ok.any()
-            else f"NEES: {label} (none: no full truth)",
-        )
+        if scored:
+            if ok.any():
+                inside.append(100.0 * float(np.mean((v >= lo) & (v <= hi))))
+                low = min(low, float(v[v > 0].min())) if (v > 0).any() else low
+            ax1.plot(
+                rec.t[ends][ok],
+                v,
+                color=_colour(i),
+                lw=0.6,
+                label=f"NEES: {label} (mean {np.mean(v):.2f}, {inside[-1]:.0f}% of steps in "
+                "the band)"
+                if ok.any()
+                else f"NEES: {label} (none: no full truth)",
+            )
         up = np.flatnonzero((rec.event == UPDATE) & np.isfinite(rec.nis))
+        if not len(up):
+            continue  # a run without updates (dead reckoning) has no NIS to show
         ax2.plot(
             rec.t[up],
             rec.nis[up],
@@ -415,7 +430,7 @@ def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
             ms=2.5,
             lw=0.6,
             color=_colour(i),
-            label=f"NIS: {label} (mean {np.mean(rec.nis[up]):.2f})" if len(up) else label,
+            label=f"NIS: {label} (mean {np.mean(rec.nis[up]):.2f})",
         )
         for j in set(rec.sensor[up].tolist()):
             ms.add(len(rec.scenario.sensors[j].measurement_names))
@@ -428,23 +443,25 @@ def consistency_figure(records: Labelled, confidence: float = 0.95) -> Figure:
             label=f"{100 * confidence:g}% band of chi2({m})",
         )
         ax2.axhline(m, color="k", lw=0.6, ls="--")  # its mean: a consistent NIS averages m
+    ax2.set(ylabel="NIS", xlabel="time t (s)")
+    if not scored:
+        what = f"consistency of one run: NIS per update (no NEES: {why_no_nees(records[0][1])})"
+        fig.suptitle(_title(records, what))  # the figure's: a wide legend cannot push it out
+        ax2.grid(alpha=0.3)
+        legend_outside(ax2)
+        return fig
     ax1.axhline(n, color="k", lw=0.6, ls="--")
     what = "consistency of one run: NEES per step, NIS per update"
-    ax1.set(ylabel="NEES", title=_title(records, what))
+    ax1.set(ylabel="NEES")
+    fig.suptitle(_title(records, what))  # the figure's: a wide legend cannot push it out
     ax1.set_yscale("log")
     if math.isfinite(low) and low < lo / 1000:
         # a start at the truth (NEES ~ 0) would stretch the axis over many decades
         # below the band: keep three (a NEES below them is off the axis)
         ax1.set_ylim(bottom=lo / 1000)
-    ax2.set(ylabel="NIS", xlabel="time t (s)")
     for ax in (ax1, ax2):
         ax.grid(alpha=0.3)
         legend_outside(ax)
-    if not inside:  # no record has a truth to score the state against: say so, no bare band
-        ax1.cla()
-        ax1.text(0.5, 0.5, "no truth: the NEES cannot be computed (the NIS below needs none)",
-                 ha="center", va="center", transform=ax1.transAxes, color="0.35")  # fmt: skip
-        ax1.set(ylabel="NEES", yticks=[], title=_title(records, what))
     return fig
 
 
