@@ -619,3 +619,29 @@ def test_two_records_ellipses_before_an_update_are_told_apart(q2b_full: Path) ->
     assert len(style) == 2 and len(set(style.values())) == 2, style
     labels = [t.get_text() for t in fig.legends[0].get_texts()]
     assert "ekf (a): estimate" in labels and "ekf (b): estimate" in labels
+
+
+def test_a_maps_labels_sit_over_its_ellipses_and_a_crowded_map_under_the_path(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """slam-clutter's trajectory figure hid landmark ids under the ellipses, and Victoria
+    Park's 151 full-strength ellipses buried the robot's path: ids now sit above the
+    ellipses on a light backing; past MAX_LABELS landmarks the ellipses are thin, faint
+    and under the path."""
+    import beliefsim as bs
+    from beliefsim.viz import maps
+
+    rec = bs.run(bs.load_scenario("slam", {"steps": 300}), seed=7)
+    fig = rec.plot("trajectory")
+    ax = fig.axes[0]
+    ellipses = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 72]
+    ids = [t for t in ax.texts if t.get_text().endswith(" s)")]
+    assert ellipses and ids
+    assert all(t.get_zorder() > max(e.get_zorder() for e in ellipses) for t in ids)
+    assert all(t.get_bbox_patch() is not None for t in ids)
+    monkeypatch.setattr(maps, "MAX_LABELS", 3)
+    ax = rec.plot("trajectory").axes[0]
+    path = next(ln for ln in ax.get_lines() if ln.get_label() == "estimate: ekf")
+    faint = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 72]
+    assert faint and all(e.get_zorder() < path.get_zorder() and e.get_alpha() < 1 for e in faint)
+    assert not [t for t in ax.texts if t.get_text().endswith(" s)")]

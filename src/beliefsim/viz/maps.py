@@ -54,17 +54,22 @@ def draw_map(ax: Axes, rec: RunRecord, colour: str, label: str, first: bool = Tr
         return
     t = rec.t
     M = mp.mean[placed]
-    first = first and len(placed) <= MAX_LABELS
+    crowded = len(placed) > MAX_LABELS
+    first = first and not crowded
+    # a crowded map (Victoria Park's 151): thin, faint ellipses under the robot's path,
+    # which they buried at full strength
+    lw, alpha, z = (0.6, 0.45, 1.5) if crowded else (1.0, 1.0, 6)
     for j in placed.tolist():
         e = ellipse_points(mp.mean[j], mp.cov[j], 0.95)
-        ax.plot(e[:, 0], e[:, 1], color=colour, lw=1.0, zorder=6)
+        ax.plot(e[:, 0], e[:, 1], color=colour, lw=lw, alpha=alpha, zorder=z)
         if mp.truth is not None:
             ax.plot(*np.stack([mp.truth[j], mp.mean[j]]).T, color="k", lw=1.0, zorder=5)
         if first:  # one label per landmark: id (time placed)
             ax.annotate(
                 f"{j} ({t[mp.created[j]]:.0f} s)", tuple(mp.mean[j]), xytext=(6, -12),
-                textcoords="offset points", fontsize=7, color=colour,
-            )  # fmt: skip
+                textcoords="offset points", fontsize=7, color=colour, zorder=9,
+                bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7},
+            )  # fmt: skip  # over the ellipses, on a light backing: readable where they cross
     ax.plot(M[:, 0], M[:, 1], "+", color=colour, ms=8, mew=1.4, ls="", zorder=7,
             label=f"its map ({len(placed)}), 95% ellipses: {label}"
             + (" (id, time placed)" if first else ""))  # fmt: skip
