@@ -194,6 +194,16 @@ def test_ukf_slam() -> None:
          f"{p['ekf']['rmse_position_m']:.3f} m and {p['ekf']['map_rmse_m']:.3f} m)")  # fmt: skip
 
 
+def test_fastslam() -> None:
+    """`beliefsim run slam --seed 7 --filter pf --set filter.particles=500`: the guide's
+    FastSLAM sentence (its RMSE against EKF-SLAM's, its NEES)."""
+    p = summarize(run(load("slam", ["filter.type=pf", "filter.particles=500"], seed=7)))
+    e = summarize(run(load("slam", seed=7)))
+    says(f"position RMSE {p['rmse_position_m']:.3f} m against the EKF's "
+         f"{e['rmse_position_m']:.3f} m) and the least honest about it (mean robot NEES "
+         f"{p['mean_nees']:.0f})")  # fmt: skip
+
+
 def test_tune_a_filter_sweep_of_q2b(tmp_path: Path) -> None:
     """README "Tune a filter": the 1-key sweep's table and cost, the 2-key claim."""
     import beliefsim as bs

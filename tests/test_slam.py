@@ -39,7 +39,11 @@ def _slam_raw(**sensor: object) -> dict[str, object]:
         ({"sensors": [{"type": "bearing", "every": 8, "landmarks": [[1.0, 2.0]],
                        "noise_cov": [[0.1]], "estimate_landmarks": True}]},
          "sensors[0].estimate_landmarks", "delayed initialisation"),
-        ({"filter": {"type": "pf"}}, "filter.type", "expected ekf or ukf"),
+        ({"sensors": [{"type": "range", "every": 8, "landmarks": [[1.0, 2.0]],
+                       "noise_cov": [[0.1]], "estimate_landmarks": True}],
+          "filter": {"type": "pf"}}, "filter.type", "a delayed placement per particle"),
+        ({"filter": {"type": "pf", "jacobians": "first_estimates"}}, "filter.jacobians",
+         "expected standard with filter.type = \"pf\""),
         ({"filter": {"type": "ukf", "jacobians": "first_estimates"}}, "filter.jacobians",
          "expected standard with filter.type = \"ukf\""),
         ({"filter": {"type": "ekf", "jacobians": "fej"}}, "filter.jacobians",
@@ -244,3 +248,49 @@ def test_ukf_slam_steps_equal_the_ekfs_where_the_model_is_linear():
     for name in ("mean", "cov", "S", "nis"):
         np.testing.assert_allclose(getattr(got, name), getattr(want, name), rtol=1e-10,
                                    atol=1e-12, err_msg=name)  # fmt: skip
+
+
+def test_fastslam_with_a_known_pose_is_ekf_slam_exactly():
+    """With the filter's process noise zero and the start known, every particle is the
+    same path: FastSLAM's landmark EKFs are then EKF-SLAM's landmarks (its robot block
+    stays zero, so its gain moves the map alone), equal to rounding, and so are the
+    innovation and the NIS of every update."""
+    over = ["filter.process_noise_cov=[[0.0,0.0],[0.0,0.0]]", "steps=240"]
+    e = run(load("slam", [*over, "filter.type=ekf"], seed=2))
+    p = run(load("slam", [*over, "filter.type=pf", "filter.particles=50"], seed=2))
+    assert e.slam is not None and p.slam is not None
+    np.testing.assert_allclose(p.mean, e.mean, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(p.slam.trace_mean, e.slam.trace_mean, rtol=1e-12, atol=1e-12,
+                               equal_nan=True)  # fmt: skip
+    np.testing.assert_allclose(p.slam.trace_cov, e.slam.trace_cov, rtol=1e-10, atol=1e-15,
+                               equal_nan=True)  # fmt: skip
+    up = e.updates()
+    np.testing.assert_allclose(p.nis[up], e.nis[up], rtol=1e-9, equal_nan=True)
+    assert np.array_equal(p.event, e.event) and int(e.slam.placed.sum()) >= 4
+
+
+def test_fastslam_with_many_particles_agrees_with_ekf_slam_on_a_nearly_linear_case():
+    """Noise 100x smaller (nearly linear), 120 steps: FastSLAM's 4,000 particles end
+    where EKF-SLAM ends, to within half a standard deviation of the robot and of every
+    landmark, with covariances within [0.6, 1.6] of the EKF's (measured at seed 0:
+    0.15 sd and 0.8-1.1 with 2,000 to 8,000 particles; 500 particles give 0.2-0.8: the
+    particles' spread shrinks as resampling loses them, FastSLAM's known weakness)."""
+    small = [
+        "sensors[0].noise_cov=[[0.0001,0.0],[0.0,0.000003]]",
+        "motion.noise_cov=[[0.001,0.0],[0.0,0.0001]]",
+        "steps=120",
+    ]
+    e = run(load("slam", [*small, "filter.type=ekf"], seed=0))
+    p = run(load("slam", [*small, "filter.type=pf", "filter.particles=4000"], seed=0))
+    assert e.slam is not None and p.slam is not None
+    sd = np.sqrt(np.diag(e.cov[-1]))
+    assert (np.abs(p.mean[-1] - e.mean[-1]) < 0.5 * sd).all()
+    assert (np.diag(p.cov[-1]) / np.diag(e.cov[-1]) > 0.6).all()
+    assert (np.diag(p.cov[-1]) / np.diag(e.cov[-1]) < 1.6).all()
+    ok = e.slam.placed & p.slam.placed
+    assert ok.sum() >= 4 and np.array_equal(e.slam.placed, p.slam.placed)
+    for j in np.flatnonzero(ok).tolist():
+        s = np.sqrt(np.diag(e.slam.cov[j]))
+        assert (np.abs(p.slam.mean[j] - e.slam.mean[j]) < 0.5 * s).all(), j
+        ratio = np.diag(p.slam.cov[j]) / np.diag(e.slam.cov[j])
+        assert ((ratio > 0.6) & (ratio < 1.6)).all(), (j, ratio)

@@ -102,17 +102,24 @@ def slam_filter(
             f"sensors[{slam[1]}].estimate_landmarks",
             f"expected one sensor that builds the map, got sensors {slam[0]} and {slam[1]}",
         )
-    if kind not in ("ekf", "ukf"):
+    if kind not in ("ekf", "ukf", "pf"):
         raise ScenarioError(
             "filter.type",
-            f"expected ekf or ukf with sensors[{slam[0]}].estimate_landmarks (FastSLAM, "
-            f"the particle filter's map, is not built yet), got {kind!r}",
+            f"expected ekf, ukf or pf (FastSLAM) with sensors[{slam[0]}].estimate_landmarks, "
+            f"got {kind!r}",
         )
-    if kind == "ukf" and jac != "standard":
+    if kind != "ekf" and jac != "standard":
         raise ScenarioError(
             "filter.jacobians",
-            f'expected standard with filter.type = "ukf" (the UKF takes no Jacobians; '
-            f"first_estimates is the EKF's), got {jac!r}",
+            f'expected standard with filter.type = "{kind}" (first_estimates is the '
+            f"EKF's Jacobians), got {jac!r}",
+        )
+    if kind == "pf" and sensors[slam[0]].type != "range_bearing":
+        raise ScenarioError(
+            "filter.type",
+            f"expected ekf or ukf with a {sensors[slam[0]].type} sensor that builds the map "
+            "(FastSLAM places a landmark from one range and bearing; a delayed placement "
+            f"per particle is not built), got {kind!r}",
         )
     if jac == "first_estimates" and motion.type not in ("diff_drive", "odometry", "se2"):
         raise ScenarioError(

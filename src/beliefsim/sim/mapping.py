@@ -15,10 +15,13 @@ from typing import cast
 import numpy as np
 from numpy.typing import NDArray
 
-from beliefsim.filters import slam, slam_ukf
+from beliefsim.filters import fastslam, slam, slam_ukf
 from beliefsim.filters.base import Belief, Filter, StackUpdate, UpdateInfo
 from beliefsim.filters.ekf import NOT_PD
+from beliefsim.filters.pf import PF
 from beliefsim.filters.ukf import UKF
+from beliefsim.gaussian import cholesky_where
+from beliefsim.models.base import MeasurementModel
 from beliefsim.models.sensors import LANDMARK_EPSILON, RangeBearing, RangeOnly
 from beliefsim.record.model import (
     DEFERRED,
@@ -41,7 +44,8 @@ Array = np.ndarray
 class SlamRun(FilterRun):
     """FilterRun for a scenario whose sensor ``scenario.slam_sensor`` estimates its
     landmarks: the EKF on the robot and the map (``filter.jacobians`` standard or
-    first_estimates), or the UKF (filters/slam_ukf.py)."""
+    first_estimates), the UKF (filters/slam_ukf.py) or FastSLAM 1.0, the particle
+    filter's (filters/fastslam.py)."""
 
     def __init__(self, scenario: Scenario, filt: Filter) -> None:
         super().__init__(scenario, filt)
@@ -73,6 +77,16 @@ class SlamRun(FilterRun):
         self.fej = scenario.filter.jacobians == "first_estimates"
         #: the unscented filter on the same state (None: the EKF)
         self.ukf = filt if isinstance(filt, UKF) else None
+        #: FastSLAM: the particle filter's particles (drawn by the runner), each with its
+        #: landmark EKFs (None: a Gaussian filter)
+        self.pf = filt if isinstance(filt, PF) else None
+        self.parts: fastslam.Particles | None = None
+        if self.pf is not None:
+            X, logw = self.belief.particles, self.belief.log_weights
+            assert X is not None and logw is not None
+            self.parts = fastslam.Particles(np.array(X)[None], np.array(logw)[None],
+                                            np.zeros((1, len(X), L, 2)),
+                                            np.zeros((1, len(X), L, 2, 2)))  # fmt: skip
         self.first_pose = self.mean[:, :2].copy()
         self.first_robot = self.mean[:, :r].copy()
         self.first_landmark = np.zeros((L, 2))
@@ -93,6 +107,11 @@ class SlamRun(FilterRun):
         self.mean, self.cov = mean, cov
         r = self.layout.r
         self.belief = Belief.of(mean[0, :r], cov[0, :r, :r], self.belief.angular)
+        if self.parts is not None:  # the robot's particles, for particles.npz and the views
+            X, lw = self.parts.X[0].copy(), self.parts.logw[0].copy()
+            X.setflags(write=False)
+            lw.setflags(write=False)
+            self.belief = self.belief._replace(particles=X, log_weights=lw)
         if self.keep_full:  # the whole state's NEES needs it (a map without truth: not)
             self.full.keep(mean[0], cov[0])
 
@@ -102,7 +121,14 @@ class SlamRun(FilterRun):
             motion = self._motions.get(dt) or self._motions.setdefault(
                 dt, self.scenario.filter_motion(dt)
             )
-        if self.ukf is not None:
+        if self.parts is not None:
+            assert self.pf is not None
+            self.parts, recovered = fastslam.predict(self.parts, u, motion, self.pf,
+                                                     [self.pf.rng])  # fmt: skip
+            if recovered[0]:
+                self._note(k, self.j)
+            mean, cov = fastslam.summary(self.parts, self.layout, self.placed[None])
+        elif self.ukf is not None:
             mean, cov = slam_ukf.predict_stack(self.layout, self.mean, self.cov, u, motion,
                                                self.ukf)  # fmt: skip
         else:
@@ -141,7 +167,12 @@ class SlamRun(FilterRun):
         if landmark >= self.layout.slots:
             self._grow(landmark + 1)
         assert isinstance(self.sensor, RangeBearing)
-        if self.ukf is not None:
+        if self.parts is not None:
+            self.parts = fastslam.place(self.parts, landmark, z[None], self.sensor)
+            placed = self.placed.copy()
+            placed[landmark] = True
+            mean, cov = fastslam.summary(self.parts, self.layout, placed[None])
+        elif self.ukf is not None:
             mean, cov = slam_ukf.place_stack(self.layout, self.mean, self.cov, landmark,
                                              z[None], self.sensor, self.ukf)  # fmt: skip
         else:
@@ -188,6 +219,8 @@ class SlamRun(FilterRun):
         self.placed = np.concatenate([self.placed, np.zeros(extra, dtype=bool)])
         self.created = np.concatenate([self.created, np.full(extra, -1, dtype=np.int64)])
         self.n_updates = np.concatenate([self.n_updates, np.zeros(extra, dtype=np.int64)])
+        if self.parts is not None:
+            self.parts = self.parts.grown(L)
 
     def update_landmark(self, k: int, j: int, z: Array, landmark: int) -> None:
         """An update row of placed slot ``landmark`` (the gate may reject it)."""
@@ -197,6 +230,9 @@ class SlamRun(FilterRun):
             self._skip(k, j, z, f"estimate within {LANDMARK_EPSILON:g} m of landmark "
                        f"{landmark}'s estimate (range {rho:.3g} m): not linearisable")  # fmt: skip
             return
+        if self.parts is not None:
+            self._update_particles(k, j, z, landmark)
+            return
         if self.ukf is not None:
             out = slam_ukf.landmark_update(self.layout, self.mean, self.cov, landmark, z[None],
                                            self.sensor, self.ukf)  # fmt: skip
@@ -205,6 +241,35 @@ class SlamRun(FilterRun):
             out = slam.landmark_update(self.layout, self.mean, self.cov, landmark, z[None],
                                        self.sensor, first)  # fmt: skip
         self._apply(k, j, z, out, landmark)
+
+    def _update_particles(self, k: int, j: int, z: Array, landmark: int) -> None:
+        """FastSLAM's update row of placed slot ``landmark``: the mixture's innovation and
+        NIS first (the gate may reject it: nothing moves), then every particle's."""
+        assert self.parts is not None and self.pf is not None
+        inn = fastslam.innovation(self.parts, landmark, z[None], self.sensor)
+        if not math.isfinite(float(inn.nis[0])):
+            self._skip(k, j, z, NOT_PD)
+            return
+        info = UpdateInfo(z, inn.z_hat[0], inn.nu[0], inn.S[0], None, float(inn.nis[0]))
+        self.infos.append(info)
+        if info.nis > self.gates[j]:
+            self.rejected.append(len(self.infos) - 1)
+            self._set(self.mean, self.cov)
+        else:
+            self.parts, recovered = fastslam.update(self.parts, landmark, inn, self.sensor,
+                                                    self.pf, [self.pf.rng])  # fmt: skip
+            if recovered[0]:
+                self._note(k, j)
+            self.n_updates[landmark] += 1
+            self._set(*fastslam.summary(self.parts, self.layout, self.placed[None]))
+        self._keep_map(k)
+
+    def _note(self, k: int, j: int) -> None:
+        from beliefsim import _log
+        from beliefsim.record.model import Skip
+
+        _log.get(__name__).warning("k=%d sensor %d: %s", k, j, fastslam.RECOVERED)
+        self.notes.append(Skip(k=k, sensor=j, reason=fastslam.RECOVERED))
 
     def _delayed(self, landmark: int, z: float) -> tuple[Array, Array] | None:
         """Buffer a range-only sighting; the state with the landmark placed once its
@@ -235,6 +300,9 @@ class SlamRun(FilterRun):
         if reason is not None:
             self._skip(k, j, z, reason)
             return
+        if self.parts is not None:
+            self._weigh_particles(k, j, z, model)
+            return
         if self.ukf is not None:
             out = slam_ukf.update_block(
                 self.layout, self.mean, self.cov, np.arange(r), model.h, model.residual,
@@ -250,6 +318,42 @@ class SlamRun(FilterRun):
         out = slam.kalman_update_cols(self.layout, self.mean, self.cov, nu[None], z_hat[None],
                                       Hs, np.arange(r), model.noise_cov)  # fmt: skip
         self._apply(k, j, z, out, None)
+
+    def _weigh_particles(self, k: int, j: int, z: Array, model: object) -> None:
+        """FastSLAM's update row of a sensor of the robot alone: each particle weighed by
+        N(z (-) h(x_i); 0, R), the particle filter's own update (the map goes with its
+        particles when they are resampled)."""
+        from beliefsim.filters.pf import moments
+
+        assert self.parts is not None and self.pf is not None
+        m = cast("MeasurementModel", model)
+        X = self.parts.X
+        N, P, r = X.shape
+        Zi = np.asarray(m.h(X.reshape(N * P, r)), dtype=np.float64).reshape(N, P, -1)
+        zz = np.asarray(z, dtype=np.float64)
+        z_hat, spread = moments(Zi, np.exp(self.parts.logw), m.angular)
+        S = spread + m.noise_cov
+        nu = m.residual(zz[None], z_hat)
+        Ls, ok = cholesky_where(S)
+        if not ok[0]:
+            self._skip(k, j, z, NOT_PD)
+            return
+        y = np.linalg.solve(Ls, nu[..., None])[..., 0]
+        info = UpdateInfo(zz, z_hat[0], nu[0], S[0], None, float(np.sum(y * y)))
+        self.infos.append(info)
+        if info.nis > self.gates[j]:
+            self.rejected.append(len(self.infos) - 1)
+            self._set(self.mean, self.cov)
+        else:
+            d = m.residual(np.broadcast_to(zz, Zi.shape).copy(), Zi)
+            Sr = np.broadcast_to(m.noise_cov, (N, P, len(zz), len(zz)))
+            self.parts, recovered = fastslam.reweigh(
+                self.parts, fastslam.gaussian_loglik(d, Sr), self.pf, [self.pf.rng]
+            )
+            if recovered[0]:
+                self._note(k, j)
+            self._set(*fastslam.summary(self.parts, self.layout, self.placed[None]))
+        self._keep_map(k)
 
     def _apply(self, k: int, j: int, z: Array, out: StackUpdate, landmark: int | None) -> None:
         if not out.applied[0]:

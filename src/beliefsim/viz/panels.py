@@ -177,7 +177,7 @@ class Panels:
         title = f"NEES, band: 95% of chi2({len(self.base.scenario.state_names)})"
         surf.blit(f.render(title, True, TRUTH), (box.x + PAD, box.y + PAD // 2))
         tick = self.font(TICK_SIZE)
-        labels = [(v, tick.render(f"{v:.3g}", True, GRID_TEXT)) for v in (top, hi, 0.0)]
+        labels = [(v, tick.render(f"{v:.3g}", True, GRID_TEXT)) for v in (top, 0.0, hi)]
         room = max(label.get_width() for _, label in labels) + 4  # the scale, right of the plot
         x0, x1 = box.x + PAD, box.right - PAD - room
         y0, y1 = box.y + PAD + f.get_linesize(), box.bottom - PAD
@@ -189,8 +189,12 @@ class Panels:
 
         (_, by_hi), (_, by_lo) = px([t0, t0], [hi, lo])
         pygame.draw.rect(surf, BAND, pygame.Rect(x0, int(by_hi), x1 - x0, int(by_lo - by_hi)))
+        drawn: list[int] = []
         for v, label in labels:  # the scale: its top, the band's upper edge, zero
             y = int(px([t0], [v])[0][1])
+            if any(abs(y - d) < label.get_height() for d in drawn):
+                continue  # a band's edge near zero on a tall scale: one label, not two
+            drawn.append(y)
             surf.blit(label, (x1 + 4, y - label.get_height() // 2))
         now = float(self.base.t[e])
         for col, t, nees in data:
