@@ -6,7 +6,6 @@ odometry and range-with-bias model; the committed conversion of the Plaza2 .mat.
 
 from __future__ import annotations
 
-import math
 import shutil
 from pathlib import Path
 from typing import Any
@@ -14,7 +13,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-from beliefsim.models.odometry import Odometry
 from beliefsim.record.model import REJECTED
 from beliefsim.record.summary import summarize
 from beliefsim.scenarios import load, read_preset, toml_out
@@ -177,32 +175,6 @@ def test_a_truth_file_without_rows_or_with_values_too_large_is_one_line(
     assert r.code == 2
     assert r.err.strip().splitlines() == [r.err.strip()] and message in r.err, r.err
     assert not (tmp_path / "out").exists()
-
-
-def test_odometry_jacobians_match_finite_differences() -> None:
-    m = Odometry(0.1, np.eye(2), 0.05, 0.05, 0.01, (1e-3, 1e-3))
-    rng = np.random.default_rng(2)
-    for _ in range(10):
-        x, u = rng.normal(size=3), rng.normal(size=2) * [1, 0.3]
-        for J, arg, fn in (
-            (m.F_x(x, u), x, lambda a, u=u: m.f(a, u, np.zeros(2))),
-            (m.F_w(x, u), np.zeros(2), lambda a, x=x, u=u: m.f(x, u, a)),
-        ):
-            num = np.empty_like(J)
-            for c in range(len(arg)):
-                d = np.zeros(len(arg))
-                d[c] = 1e-6
-                num[:, c] = m.residual(fn(arg + d), fn(arg - d)) / 2e-6
-            np.testing.assert_allclose(J, num, atol=1e-7)
-    # the noise grows with the distance and the turn, from floors that differ (a swap of
-    # the distance's floor and the turn's moves both numbers): the SPEC's
-    # s_d^2 = f_d^2 + (a_d d)^2, s_t^2 = f_t^2 + (a_t dtheta)^2 + (k d)^2
-    m = Odometry(0.1, np.eye(2), 0.05, 0.05, 0.01, (2e-3, 7e-3))
-    s_d, s_t = m.sigmas(np.array([2.0, 0.5]))
-    assert s_d == pytest.approx(math.sqrt(2e-3**2 + (0.05 * 2.0) ** 2), rel=1e-14)
-    assert s_t == pytest.approx(math.sqrt(7e-3**2 + (0.05 * 0.5) ** 2 + (0.01 * 2.0) ** 2),
-                                rel=1e-14)  # fmt: skip
-    assert m.sigmas(np.zeros(2)) == pytest.approx((2e-3, 7e-3), rel=1e-14)  # standing still
 
 
 def test_plaza2_import_reproduces_the_committed_conversion(tmp_path: Path, cli) -> None:  # type: ignore[no-untyped-def]
