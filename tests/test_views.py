@@ -318,6 +318,13 @@ def test_plaza2s_figures_say_what_they_show_at_a_glance() -> None:
     assert sum(a.get_legend() is not None for a in fig.axes) == 1
     assert any("no truth for bias_0" in t.get_text() for t in fig.axes[4].texts)
     plt.close(fig)
+    import dataclasses  # no truth at all (Victoria Park): no "error" in the legend, no line
+
+    blind = dataclasses.replace(rec, truth=np.full_like(rec.truth, np.nan))
+    fig = errors_figure([("ekf", blind)])
+    legend = next(a.get_legend() for a in fig.axes if a.get_legend() is not None)
+    assert [t.get_text() for t in legend.get_texts()] == ["±3σ from P: ekf"]
+    plt.close(fig)
 
 
 def test_q1s_ellipses_are_strided_and_the_mc_figures_use_their_width() -> None:
@@ -645,3 +652,18 @@ def test_a_maps_labels_sit_over_its_ellipses_and_a_crowded_map_under_the_path(
     faint = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 72]
     assert faint and all(e.get_zorder() < path.get_zorder() and e.get_alpha() < 1 for e in faint)
     assert not [t for t in ax.texts if t.get_text().endswith(" s)")]
+
+
+def test_a_gif_without_a_nees_shows_the_nis_in_its_strip() -> None:
+    """plaza2.gif left the right third of every frame blank: its truth has no biases, so
+    there is no NEES to draw. The strip shows the NIS per update on chi2(1) instead."""
+    import beliefsim as bs
+    from beliefsim.viz.panels import BAND
+
+    rec = bs.run(bs.load_scenario("examples/plaza2/data"))
+    sc = Scene([("ekf", rec)], size=(1000, 760), interactive=False)
+    assert sc.layout.strip is not None and sc._strip_kind() == ("NIS", 1)
+    img = sc.render(len(rec.k) - 1)
+    x, y, w, h = sc.layout.strip
+    box = img[y : y + h, x : x + w].reshape(-1, 3)
+    assert (box == BAND).all(axis=1).mean() > 0.2 and (box == SERIES[0]).all(axis=1).sum() > 200

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from beliefsim.gaussian import ellipse_area
-from beliefsim.record.model import EVENTS, RunRecord
+from beliefsim.record.model import EVENTS, UPDATE, RunRecord
 from beliefsim.viz.view import (
     CUE_SECONDS,
     GRID,
@@ -148,14 +148,38 @@ class Panels:
         return best
 
     def _strip_data(self) -> list[tuple[RGB, Any, Any]]:
-        """Per record with a NEES: its colour, step-end times and NEES (the strip's data)."""
+        """Per record with a NEES: its colour, step-end times and NEES (the strip's data);
+        where no record has one (a data run without the whole state's truth), its NIS per
+        update instead, when every update has the same number of components."""
         out = []
         for i, (_, rec) in enumerate(self.records):
             ends = rec.step_end()
             nees = rec.nees[ends]
             if np.isfinite(nees).any():
                 out.append((SERIES[i % len(SERIES)], rec.t[ends], nees))
+        if out or self._strip_nis_dof() is None:
+            return out
+        for i, (_, rec) in enumerate(self.records):
+            up = np.flatnonzero((rec.event == UPDATE) & np.isfinite(rec.nis))
+            if len(up) > 1:
+                out.append((SERIES[i % len(SERIES)], rec.t[up], rec.nis[up]))
         return out
+
+    def _strip_nis_dof(self) -> int | None:
+        """The NIS's one dof over every record's updates (None: none, or several)."""
+        m = set()
+        for _, rec in self.records:
+            used = rec.sensor[(rec.event == UPDATE) & np.isfinite(rec.nis)]
+            m |= {len(rec.scenario.sensors[j].measurement_names) for j in set(used.tolist())}
+        return m.pop() if len(m) == 1 else None
+
+    def _strip_kind(self) -> tuple[str, int]:
+        """What the strip shows: ("NEES", n) or, without a NEES, ("NIS", m)."""
+        n = len(self.base.scenario.state_names)
+        if any(np.isfinite(rec.nees).any() for _, rec in self.records):
+            return "NEES", n
+        m = self._strip_nis_dof()
+        return ("NIS", m) if m is not None else ("NEES", n)
 
     def _strip(self, surf: pygame.Surface, e: int) -> None:
         """The NEES of each record up to this event, over the whole run's time axis, on the
@@ -169,12 +193,13 @@ class Panels:
         pygame.draw.rect(surf, PANEL, box)
         pygame.draw.rect(surf, GRID, box, 1)
         f = self.font(TEXT_SIZE)
-        lo, hi = chi2_band(len(self.base.scenario.state_names), 1, 0.95)
+        kind, dof = self._strip_kind()
+        lo, hi = chi2_band(dof, 1, 0.95)
         data = self._strip_data()
         top = max(1.5 * hi, *(float(np.nanpercentile(n, 95)) for _, _, n in data))
         t0 = min(float(t[0]) for _, t, _ in data)
         t1 = max(float(t[-1]) for _, t, _ in data) or 1.0
-        title = f"NEES, band: 95% of chi2({len(self.base.scenario.state_names)})"
+        title = f"{kind}, band: 95% of chi2({dof})"  # NIS: no NEES without the full truth
         surf.blit(f.render(title, True, TRUTH), (box.x + PAD, box.y + PAD // 2))
         tick = self.font(TICK_SIZE)
         labels = [(v, tick.render(f"{v:.3g}", True, GRID_TEXT)) for v in (top, 0.0, hi)]

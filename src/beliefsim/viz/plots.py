@@ -313,7 +313,8 @@ def errors_figure(records: Labelled) -> Figure:
                 band = np.minimum(band, math.pi)  # an angle's error is within ±pi
             known[s] |= bool(np.isfinite(err).any())
             ax = axes[s]
-            ax.plot(t, err, color=_colour(i), lw=0.9, label=f"error: {label}")
+            seen = bool(np.isfinite(err).any())  # no truth for it: no line, no legend entry
+            ax.plot(t, err, color=_colour(i), lw=0.9, label=f"error: {label}" if seen else None)
             ax.fill_between(t, -band, band, color=_colour(i), alpha=0.15,
                             label=f"±3σ from P: {label}")  # fmt: skip
             fin = np.isfinite(err)
