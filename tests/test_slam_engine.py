@@ -49,3 +49,43 @@ def test_mc_writes_the_maps_verdict_and_figure(cli, tmp_path) -> None:
         dof, lo, hi = z["anees_map_dof"], z["anees_map_lo"], z["anees_map_hi"]
         ok = np.isfinite(lo)
         assert np.all(lo[ok] < dof[ok]) and np.all(dof[ok] < hi[ok])  # the band holds its dof
+
+
+def test_plot_draws_monte_carlo_batches_side_by_side(cli, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """`beliefsim plot MC1 MC2`: the README's figure, the standard EKF-SLAM's robot ANEES
+    against the first-estimates one's, each on the band, and robot and map likewise; a
+    run record among them, or batches of different lengths, is one line, exit 2."""
+    from PIL import Image
+
+    from conftest import assert_refused
+
+    a, b, r = tmp_path / "std", tmp_path / "fej", tmp_path / "one"
+    fej = 'filter.jacobians="first_estimates"'
+    assert cli("mc", "slam", "--runs", "4", "--set", "steps=120", "--out", str(a)).code == 0
+    assert cli("mc", "slam", "--runs", "4", "--set", "steps=120", "--set", fej,
+               "--out", str(b)).code == 0  # fmt: skip
+    out = tmp_path / "together"
+    res = cli("plot", str(a), str(b), "--out", str(out))
+    assert res.code == 0, res.err
+    for name in ("anees.png", "anees-map.png"):
+        with Image.open(out / name) as im:
+            assert im.size[0] > 600
+    from beliefsim.api import load_record
+    from beliefsim.viz.mc_figures import batches_figure
+
+    ma, mb = load_record(a), load_record(b)
+    fig = batches_figure([("std", ma.scenario, ma.arrays, ma.verdict),
+                          ("fej", mb.scenario, mb.arrays, mb.verdict)], "anees")  # fmt: skip
+    api = ma.plot("anees-map", mb, labels=["std", "fej"])  # the API's way
+    assert any(ln.get_label().startswith("fej (") for ln in api.axes[0].get_lines())
+    lines = {ln.get_label(): ln for ln in fig.axes[0].get_lines()}
+    std = next(v for k, v in lines.items() if k.startswith("std (time-averaged"))
+    assert np.array_equal(std.get_ydata(), ma.arrays["anees"][np.isfinite(ma.arrays["anees"])])
+    assert f"{ma.verdict['value']:.2f}" in std.get_label()
+    assert cli("run", "slam", "--set", "steps=120", "--out", str(r)).code == 0
+    assert_refused(cli("plot", str(a), str(r), "--out", str(tmp_path / "x")), "plot",
+                   "expected Monte Carlo records only", tmp_path / "x")  # fmt: skip
+    c = tmp_path / "short"
+    assert cli("mc", "slam", "--runs", "2", "--set", "steps=80", "--out", str(c)).code == 0
+    assert_refused(cli("plot", str(a), str(c), "--out", str(tmp_path / "y")), "plot",
+                   "expected batches on one time axis", tmp_path / "y")  # fmt: skip

@@ -163,12 +163,26 @@ class MonteCarlo:
     def scenario(self) -> Scenario:
         return self.result.scenario
 
-    def plot(self, kind: str = "anees") -> Figure:
+    def plot(
+        self, kind: str = "anees", *others: MonteCarlo, labels: Sequence[str] | None = None
+    ) -> Figure:
         """One of MC_FIGURES: ANEES with its band, ANIS, RMSE over time; a SLAM batch's
-        "anees-map" too (robot and map)."""
-        from beliefsim.viz.mc_figures import map_figure, mc_figure
+        "anees-map" too (robot and map). With ``others`` (batches on the same time axis),
+        "anees" or "anees-map" of each batch side by side, labelled by ``labels`` (default:
+        each batch's filter and Jacobians)."""
+        from beliefsim.viz.mc_figures import batches_figure, map_figure, mc_figure
 
         r = self.result
+        if others:
+            every = [self, *others]
+            names = list(labels) if labels is not None else [
+                f"{m.scenario.filter.type} ({m.scenario.filter.jacobians})" for m in every
+            ]  # fmt: skip
+            if len(names) != len(every):
+                raise BeliefsimError(f"labels: expected {len(every)}, got {len(names)}")
+            pairs = zip(names, every, strict=True)
+            batches = [(n, m.scenario, m.arrays, m.verdict) for n, m in pairs]
+            return _shown_inline(batches_figure(batches, kind))
         if kind == "anees-map" and "anees_map" in r.arrays:
             return _shown_inline(map_figure(r.scenario, r.arrays))
         return _shown_inline(mc_figure(kind, r.scenario, r.arrays, r.verdict))

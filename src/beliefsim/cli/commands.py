@@ -195,6 +195,34 @@ def _load_records(paths: Sequence[str]) -> list[tuple[str, object]]:
     return list(labels_for([(load_run(p), p) for p in paths]))
 
 
+def _mc_batches(paths: Sequence[str]) -> list[Any] | None:
+    """Every path a Monte Carlo record: (label, scenario, arrays, verdict) each, labelled
+    by its folder; none: None (run records); a mix: a one-line error."""
+    from beliefsim.record.mc import load_mc
+    from beliefsim.record.outputs import MONTE_CARLO, kind_of
+    from beliefsim.scenarios import load
+
+    mc = [Path(p).is_dir() and kind_of(Path(p)) is MONTE_CARLO for p in paths]
+    if not any(mc):
+        return None
+    if not all(mc):
+        bad = paths[mc.index(False)]
+        raise BeliefsimError(f"plot: expected Monte Carlo records only, as {paths[0]} is, "
+                             f"got a run record {bad}")  # fmt: skip
+    out = []
+    for p in paths:
+        summary, arrays = load_mc(p)
+        out.append((Path(p).name, load(str(Path(p) / "scenario.toml")), arrays,
+                    summary["verdict"]))  # fmt: skip
+    times = {(b[1].steps, b[1].dt) for b in out}
+    if len(times) > 1:
+        said = ", ".join(f"{k} steps of {d} s" for k, d in sorted(times))
+        raise BeliefsimError(
+            f"plot: expected batches on one time axis (the same steps and dt), got {said}"
+        )
+    return out
+
+
 def _cmd_plot(args: argparse.Namespace) -> int:
     from beliefsim.viz._mpl import FORMATS
     from beliefsim.viz.plots import render_all, write_figures
@@ -203,8 +231,17 @@ def _cmd_plot(args: argparse.Namespace) -> int:
         raise BeliefsimError(f"--format: expected one of {', '.join(FORMATS)}, got {args.format!r}")
     if not args.scale > 0:
         raise BeliefsimError(f"--scale: expected a positive number, got {args.scale}")
-    records = _load_records(args.records)
-    files = render_all(records, args.format, args.scale)  # type: ignore[arg-type]
+    batches = _mc_batches(args.records)
+    if batches is not None:  # Monte Carlo records: their ANEES side by side
+        from beliefsim.viz._mpl import figure_bytes
+        from beliefsim.viz.mc_figures import batches_figure
+
+        kinds = ["anees"] + (["anees-map"] if all("anees_map" in b[2] for b in batches) else [])
+        files = {f"{k}.{args.format}": figure_bytes(batches_figure(batches, k), args.format)
+                 for k in kinds}  # fmt: skip
+    else:
+        records = _load_records(args.records)
+        files = render_all(records, args.format, args.scale)  # type: ignore[arg-type]
     out = args.out or f"{args.records[0]}/figures"
     for path in write_figures(files, out):
         print(path)

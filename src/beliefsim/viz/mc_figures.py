@@ -12,6 +12,7 @@ from beliefsim.viz._mpl import (
     BAND,
     ESTIMATE,
     MEASURE,
+    SERIES,
     figure_bytes,
     fixed_figure,
     legend_outside,
@@ -173,3 +174,61 @@ def anis_by_time(a: dict[str, np.ndarray], dt: float) -> tuple[np.ndarray, ...]:
     with np.errstate(invalid="ignore", divide="ignore"):
         pooled = np.where(count > 0, total / np.where(count > 0, count, 1.0), np.nan)
     return keys * dt, pooled, lo, hi, count
+
+
+#: What ``batches_figure`` draws: (the arrays' series, its band's, what it is, its dof)
+TOGETHER = {
+    "anees": ("anees", "anees_lo", "anees_hi", "ANEES of the robot"),
+    "anees-map": ("anees_map", "anees_map_lo", "anees_map_hi", "ANEES of robot and map"),
+}
+
+
+def batches_figure(
+    batches: list[tuple[str, Scenario, dict[str, np.ndarray], dict[str, Any]]], kind: str
+) -> Figure:
+    """Monte Carlo batches of one scenario side by side: each batch's ANEES over time
+    ("anees": the robot's; "anees-map": robot and map, a SLAM batch's) on its own 95%
+    band, in its own colour, log scale; the legend gives each verdict's statistic. The
+    README's EKF-SLAM against first-estimates figure."""
+    key, lo_key, hi_key, what = TOGETHER[kind]
+    fig = new_figure(10, 5)
+    ax = fig.add_subplot()
+    for label, _, a, _ in batches:
+        if key not in a:
+            raise BeliefsimError(f"plot {kind}: expected a SLAM batch, got {label} without a map")
+    a0 = batches[0][2]
+    one_band = all(np.array_equal(a[lo_key], a0[lo_key], equal_nan=True)
+                   and np.array_equal(a[hi_key], a0[hi_key], equal_nan=True)
+                   for _, _, a, _ in batches)  # fmt: skip  # batches of as many runs
+    if one_band:
+        ax.fill_between(a0["t"], a0[lo_key], a0[hi_key], color=BAND, alpha=0.25, lw=0,
+                        label="95% band")  # fmt: skip
+    for i, (label, _, a, verdict) in enumerate(batches):
+        colour = SERIES[i % len(SERIES)]
+        t = a["t"]
+        ok = np.isfinite(a[key])
+        if not one_band:
+            ax.fill_between(t, a[lo_key], a[hi_key], color=colour, alpha=0.12, lw=0,
+                            label=f"95% band: {label}")  # fmt: skip
+        said = (f" (time-averaged {verdict['value']:.2f}, {verdict['verdict']})"
+                if verdict.get("value") is not None else "")  # fmt: skip
+        ax.plot(t[ok], a[key][ok], color=colour, lw=1.0, label=f"{label}{said}")
+    n = len(batches[0][1].state_names)
+    if kind == "anees":
+        ax.axhline(n, color="k", lw=0.8, ls="--", label=f"n = {n}")
+    else:
+        ax.plot(a0["t"], a0["anees_map_dof"], color="k", lw=0.8, ls="--",
+                label="mean dof (3 + 2 per landmark placed)")  # fmt: skip
+    sc = batches[0][1]
+    runs = sorted({len(a["seeds"]) for _, _, a, _ in batches})
+    title = f"{sc.name}: {what} over {', '.join(map(str, runs))} runs, batch by batch"
+    ax.set(xlabel="time t (s)", ylabel="average NEES over runs", yscale="log", title=title)
+    from matplotlib.ticker import FuncFormatter
+
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(  # 2, 3, 5 of each decade: a log axis read as numbers
+        FuncFormatter(lambda v, _: f"{v:g}" if f"{v:.0e}"[0] in "235" else "")
+    )
+    ax.grid(alpha=0.3, which="both")
+    legend_outside(ax, "right")
+    return fig
