@@ -55,7 +55,7 @@ demo: $(VENV)/.installed-demo
 	$(BIN)/beliefsim report $(OUT)/slam $(OUT)/slam-first-estimates --out $(OUT)/slam/report.html
 	$(BIN)/beliefsim mc slam --runs 200 --seed 0 --out $(OUT)/mc-slam
 	$(BIN)/beliefsim mc slam --runs 200 --seed 0 --set 'filter.jacobians="first_estimates"' --out $(OUT)/mc-slam-first-estimates
-	$(BIN)/beliefsim plot $(OUT)/mc-slam $(OUT)/mc-slam-first-estimates --out $(OUT)/mc-slam/together >/dev/null
+	$(BIN)/beliefsim plot $(OUT)/mc-slam $(OUT)/mc-slam-first-estimates --out $(OUT)/mc-slam-together >/dev/null
 	$(BIN)/beliefsim run slam-clutter --seed 7 --out $(OUT)/slam-clutter
 	$(BIN)/beliefsim plot $(OUT)/slam-clutter --out $(OUT)/slam-clutter/figures >/dev/null
 	$(BIN)/beliefsim animate $(OUT)/slam-clutter --save $(OUT)/slam-clutter/slam-clutter.gif --fps 10 --quiet
