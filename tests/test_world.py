@@ -353,6 +353,12 @@ def test_a_long_schedule_from_a_csv_equals_the_same_segments_inline(tmp_path: Pa
         load(str(tmp_path / "s.toml"))
 
 
+#: runs of the batch-against-run-by-run checks: each run is compared on its own, so 24
+#: (a partial statistics block, as most batches end) show as much as 64 did, at a third
+#: of the one-run reference's time
+RUNS_EQUAL = 24
+
+
 @pytest.mark.parametrize("filt", ["ekf", "ukf"])
 def test_a_schedule_runs_batched_on_numpy_equal_to_run_by_run(filt: str) -> None:
     from beliefsim.engine.driver import resolve_engine
@@ -361,19 +367,19 @@ def test_a_schedule_runs_batched_on_numpy_equal_to_run_by_run(filt: str) -> None
     raw["sensors"] = read_preset("q2b")["sensors"]  # one landmark: the batch's layout
     raw["filter"] = {"type": filt}
     sc = from_dict(raw)
-    assert resolve_engine("auto", sc, runs=64) == "numpy"
-    batched = monte_carlo(sc, runs=64, seed=3, engine="numpy").arrays
+    assert resolve_engine("auto", sc, runs=RUNS_EQUAL) == "numpy"
+    batched = monte_carlo(sc, runs=RUNS_EQUAL, seed=3, engine="numpy").arrays
     from beliefsim.engine.chunks import run_chunk_onerun
     from beliefsim.engine.driver import run_seeds
 
-    ref = run_chunk_onerun(sc, run_seeds(3, 64))
+    ref = run_chunk_onerun(sc, run_seeds(3, RUNS_EQUAL))
     np.testing.assert_allclose(batched["run_mean_nees"], ref.run_mean_nees, rtol=1e-9)
     np.testing.assert_allclose(batched["run_rmse_position"], ref.run_rmse_position, rtol=1e-9)
     if filt == "ukf":  # the compiled path runs the KF/EKF only
         with pytest.raises(Exception, match="--engine numba"):
             resolve_engine("numba", sc)
     elif resolve_engine("auto", sc) == "numba":  # numba installed: schedules compile too
-        compiled = monte_carlo(sc, runs=64, seed=3, engine="numba").arrays
+        compiled = monte_carlo(sc, runs=RUNS_EQUAL, seed=3, engine="numba").arrays
         for key in ("run_mean_nees", "run_mean_nis", "run_rmse_position"):
             np.testing.assert_allclose(compiled[key], batched[key], rtol=1e-10, err_msg=key)
 
@@ -387,9 +393,9 @@ def test_a_map_runs_batched_on_numpy_equal_to_run_by_run(max_range: float | None
     if max_range is None:
         raw["sensors"][0].pop("max_range")  # type: ignore[index]
     sc = from_dict(raw)
-    assert resolve_engine("auto", sc, runs=64) == "numpy"
-    got = monte_carlo(sc, runs=64, seed=3, engine="numpy").arrays
-    ref = run_chunk_onerun(sc, run_seeds(3, 64))
+    assert resolve_engine("auto", sc, runs=RUNS_EQUAL) == "numpy"
+    got = monte_carlo(sc, runs=RUNS_EQUAL, seed=3, engine="numpy").arrays
+    ref = run_chunk_onerun(sc, run_seeds(3, RUNS_EQUAL))
     for key in ("run_mean_nees", "run_mean_nis", "run_rmse_position", "run_rmse_heading"):
         np.testing.assert_allclose(got[key], getattr(ref, key), rtol=1e-9, err_msg=key)
     np.testing.assert_array_equal(got["run_skipped"], ref.run_skipped)
