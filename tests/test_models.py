@@ -321,3 +321,42 @@ def test_odometry_jacobians_match_finite_differences() -> None:
     assert s_t == pytest.approx(math.sqrt(7e-3**2 + (0.05 * 0.5) ** 2 + (0.01 * 2.0) ** 2),
                                 rel=1e-14)  # fmt: skip
     assert m.sigmas(np.zeros(2)) == pytest.approx((2e-3, 7e-3), rel=1e-14)  # standing still
+
+
+def test_models_freeze_what_they_are_given_as_float_arrays() -> None:
+    """A model takes lists (a scenario file's) and ints and keeps read-only float64 arrays:
+    a caller's array changed later does not change the model, and a filter cannot write
+    into it (mutants that skipped the freeze survived every numeric test, the values
+    being the same). A bad shape names the model's class."""
+    from beliefsim.errors import ModelError
+    from beliefsim.models.compass import Compass
+    from beliefsim.models.sensors import BearingOnly, RangeOnly
+
+    given = np.array([[1, 0], [0, 1]])
+    models = {
+        "A": LinearMotion(A=given, B=[[1], [0]], dt=1.0, noise_cov=[[1, 0], [0, 2]]),
+        "landmark": RangeOnly([1, 2], [[1]]),
+        "noise_cov": BearingOnly([1, 2], [[3]]),
+        "C": LinearSensor(C=[[1, 0], [0, 2]], noise_cov=[[2, 0], [0, 1]]),
+    }
+    compass = Compass([[4]])
+    for attr, m in models.items():
+        v = getattr(m, attr)
+        assert isinstance(v, np.ndarray) and v.dtype == np.float64 and not v.flags.writeable
+    assert compass.noise_cov.dtype == np.float64 and not compass.noise_cov.flags.writeable
+    assert models["A"].B.dtype == np.float64 and models["A"].B.shape == (2, 1)
+    assert models["A"].noise_cov.dtype == np.float64 and not models["A"].noise_cov.flags.writeable
+    given[0, 0] = 7
+    assert models["A"].A[0, 0] == 1.0  # a copy, not the caller's array
+    assert models["landmark"].noise_cov.dtype == np.float64
+    assert models["landmark"].landmark.tolist() == [1.0, 2.0]
+    empty = LinearMotion(A=np.eye(2), B=np.zeros(0), dt=1.0, noise_cov=np.eye(2))
+    assert empty.B.shape == (2, 0)  # no input: an empty B of the state's rows
+    with pytest.raises(ModelError, match=r"^LinearMotion\.B"):  # a flat B is no empty one
+        LinearMotion(A=np.eye(2), B=[1.0, 0.0], dt=1.0, noise_cov=np.eye(2))
+    with pytest.raises(ModelError, match=r"^RangeOnly\.landmark: expected 2 numbers"):
+        RangeOnly([1, 2, 3], [[1]])
+    with pytest.raises(ModelError, match=r"^BearingOnly\.noise_cov: expected shape \(1, 1\)"):
+        BearingOnly([1, 2], [[1, 0], [0, 1]])
+    with pytest.raises(ModelError, match=r"^Compass\.noise_cov"):
+        Compass([[1, 0]])
