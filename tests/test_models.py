@@ -360,3 +360,19 @@ def test_models_freeze_what_they_are_given_as_float_arrays() -> None:
         BearingOnly([1, 2], [[1, 0], [0, 1]])
     with pytest.raises(ModelError, match=r"^Compass\.noise_cov"):
         Compass([[1, 0]])
+
+
+def test_linear_motion_adds_its_noise_as_the_spec_says() -> None:
+    """x_k = A x + B u + dt w (noise on the velocity), or + w itself where noise_cov is the
+    per-step Q (``per_step``); without inputs B u is zero. Written here from the SPEC."""
+    A = np.array([[1.0, 0.5], [0.0, 1.0]])
+    B = np.array([[0.2], [0.1]])
+    x, u, w = np.array([1.0, -2.0]), np.array([3.0]), np.array([0.3, -0.4])
+    velocity = LinearMotion(A=A, B=B, dt=0.25, noise_cov=np.eye(2))
+    per_step = LinearMotion(A=A, B=B, dt=0.25, noise_cov=np.eye(2), per_step=True)
+    np.testing.assert_allclose(velocity.f(x, u, w), A @ x + B @ u + 0.25 * w, rtol=1e-15)
+    np.testing.assert_allclose(per_step.f(x, u, w), A @ x + B @ u + w, rtol=1e-15)
+    free = LinearMotion(A=A, B=np.zeros((2, 0)), dt=0.25, noise_cov=np.eye(2))
+    np.testing.assert_allclose(free.f(x, np.zeros(0), w), A @ x + 0.25 * w, rtol=1e-15)
+    np.testing.assert_allclose(per_step.Q(x, u), np.eye(2), rtol=1e-15)
+    np.testing.assert_allclose(velocity.Q(x, u), 0.25**2 * np.eye(2), rtol=1e-15)
