@@ -196,14 +196,15 @@ def _load_records(paths: Sequence[str]) -> list[tuple[str, object]]:
 
 
 def _mc_batches(paths: Sequence[str]) -> list[Any] | None:
-    """Every path a Monte Carlo record: (label, scenario, arrays, verdict) each, labelled
-    by its folder; none: None (run records); a mix: a one-line error."""
+    """Two or more paths, every one a Monte Carlo record: (label, scenario, arrays,
+    verdict) each, labelled by its folder; run records (or one path): None; a mix: a
+    one-line error."""
     from beliefsim.record.mc import load_mc
     from beliefsim.record.outputs import MONTE_CARLO, kind_of
     from beliefsim.scenarios import load
 
     mc = [Path(p).is_dir() and kind_of(Path(p)) is MONTE_CARLO for p in paths]
-    if not any(mc):
+    if not any(mc) or len(paths) == 1:  # one batch: its figures are in its folder already
         return None
     if not all(mc):
         bad = paths[mc.index(False)]

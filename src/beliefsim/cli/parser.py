@@ -282,12 +282,16 @@ def _build_parser(only: str | None = None) -> argparse.ArgumentParser:
         help="figures of one or several run records (same truth overlays)",
         description="Draw the figures of run records: trajectory and measurements, predicted "
         "trajectory, covariance ellipses, errors with 3-sigma bands, trace(P) and ellipse "
-        "area, NEES and NIS with their chi-square bands.",
+        "area, NEES and NIS with their chi-square bands. Given two or more Monte Carlo "
+        "records of one time axis, each batch's ANEES on its band, side by side (anees, and "
+        "anees-map for SLAM).",
         epilog="examples:\n  beliefsim plot out/q2b --out figs/\n"
-        "  beliefsim plot out/q2b out/q2b-mistuned --out figs/cmp --format svg\n",
+        "  beliefsim plot out/q2b out/q2b-mistuned --out figs/cmp --format svg\n"
+        "  beliefsim plot out/mc-slam out/mc-slam-first-estimates --out figs/slam\n",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    pl.add_argument("records", nargs="+", help="run record directories (same scenario and seed)")
+    pl.add_argument("records", nargs="+", help="run record directories (same scenario and "
+                    "seed), or two or more Monte Carlo record directories")  # fmt: skip
     pl.add_argument("--out", help="directory for the figures (default: <first record>/figures)")
     pl.add_argument("--format", default="png", help="png (default), svg or pdf")
     pl.add_argument(
