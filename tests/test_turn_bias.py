@@ -110,3 +110,21 @@ def test_plaza2_recovers_the_heading_drift(tmp_path, cli) -> None:  # type: igno
     # the odometry reads 0.0053 rad/s too little turn (datasets README): b settles there
     assert -0.0065 < late.mean() < -0.0045
     assert np.all(np.abs(late - late.mean()) < 0.0015)
+
+
+def test_the_turn_bias_models_edges() -> None:
+    """mutmut's survivors of TurnBiased: a walk of zero is a bias held constant (allowed),
+    a negative one is refused naming the field; standing still is a distance strictly
+    below still_below * dt; its noise covariance is read-only."""
+    import pytest
+
+    from beliefsim.errors import ModelError
+
+    odo = Odometry(0.1, np.eye(2), 0.05, 0.05, 0.01, (1e-3, 1e-3))
+    assert TurnBiased(odo, 0.0).noise_cov[2, 2] == 0.0
+    with pytest.raises(ModelError, match=r"^TurnBiased\.walk: expected a variance >= 0, got -1"):
+        TurnBiased(odo, -1.0)
+    still = TurnBiased(odo, 1e-6, still_below=0.5)  # 0.5 m/s over 0.1 s: 0.05 m exactly
+    assert still.standing(np.array([0.049, 0.0])) and not still.standing(np.array([0.05, 0.0]))
+    assert not TurnBiased(odo, 1e-6).standing(np.array([0.0, 0.0]))  # 0: never
+    assert not still.noise_cov.flags.writeable
