@@ -23,9 +23,12 @@ from beliefsim.record.mc import MonteCarloResult
 from beliefsim.record.summary import summarize
 from beliefsim.scenarios import load
 from beliefsim.sim import run
-from conftest import ROOT, doc_pages, docs_text
+from conftest import ROOT, doc_pages, docs_text, preset_run
 
 README = docs_text()  # the README and the docs site's pages
+
+
+BEARING = ['sensors[0].type="bearing"', "sensors[0].noise_cov=[[0.0003]]"]
 
 
 def says(phrase: str) -> None:
@@ -202,6 +205,19 @@ def test_fastslam() -> None:
     says(f"position RMSE {p['rmse_position_m']:.3f} m against the EKF's "
          f"{e['rmse_position_m']:.3f} m) and the least honest about it (mean robot NEES "
          f"{p['mean_nees']:.0f})")  # fmt: skip
+
+
+def test_bearing_only_slam() -> None:
+    """`beliefsim run slam --seed 0 --smooth` with a bearing sensor, and the preset as it
+    is: the guide's bearing-only sentence (landmarks placed, RMSE filtered and smoothed)."""
+    b = run(load("slam", [*BEARING, "filter.smooth=true"], seed=0))
+    assert b.slam is not None
+    s = summarize(b)
+    rb = summarize(preset_run("slam", 0))
+    says(f"places {int(b.slam.placed.sum())} of the 12 landmarks, and the robot ends with a "
+         f"position RMSE of {s['rmse_position_m']:.3f} m, against {rb['rmse_position_m']:.3f} m "
+         f"with range and bearing; the full-SLAM smoother brings it to "
+         f"{s['smoother']['rmse_position_m']:.3f} m")  # fmt: skip
 
 
 def test_tune_a_filter_sweep_of_q2b(tmp_path: Path) -> None:

@@ -37,8 +37,8 @@ def _slam_raw(**sensor: object) -> dict[str, object]:
     ("change", "field", "says"),
     [
         ({"sensors": [{"type": "bearing", "every": 8, "landmarks": [[1.0, 2.0]],
-                       "noise_cov": [[0.1]], "estimate_landmarks": True}]},
-         "sensors[0].estimate_landmarks", "delayed initialisation"),
+                       "noise_cov": [[0.1]], "estimate_landmarks": True}],
+          "filter": {"type": "ukf"}}, "filter.type", "expected ekf with a bearing sensor"),
         ({"sensors": [{"type": "range", "every": 8, "landmarks": [[1.0, 2.0]],
                        "noise_cov": [[0.1]], "estimate_landmarks": True}],
           "filter": {"type": "pf"}}, "filter.type", "a delayed placement per particle"),

@@ -34,7 +34,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from beliefsim.angles import wrap_components
+from beliefsim.angles import wrap, wrap_components
 from beliefsim.filters.base import Array, StackUpdate
 from beliefsim.gaussian import cholesky_where, symmetrize
 from beliefsim.models.base import MotionModel
@@ -65,23 +65,30 @@ class PlacingSensor(LandmarkSensor, Protocol):
 @dataclass(frozen=True)
 class MapLayout:
     """Where things sit in the padded state: the robot's ``r`` entries, then ``slots``
-    landmarks of two entries each; ``angular`` flags the robot's angles."""
+    landmarks of two entries each, then ``anchors`` rays of three entries each (a
+    bearing-only landmark's first sighting, below); ``angular`` flags the robot's angles."""
 
     r: int
     slots: int
     angular: tuple[bool, ...]
+    anchors: int = 0
 
     @property
     def n(self) -> int:
-        return self.r + 2 * self.slots
+        return self.r + 2 * self.slots + 3 * self.anchors
 
     def at(self, j: int) -> slice:
         """The two entries of landmark slot j."""
         return slice(self.r + 2 * j, self.r + 2 * j + 2)
 
+    def anchor_at(self, j: int) -> slice:
+        """The three entries (x, y, direction) of anchor slot j."""
+        start = self.r + 2 * self.slots + 3 * j
+        return slice(start, start + 3)
+
     @property
     def full_angular(self) -> tuple[bool, ...]:
-        return self.angular + (False,) * (2 * self.slots)
+        return self.angular + (False,) * (2 * self.slots) + (False, False, True) * self.anchors
 
 
 def predict_stack(
@@ -143,21 +150,29 @@ def place_stack(
 
 
 def insert(
-    layout: MapLayout, mean: Array, cov: Array, j: int, M: Array, Gx: Array, own: Array
+    layout: MapLayout,
+    mean: Array,
+    cov: Array,
+    j: int,
+    M: Array,
+    Gx: Array,
+    own: Array,
+    cols: NDArray[np.intp] | None = None,
 ) -> tuple[Array, Array]:
-    """Each run's state with landmark slot j at M (N, 2): a landmark M = g(x_r, ...) whose
-    error is G_x (N, 2, r) times the robot's plus an independent part of covariance
-    ``own`` (N, 2, 2): P_jj = G_x P_rr G_x^T + own, P_j,* = G_x P_r,*."""
-    r = layout.r
+    """Each run's state with landmark slot j at M (N, 2): a landmark M = g(x_c, ...) whose
+    error is G_x (N, 2, c) times that of the state's entries ``cols`` (None: the robot's
+    r) plus an independent part of covariance ``own`` (N, 2, 2):
+    P_jj = G_x P_cc G_x^T + own, P_j,* = G_x P_c,*."""
+    c = np.arange(layout.r) if cols is None else cols
     at = layout.at(j)
     new_mean = mean.copy()
     new_mean[:, at] = M
     new_cov = cov.copy()
-    cross = np.matmul(Gx, cov[:, :r, :])  # (N, 2, n): with the robot, the map, itself
+    cross = np.matmul(Gx, cov[:, c, :])  # (N, 2, n): with the robot, the map, itself
     new_cov[:, at, :] = cross
     new_cov[:, :, at] = cross.swapaxes(1, 2)
     new_cov[:, at, at] = symmetrize(
-        np.matmul(np.matmul(Gx, cov[:, :r, :r]), Gx.swapaxes(1, 2)) + own
+        np.matmul(np.matmul(Gx, cov[:, c[:, None], c[None, :]]), Gx.swapaxes(1, 2)) + own
     )
     return new_mean, new_cov
 
@@ -339,3 +354,125 @@ def place_fix(
     if scale_state is not None:
         A[0, :, scale_state] = fix.d_scale
     return insert(layout, mean, cov, j, M[None], A, fix.cov[None])
+
+
+# -- bearing-only landmarks: an anchored, delayed initialisation (decision 0028)
+
+#: When a bearing-only landmark is placed (the constrained initialisation of Bailey
+#: 2003): its first sighting joins the state as an anchor, the ray a = (x, y, theta + b)
+#: from the robot's pose then, with that pose's error (and its correlations) and the
+#: bearing's noise on its direction. A later sighting from the robot's pose x_k crosses
+#: that ray at M. It is placed there once the rays cross at MIN_PARALLAX rad or more,
+#: M lies at least MIN_DEPTH m ahead of both sightings, and M's standard deviation along
+#: the current ray (relative to the robot: the triangulation's own depth error) is at most
+#: MAX_DEPTH_SD times its distance: the linearised crossing is then close to Gaussian.
+#: The anchor then leaves the state; the sightings in between are not used.
+MIN_PARALLAX = math.radians(3.0)
+MIN_DEPTH = 0.1
+MAX_DEPTH_SD = 0.15
+
+
+def anchor_stack(
+    layout: MapLayout, mean: Array, cov: Array, j: int, beta: Array, var: float
+) -> tuple[Array, Array]:
+    """Each run's state with anchor slot j set from a first sighting of bearing beta (N,)
+    and variance var: a = (x, y, theta + beta); its error is the pose's plus the
+    bearing's noise on its direction: P_aa = P_pp + diag(0, 0, var), P_a,* = P_p,*."""
+    at = layout.anchor_at(j)
+    new_mean = mean.copy()
+    new_mean[:, at] = mean[:, :3]
+    new_mean[:, at.start + 2] = wrap(mean[:, 2] + beta)
+    new_cov = cov.copy()
+    new_cov[:, at, :] = cov[:, :3, :]
+    new_cov[:, :, at] = cov[:, :, :3]
+    new_cov[:, at, at] = cov[:, :3, :3]
+    new_cov[:, at.start + 2, at.start + 2] += var
+    return new_mean, new_cov
+
+
+def drop_anchor(layout: MapLayout, mean: Array, cov: Array, j: int) -> tuple[Array, Array]:
+    """Each run's state without anchor slot j (marginalised: its rows and columns zero)."""
+    at = layout.anchor_at(j)
+    new_mean, new_cov = mean.copy(), cov.copy()
+    new_mean[:, at] = 0.0
+    new_cov[:, at, :] = 0.0
+    new_cov[:, :, at] = 0.0
+    return new_mean, new_cov
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """Where the ray of a bearing from the robot crosses an anchor's: M (2,), dM/d(anchor)
+    (2, 3), dM/dx (2, r) at the robot's state, dM/d(bearing) (2,), M's distances along
+    the anchor's ray and the robot's, and the angle between the rays (rad)."""
+
+    M: Array
+    G_anchor: Array
+    G_x: Array
+    G_bearing: Array
+    depth_anchor: float
+    depth: float
+    parallax: float
+
+
+def cross_rays(anchor: Array, x: Array, beta: float) -> Crossing:
+    """The crossing of the ray anchor = (x_a, y_a, phi_a) and the ray from robot state x
+    (r,) at bearing beta (phi = theta + beta). M solves n_a . (M - p_a) = 0 and
+    n . (M - p) = 0 (n: each ray's normal), so with N = [n_a; n] its Jacobians are
+    N^-1 [n_a, d_a; 0, 0] (the anchor), N^-1 [0, 0; n, d] (the pose) and N^-1 [0; d]
+    (the bearing), d_a and d the depths along each ray."""
+    pa, phi_a = anchor[:2], float(anchor[2])
+    phi = float(x[2]) + beta
+    ua = np.array([math.cos(phi_a), math.sin(phi_a)])
+    u = np.array([math.cos(phi), math.sin(phi)])
+    na, n = np.array([-ua[1], ua[0]]), np.array([-u[1], u[0]])
+    s = float(ua[0] * u[1] - ua[1] * u[0])  # sin(phi - phi_a)
+    w = x[:2] - pa
+    d_a = float(w[0] * u[1] - w[1] * u[0]) / s if s else math.inf
+    d = float(w[0] * ua[1] - w[1] * ua[0]) / s if s else math.inf
+    M = pa + d_a * ua
+    N_inv = np.linalg.inv(np.array([na, n])) if s else np.full((2, 2), math.nan)
+    Gx = np.zeros((2, len(x)))
+    Gx[:, :3] = N_inv @ np.array([[0.0, 0.0, 0.0], [n[0], n[1], d]])
+    return Crossing(
+        M=M,
+        G_anchor=N_inv @ np.array([[na[0], na[1], d_a], [0.0, 0.0, 0.0]]),
+        G_x=Gx,
+        G_bearing=N_inv @ np.array([0.0, d]),
+        depth_anchor=d_a,
+        depth=d,
+        parallax=abs(float(wrap(phi - phi_a))),
+    )
+
+
+def place_from_bearings(
+    layout: MapLayout, mean: Array, cov: Array, j: int, beta: float, var: float
+) -> tuple[Array, Array] | str:
+    """One run's state (1, n) with landmark slot j placed where the ray of bearing beta
+    (variance var) from the robot crosses anchor j's, the anchor then dropped; or why not
+    yet (a string): the rule above. P_jj = G P_cc G^T + var g g^T and P_j,* = G P_c,*
+    over the robot's and the anchor's entries c."""
+    r = layout.r
+    at = layout.anchor_at(j)
+    c = cross_rays(mean[0, at], mean[0, :r], beta)
+    par = min(c.parallax, math.pi - c.parallax)
+    if par < MIN_PARALLAX:
+        least = math.degrees(MIN_PARALLAX)
+        return f"the rays cross at {math.degrees(par):.1f} degrees, below {least:g}"
+    if not (c.depth_anchor >= MIN_DEPTH and c.depth >= MIN_DEPTH):
+        return "the rays do not meet ahead of both sightings"
+    cols = np.r_[0:r, at.start : at.stop]
+    G = np.concatenate([c.G_x, c.G_anchor], axis=1)
+    own = var * np.outer(c.G_bearing, c.G_bearing)
+    # the depth error relative to the robot: M - p's along the ray
+    G_rel = G.copy()
+    G_rel[:, :2] -= np.eye(2)
+    u = (c.M - mean[0, :2]) / c.depth
+    g = u @ G_rel
+    P_cc = cov[0][cols[:, None], cols[None, :]]
+    sd = math.sqrt(max(float(g @ P_cc @ g + var * (u @ c.G_bearing) ** 2), 0.0))
+    if not sd <= MAX_DEPTH_SD * c.depth:
+        return (f"its depth's standard deviation {sd:.2f} m is above {MAX_DEPTH_SD:g} of its "
+                f"{c.depth:.2f} m")  # fmt: skip
+    placed = insert(layout, mean, cov, j, c.M[None], G[None], own[None], cols)
+    return drop_anchor(layout, *placed, j)

@@ -74,7 +74,7 @@ def estimate_landmarks_key(t: Mapping[str, Any], path: str, kind: str) -> bool:
         raise ScenarioError(
             f"{path}.estimate_landmarks",
             f"expected a {' or '.join(can)} sensor (a {kind} sensor cannot place its "
-            f"landmarks: its delayed initialisation is not built yet), got type {kind!r}",
+            f"landmarks), got type {kind!r}",
         )
     return on
 
@@ -113,6 +113,12 @@ def slam_filter(
             "filter.jacobians",
             f'expected standard with filter.type = "{kind}" (first_estimates is the '
             f"EKF's Jacobians), got {jac!r}",
+        )
+    if kind != "ekf" and sensors[slam[0]].type == "bearing":
+        raise ScenarioError(
+            "filter.type",
+            f"expected ekf with a bearing sensor that builds the map (its anchored, delayed "
+            f"placement is written for the EKF), got {kind!r}",
         )
     if kind == "pf" and sensors[slam[0]].type != "range_bearing":
         raise ScenarioError(

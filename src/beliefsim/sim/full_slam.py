@@ -111,6 +111,8 @@ def smooth_map(record: RunRecord) -> tuple[tuple[Array, Array], tuple[Array, Arr
         k, z = int(record.k[e]), record.z[e, cols]
         if spec.type == "range":
             graph.add(gtsam.RangeFactor2D(X(k), L(j), (float(z[0]) - bias) / k_s, noise))
+        elif spec.type == "bearing":
+            graph.add(gtsam.BearingFactor2D(X(k), L(j), gtsam.Rot2(float(z[0])), noise))
         else:
             graph.add(gtsam.BearingRangeFactor2D(X(k), L(j), gtsam.Rot2(float(z[1])),
                                                  float(z[0]), noise))  # fmt: skip

@@ -22,7 +22,7 @@ from beliefsim.filters.pf import PF
 from beliefsim.filters.ukf import UKF
 from beliefsim.gaussian import cholesky_where
 from beliefsim.models.base import MeasurementModel
-from beliefsim.models.sensors import LANDMARK_EPSILON, RangeBearing, RangeOnly
+from beliefsim.models.sensors import LANDMARK_EPSILON, BearingOnly, RangeBearing, RangeOnly
 from beliefsim.record.model import (
     DEFERRED,
     NEW_LANDMARK,
@@ -53,8 +53,12 @@ class SlamRun(FilterRun):
         assert j is not None
         self.j = j
         r = len(scenario.state_names)
-        self.layout = slam.MapLayout(r, scenario.map_slots(), self.motion.angular)
-        L, n = self.layout.slots, self.layout.n
+        spec = scenario.sensors[j]
+        L = scenario.map_slots()
+        # bearing only: a ray per slot until the landmark is placed (decision 0028)
+        anchors = L if spec.type == "bearing" else 0
+        self.layout = slam.MapLayout(r, L, self.motion.angular, anchors)
+        n = self.layout.n
         self.mean = np.zeros((1, n))
         self.cov = np.zeros((1, n, n))
         self.mean[0, :r] = self.belief.mean
@@ -62,17 +66,19 @@ class SlamRun(FilterRun):
         R = scenario.filter.measurement_noise_scale * np.array(
             scenario.filter.measurement_noise_cov[j]
         )
-        spec = scenario.sensors[j]
         self.bias_state = scenario._bias_index(j)
         self.scale_state = scenario._scale_index(j)
         slam_model = kind_of(spec).slam_model
         assert slam_model is not None  # the parser refuses estimate_landmarks otherwise
         self.sensor = cast(
-            "RangeBearing | RangeOnly", slam_model(spec, R, self.bias_state, self.scale_state)
+            "RangeBearing | RangeOnly | BearingOnly",
+            slam_model(spec, R, self.bias_state, self.scale_state),
         )
         self.sigma = math.sqrt(float(R[0, 0]))
         #: range-only: each unplaced landmark's sightings (position estimate, range)
         self.pending: dict[int, list[tuple[Array, float]]] = {}
+        #: bearing-only: which unplaced landmarks have their first ray in the state
+        self.anchored = np.zeros(L, dtype=bool)
         self.deferred_rows: list[int] = []  # which updates (in order) were kept for later
         self.fej = scenario.filter.jacobians == "first_estimates"
         #: the unscented filter on the same state (None: the EKF)
@@ -148,6 +154,9 @@ class SlamRun(FilterRun):
             if isinstance(self.sensor, RangeBearing):  # placed from its first sighting
                 self.place(k, landmark, z)
                 return
+            if isinstance(self.sensor, BearingOnly):  # decision 0028
+                self._from_bearings(k, landmark, z)
+                return
             placed = self._delayed(landmark, float(z[0]))  # range only: decision 0020
             if placed is None:
                 self.defer(k, z)
@@ -208,13 +217,17 @@ class SlamRun(FilterRun):
         goes): the padded state doubles, its new slots unplaced (zero)."""
         old = self.layout
         L = max(slots, 2 * old.slots, 8)
-        self.layout = slam.MapLayout(old.r, L, old.angular)
+        self.layout = slam.MapLayout(old.r, L, old.angular, L if old.anchors else 0)
         n = self.layout.n
+        # where each old entry goes: the robot and the map stay, the anchors move up
+        a0 = old.r + 2 * old.slots
+        to = np.r_[0:a0, self.layout.r + 2 * L + np.arange(old.n - a0)]
         mean, cov = np.zeros((1, n)), np.zeros((1, n, n))
-        mean[:, : old.n] = self.mean
-        cov[:, : old.n, : old.n] = self.cov
+        mean[:, to] = self.mean
+        cov[:, to[:, None], to[None, :]] = self.cov
         self.mean, self.cov = mean, cov
         extra = L - old.slots
+        self.anchored = np.concatenate([self.anchored, np.zeros(extra, dtype=bool)])
         self.first_landmark = np.concatenate([self.first_landmark, np.zeros((extra, 2))])
         self.placed = np.concatenate([self.placed, np.zeros(extra, dtype=bool)])
         self.created = np.concatenate([self.created, np.full(extra, -1, dtype=np.int64)])
@@ -241,6 +254,25 @@ class SlamRun(FilterRun):
             out = slam.landmark_update(self.layout, self.mean, self.cov, landmark, z[None],
                                        self.sensor, first)  # fmt: skip
         self._apply(k, j, z, out, landmark)
+
+    def _from_bearings(self, k: int, landmark: int, z: Array) -> None:
+        """A bearing-only sighting of unplaced slot ``landmark``: its first becomes the
+        anchor's ray (a deferred row); a later one places the landmark where the rays
+        cross, once the rule of filters/slam.py says the crossing is well defined."""
+        var = float(self.sensor.noise_cov[0, 0])
+        if not self.anchored[landmark]:
+            self.mean, self.cov = slam.anchor_stack(self.layout, self.mean, self.cov,
+                                                    landmark, z[None, 0], var)  # fmt: skip
+            self.anchored[landmark] = True
+            self.defer(k, z)
+            return
+        out = slam.place_from_bearings(self.layout, self.mean, self.cov, landmark,
+                                       float(z[0]), var)  # fmt: skip
+        if isinstance(out, str):
+            self.defer(k, z)
+            return
+        self.anchored[landmark] = False
+        self._placed(k, landmark, z, *out)
 
     def _update_particles(self, k: int, j: int, z: Array, landmark: int) -> None:
         """FastSLAM's update row of placed slot ``landmark``: the mixture's innovation and
@@ -384,7 +416,7 @@ class SlamRun(FilterRun):
     def _keep_map(self, k: int) -> None:
         self._keep(k)
         lay = self.layout
-        m = self.mean[0, lay.r :].reshape(-1, 2).copy()
+        m = self.mean[0, lay.at(0).start : lay.at(lay.slots).start].reshape(-1, 2).copy()
         idx = lay.r + 2 * np.arange(lay.slots)
         c = np.stack(
             [

@@ -196,13 +196,25 @@ POLAR = {
     "range": lambda z, seen, toward: (float(z[0]), toward),
     "bearing": lambda z, seen, toward: (seen, float(z[0])),
 }
-SLAM = {"range_bearing": _slam_range_bearing, "range": _slam_range}
+
+
+def _slam_bearing(
+    spec: SensorSpec, R: Any, bias_state: int | None, scale_state: int | None
+) -> MeasurementModel:
+    from beliefsim.models import BearingOnly
+
+    # placed where a later ray crosses its first one (sim/mapping.py, decision 0028)
+    return BearingOnly(np.zeros(2), R)
+
+
+SLAM = {"range_bearing": _slam_range_bearing, "range": _slam_range, "bearing": _slam_bearing}
 LANES = {"range_bearing": ("dd",)}  # the differential drive's kernel holds range/bearing
-# range-only SLAM runs run by run in the numpy engine's place (SlamStack holds range_bearing)
+# range-only and bearing-only SLAM run run by run in the numpy engine's place (SlamStack
+# holds range_bearing)
 BATCHED = {
     "range_bearing": lambda s: True,
     "range": lambda s: not s.estimate_landmarks,
-    "bearing": lambda s: True,
+    "bearing": lambda s: not s.estimate_landmarks,
 }
 
 for _name in ("range_bearing", "range", "bearing"):
