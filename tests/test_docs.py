@@ -13,6 +13,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import beliefsim
 from beliefsim import api
 from conftest import doc_pages
@@ -182,8 +184,13 @@ def _doc_shell_lines() -> list[tuple[str, str]]:
     return out
 
 
-def test_every_shell_line_of_the_docs_runs(tmp_path: Path) -> None:
-    """Every command of the docs' shell blocks, in order, in bash, in an empty folder that
+#: the pages with shell blocks (each runs in its own folder, so xdist can spread them)
+_SHELL_PAGES = ("commands.md", "build-the-map.md")
+
+
+@pytest.mark.parametrize("page", _SHELL_PAGES)
+def test_every_shell_line_of_the_docs_runs(page: str, tmp_path: Path) -> None:
+    """Every command of a page's shell blocks, in order, in bash, in an empty folder that
     sees the repository's examples/ (as a user in a clone would), with the venv first on
     PATH and HOME in the folder (a completion script lands there, not in yours). Batch
     sizes are capped at 2 runs (this checks that each command works as written, not how
@@ -194,10 +201,11 @@ def test_every_shell_line_of_the_docs_runs(tmp_path: Path) -> None:
     (tmp_path / ".local" / "share" / "bash-completion" / "completions").mkdir(parents=True)
     env = {**os.environ, "HOME": str(tmp_path),
            "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}  # fmt: skip
-    lines = _doc_shell_lines()
-    assert len(lines) >= 30
+    every = _doc_shell_lines()
+    assert {p for p, _ in every} == set(_SHELL_PAGES)  # a new page's lines need a case here
+    lines = [line for p, line in every if p == page]
     ran = 0
-    for page, line in lines:
+    for line in lines:
         if any(re.search(pat, line) for pat, _ in _NOT_HERE):
             continue
         cmd = re.sub(r"--runs (\d+)", lambda m: f"--runs {min(int(m.group(1)), 2)}", line)
@@ -205,12 +213,13 @@ def test_every_shell_line_of_the_docs_runs(tmp_path: Path) -> None:
                            text=True, timeout=600)  # fmt: skip
         assert r.returncode == 0, f"{page}: {line}\n{r.stderr[-2000:]}"
         ran += 1
-    assert ran >= len(lines) - 11  # the lines _NOT_HERE names (11 today)
-    assert (tmp_path / "out" / "q1" / "steps.csv").read_bytes() == (
-        tmp_path / "out" / "q1-again" / "steps.csv"
-    ).read_bytes()
-    assert (
-        (tmp_path / ".local" / "share" / "bash-completion" / "completions" / "beliefsim")
-        .stat()
-        .st_size
-    )
+    assert ran >= len(lines) - {"commands.md": 9, "build-the-map.md": 2}[page]  # _NOT_HERE's
+    if page == "commands.md":
+        assert (tmp_path / "out" / "q1" / "steps.csv").read_bytes() == (
+            tmp_path / "out" / "q1-again" / "steps.csv"
+        ).read_bytes()
+        assert (
+            (tmp_path / ".local" / "share" / "bash-completion" / "completions" / "beliefsim")
+            .stat()
+            .st_size
+        )

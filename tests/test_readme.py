@@ -183,6 +183,18 @@ def test_plaza_as_slam() -> None:
              f"{s['map_rmse_m']:.3f} | {placed} |")  # fmt: skip
 
 
+def test_fastslam_on_plaza2() -> None:
+    """`beliefsim run examples/plaza2/data --set 'sensors[0].estimate_landmarks=true'
+    --filter pf --set filter.particles=2000` (and 1,000): the guide's FastSLAM sentence."""
+    data = str(ROOT / "examples" / "plaza2" / "data")
+    slam = ["sensors[0].estimate_landmarks=true", "filter.type=pf"]
+    s = {n: summarize(run(load(data, [*slam, f"filter.particles={n}"]))) for n in (2000, 1000)}
+    assert s[2000]["rmse_position_m"] <= 1.5 and s[2000]["map_rmse_m"] <= 2.3  # issue 20
+    says(f"on Plaza2 (seed 0) it ends {s[2000]['rmse_position_m']:.3f} m from the GPS, its "
+         f"beacons {s[2000]['map_rmse_m']:.3f} m RMS")  # fmt: skip
+    says(f"too few: the same seed ends {s[1000]['rmse_position_m']:.3f} m off")
+
+
 def test_ukf_slam() -> None:
     """`beliefsim run slam --seed 7 --set filter.type=ukf` (and ekf), and Plaza2 with the
     beacons unknown with either filter: the guide's UKF-SLAM sentence."""

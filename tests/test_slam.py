@@ -39,9 +39,6 @@ def _slam_raw(**sensor: object) -> dict[str, object]:
         ({"sensors": [{"type": "bearing", "every": 8, "landmarks": [[1.0, 2.0]],
                        "noise_cov": [[0.1]], "estimate_landmarks": True}],
           "filter": {"type": "ukf"}}, "filter.type", "expected ekf with a bearing sensor"),
-        ({"sensors": [{"type": "range", "every": 8, "landmarks": [[1.0, 2.0]],
-                       "noise_cov": [[0.1]], "estimate_landmarks": True}],
-          "filter": {"type": "pf"}}, "filter.type", "a delayed placement per particle"),
         ({"filter": {"type": "pf", "jacobians": "first_estimates"}}, "filter.jacobians",
          "expected standard with filter.type = \"pf\""),
         ({"filter": {"type": "ukf", "jacobians": "first_estimates"}}, "filter.jacobians",
@@ -269,6 +266,30 @@ def test_fastslam_with_a_known_pose_is_ekf_slam_exactly():
     assert np.array_equal(p.event, e.event) and int(e.slam.placed.sum()) >= 4
 
 
+def test_range_only_fastslam_with_a_known_pose_is_ekf_slam():
+    """The same with a range-only sensor (seen to 30 m: every landmark placed by the
+    delayed fix of decision 0020, then updated): each particle's landmark is EKF-SLAM's
+    to 1e-8. Not to rounding: the fix is scipy's least squares, which stops within its
+    own tolerance, and the two paths hand it positions that differ by rounding (measured
+    4.3e-9 m at most, the NIS 3.6e-7 relative)."""
+    over = ["filter.process_noise_cov=[[0.0,0.0],[0.0,0.0]]", "steps=800",
+            'sensors[0].type="range"', "sensors[0].noise_cov=[[0.01]]",
+            "sensors[0].max_range=30.0"]  # fmt: skip
+    e = run(load("slam", [*over, "filter.type=ekf"], seed=2))
+    p = run(load("slam", [*over, "filter.type=pf", "filter.particles=50"], seed=2))
+    assert e.slam is not None and p.slam is not None
+    assert int(e.slam.placed.sum()) == int(p.slam.placed.sum()) == 12
+    np.testing.assert_allclose(p.mean, e.mean, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(p.slam.trace_mean, e.slam.trace_mean, rtol=0, atol=1e-8,
+                               equal_nan=True)  # fmt: skip
+    np.testing.assert_allclose(p.slam.trace_cov, e.slam.trace_cov, rtol=1e-8, atol=1e-12,
+                               equal_nan=True)  # fmt: skip
+    up = np.flatnonzero(e.event == UPDATE)
+    assert len(up) > 100
+    np.testing.assert_allclose(p.nis[up], e.nis[up], rtol=1e-6)
+    assert np.array_equal(p.event, e.event)
+
+
 def test_fastslam_with_many_particles_agrees_with_ekf_slam_on_a_nearly_linear_case():
     """Noise 100x smaller (nearly linear), 120 steps: FastSLAM's 4,000 particles end
     where EKF-SLAM ends, to within half a standard deviation of the robot and of every
@@ -294,3 +315,28 @@ def test_fastslam_with_many_particles_agrees_with_ekf_slam_on_a_nearly_linear_ca
         assert (np.abs(p.slam.mean[j] - e.slam.mean[j]) < 0.5 * s).all(), j
         ratio = np.diag(p.slam.cov[j]) / np.diag(e.slam.cov[j])
         assert ((ratio > 0.6) & (ratio < 1.6)).all(), (j, ratio)
+
+
+def test_fastslam_places_a_range_fix_on_each_particles_pose_as_ekf_slam_on_its_estimate():
+    """A range-only fix placed in 20,000 particles spread about a pose (sd 0.1 m, 0.02
+    rad): the mixture's landmark covariance and its cross-covariance with the robot are
+    EKF-SLAM's for the same fix on the mixture's mean and covariance (slam.place_fix:
+    A P_rr A^T + P_LS, A P_r,*), to within the heading's curvature (1%)."""
+    from beliefsim.filters import fastslam, slam
+
+    rng = np.random.default_rng(4)
+    lay = slam.MapLayout(3, 1, (False, False, True))
+    P_rr = np.diag([0.01, 0.02, 0.0004])
+    X = rng.multivariate_normal([2.0, 1.0, 0.3], P_rr, size=20_000)[None]
+    P = X.shape[1]
+    parts = fastslam.Particles(X, np.full((1, P), -math.log(P)), np.zeros((1, P, 1, 2)),
+                               np.zeros((1, P, 1, 2, 2)))  # fmt: skip
+    mean, cov = fastslam.summary(parts, lay, np.array([[False]]))
+    fix = slam.RangeFix(np.array([7.0, 4.0]), np.array([[0.05, 0.01], [0.01, 0.03]]),
+                        np.zeros(2), np.zeros(2))  # fmt: skip
+    placed = fastslam.place_fix(parts, 0, fix, mean[:, :3], None, None)
+    got_mean, got = fastslam.summary(placed, lay, np.array([[True]]))
+    ref_mean, ref = slam.place_fix(lay, mean, cov, 0, fix, None, None)
+    np.testing.assert_allclose(got_mean[0], ref_mean[0], rtol=0, atol=2e-3)
+    scale = np.sqrt(np.outer(np.diag(ref[0]), np.diag(ref[0])))
+    np.testing.assert_array_less(np.abs(got[0] - ref[0]), 0.01 * scale + 1e-12)

@@ -9,7 +9,9 @@ predict:  each particle moved by the motion with process noise from the filter's
           (the particle filter's own ``predict_stack``); standing still, the turn read
           weighs the particles by its likelihood (the turn bias is part of each x_i).
 place:    at a landmark's first sighting z, every particle's M_ij = g(x_i, z) (the
-          inverse observation), C_ij = G_z R G_z^T; the weights unchanged.
+          inverse observation), C_ij = G_z R G_z^T; the weights unchanged. A range-only
+          landmark: EKF-SLAM's delayed fix from the mixture's path (decision 0020),
+          carried onto each particle's pose (``place_fix``).
 update:   each particle's EKF of its landmark: z_i = h(x_i, M_ij), H = dh/dM at
           (x_i, M_ij), S_i = H C_ij H^T + R, K_i = C_ij H^T S_i^-1, M_ij + K_i nu_i, the
           Joseph form for C_ij; the weight multiplied by N(nu_i; 0, S_i) (log space,
@@ -35,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from beliefsim.filters.pf import PF, moments, systematic_resample
-from beliefsim.filters.slam import LandmarkSensor, MapLayout, PlacingSensor
+from beliefsim.filters.slam import LandmarkSensor, MapLayout, PlacingSensor, RangeFix
 from beliefsim.gaussian import cholesky_where, symmetrize
 from beliefsim.models.base import MotionModel
 
@@ -93,6 +95,31 @@ def place(parts: Particles, j: int, z: Array, sensor: PlacingSensor) -> Particle
     C = np.matmul(np.matmul(Gz, sensor.noise_cov), Gz.swapaxes(1, 2))
     LM, LC = parts.LM.copy(), parts.LC.copy()
     LM[:, :, j], LC[:, :, j] = M.reshape(N, P, 2), symmetrize(C).reshape(N, P, 2, 2)
+    return Particles(parts.X, parts.logw, LM, LC)
+
+
+def place_fix(
+    parts: Particles,
+    j: int,
+    fix: RangeFix,
+    robot: Array,
+    bias_state: int | None,
+    scale_state: int | None,
+) -> Particles:
+    """Every particle's landmark j placed from a range-only fix (``slam.locate_from_ranges``
+    on the mixture's positions, robot (N, r) its mean): the fix rides on each particle's
+    pose as EKF-SLAM's rides on the estimate (``slam.place_fix``): M_i = p_i + R(theta_i -
+    theta) (M - p) + dM/db (b_i - b) + dM/ds (s_i - s), C_i the fit's own P_LS."""
+    X = parts.X
+    d = fix.M[None, :] - robot[:, None, :2]  # (N, 1, 2)
+    a = X[..., 2] - robot[:, None, 2]
+    c, s = np.cos(a), np.sin(a)
+    M = X[..., :2] + np.stack([c * d[..., 0] - s * d[..., 1], s * d[..., 0] + c * d[..., 1]], -1)
+    for state, dM in ((bias_state, fix.d_bias), (scale_state, fix.d_scale)):
+        if state is not None:
+            M = M + (X[..., state] - robot[:, None, state])[..., None] * dM
+    LM, LC = parts.LM.copy(), parts.LC.copy()
+    LM[:, :, j], LC[:, :, j] = M, fix.cov
     return Particles(parts.X, parts.logw, LM, LC)
 
 

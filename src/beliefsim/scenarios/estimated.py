@@ -120,13 +120,6 @@ def slam_filter(
             f"expected ekf with a bearing sensor that builds the map (its anchored, delayed "
             f"placement is written for the EKF), got {kind!r}",
         )
-    if kind == "pf" and sensors[slam[0]].type != "range_bearing":
-        raise ScenarioError(
-            "filter.type",
-            f"expected ekf or ukf with a {sensors[slam[0]].type} sensor that builds the map "
-            "(FastSLAM places a landmark from one range and bearing; a delayed placement "
-            f"per particle is not built), got {kind!r}",
-        )
     if jac == "first_estimates" and motion.type not in ("diff_drive", "odometry", "se2"):
         raise ScenarioError(
             "filter.jacobians",

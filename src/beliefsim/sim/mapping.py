@@ -320,6 +320,13 @@ class SlamRun(FilterRun):
         if isinstance(fix, str):
             return None
         del self.pending[landmark]  # their information is in the fix
+        if self.parts is not None:  # each particle's landmark rides on its own pose
+            robot = self.mean[:, : self.layout.r]
+            self.parts = fastslam.place_fix(self.parts, landmark, fix, robot, self.bias_state,
+                                            self.scale_state)  # fmt: skip
+            placed = self.placed.copy()
+            placed[landmark] = True
+            return fastslam.summary(self.parts, self.layout, placed[None])
         return slam.place_fix(self.layout, self.mean, self.cov, landmark, fix,
                               self.bias_state, self.scale_state)  # fmt: skip
 
