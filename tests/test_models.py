@@ -376,3 +376,187 @@ def test_linear_motion_adds_its_noise_as_the_spec_says() -> None:
     np.testing.assert_allclose(free.f(x, np.zeros(0), w), A @ x + 0.25 * w, rtol=1e-15)
     np.testing.assert_allclose(per_step.Q(x, u), np.eye(2), rtol=1e-15)
     np.testing.assert_allclose(velocity.Q(x, u), 0.25**2 * np.eye(2), rtol=1e-15)
+
+
+def _landmark_oracle(kind: str, x: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The SPEC's h and H of one state x (5,) and landmark M, written here: range/bearing;
+    range with a known bias 0.4, state 3 a bias and state 4 a scale; bearing."""
+    dx, dy = M[0] - x[0], M[1] - x[1]
+    q = dx * dx + dy * dy
+    r = math.sqrt(q)
+    b = math.atan2(dy, dx) - x[2]
+    b = (b + math.pi) % (2 * math.pi) - math.pi
+    if kind == "range_bearing":
+        return np.array([r, b]), np.array(
+            [[-dx / r, -dy / r, 0, 0, 0], [dy / q, -dx / q, -1, 0, 0]]
+        )
+    if kind == "range":
+        k = 1.0 + x[4]
+        return np.array([k * r + 0.4 + x[3]]), np.array([[-k * dx / r, -k * dy / r, 0, 1, r]])
+    return np.array([b]), np.array([[dy / q, -dx / q, -1, 0, 0]])
+
+
+@pytest.mark.parametrize("kind", ["range_bearing", "range", "bearing"])
+def test_landmark_sensors_h_at_and_H_at_on_stacks_equal_the_spec(kind: str) -> None:
+    """SLAM's h_at and H_at (a landmark as an argument) on one state, a stack of one, a
+    stack (N, n) with a landmark each and a stack of particles (N, P, n): every row is
+    the SPEC's formula, to 1e-13; on the landmark itself H is not finite, and says so
+    without a warning (the filter masks it)."""
+    from beliefsim.models import BearingOnly, RangeOnly
+
+    R = np.eye(2) if kind == "range_bearing" else np.eye(1)
+    sensor = {
+        "range_bearing": lambda: RangeBearing(np.zeros(2), R),
+        "range": lambda: RangeOnly(np.zeros(2), R, bias=0.4, bias_state=3, scale_state=4),
+        "bearing": lambda: BearingOnly(np.zeros(2), R),
+    }[kind]()
+    g = np.random.default_rng(8)
+    X = np.column_stack([g.normal(0, 5, (12, 2)), g.uniform(-3, 3, 12), g.normal(0, 0.3, 12),
+                         g.normal(0, 0.05, 12)])  # fmt: skip
+    M = g.normal(0, 5, (12, 2))
+    ref = [_landmark_oracle(kind, X[i], M[i]) for i in range(12)]
+    h, H = sensor.h_at(X, M), sensor.H_at(X, M)
+    m = len(R)
+    assert h.shape == (12, m) and H.shape == (12, m, 5)
+    hp, Hp = (
+        sensor.h_at(X.reshape(3, 4, 5), M.reshape(3, 4, 2)),
+        sensor.H_at(X.reshape(3, 4, 5), M.reshape(3, 4, 2)),
+    )
+    assert hp.shape == (3, 4, m) and Hp.shape == (3, 4, m, 5)
+    for i, (hi, Hi) in enumerate(ref):
+        np.testing.assert_allclose(h[i], hi, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(H[i], Hi, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(hp.reshape(12, m)[i], hi, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(Hp.reshape(12, m, 5)[i], Hi, rtol=1e-13, atol=1e-13)
+        one_h, one_H = sensor.h_at(X[i], M[i]), sensor.H_at(X[i], M[i])
+        assert one_h.shape == (m,) and one_H.shape == (m, 5)
+        np.testing.assert_allclose(one_h, hi, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(one_H, Hi, rtol=1e-13, atol=1e-13)
+        assert sensor.H_at(X[i : i + 1], M[i : i + 1]).shape == (1, m, 5)
+    on = X.copy()
+    on[:, :2] = M  # the robot on its landmark (filterwarnings = error: a warning fails)
+    assert not np.isfinite(sensor.H_at(on, M)[:, :, :2]).all(axis=(1, 2)).any()
+    assert not np.isfinite(sensor.H_at(on[0], M[0])[:, :2]).all()
+
+
+def test_linear_motions_checks_say_which_field_and_its_noise_gain_and_q_shape() -> None:
+    """LinearMotion's refusals word for word; its F_w is dt I on a velocity noise and I on
+    a per-step one (the SPEC's x_k = A x + B u + dt w); Q follows a stack's shape; a dt so
+    large that dt^2 Sigma overflows is inf without a warning (the runner reports it)."""
+    from beliefsim.errors import ModelError
+
+    I2 = np.eye(2)
+    cases = [
+        ({"A": np.ones((2, 3))}, "LinearMotion.A: expected a square matrix, got shape (2, 3)"),
+        ({"noise_cov": np.eye(3)}, "LinearMotion.noise_cov: expected shape (2, 2), got (3, 3)"),
+        ({"state_names": ("x",)}, "LinearMotion.state_names: expected 2 names"),
+        ({"B": np.ones((3, 1))}, "LinearMotion.B: expected shape (2, nu), got (3, 1)"),
+    ]
+    for change, says in cases:
+        kw = {"A": I2, "B": np.zeros((2, 1)), "dt": 0.5, "noise_cov": I2} | change
+        with pytest.raises(ModelError) as info:
+            LinearMotion(**kw)  # type: ignore[arg-type]
+        assert str(info.value) == says
+    x = np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]])
+    vel = LinearMotion(A=I2, B=np.zeros((2, 1)), dt=0.5, noise_cov=I2)
+    step = LinearMotion(A=I2, B=np.zeros((2, 1)), dt=0.5, noise_cov=I2, per_step=True)
+    np.testing.assert_array_equal(vel.F_w(x[0], np.zeros(1)), 0.5 * I2)
+    np.testing.assert_array_equal(step.F_w(x[0], np.zeros(1)), I2)
+    assert vel.Q(x, np.zeros(1)).shape == (3, 2, 2)
+    assert vel.Q(x.reshape(3, 1, 2), np.zeros(1)).shape == (3, 1, 2, 2)
+    np.testing.assert_array_equal(vel.Q(x, np.zeros(1))[1], 0.25 * I2)
+    huge = LinearMotion(A=I2, B=np.zeros((2, 1)), dt=1e200, noise_cov=I2)
+    assert np.isinf(huge.Q(x[0], np.zeros(1))[0, 0])
+
+
+def test_augmented_states_walk_each_with_its_own_variance_and_noise_column() -> None:
+    """Two extra states after an odometry's pose: Q's extra block is diag(q_i dt), each
+    extra state's noise is its own column of F_w, the noise covariance is read-only, a
+    walk of the wrong length is refused word for word, and standing still is base's."""
+    from beliefsim.errors import ModelError
+    from beliefsim.models.odometry import Augmented, Odometry
+    from beliefsim.models.turn_bias import TurnBiased
+
+    base = Odometry(dt=0.25, distance_noise=0.1)
+    aug = Augmented(base=base, extra=("b", "s"), walk=(0.04, 0.09))
+    S = aug.noise_cov
+    np.testing.assert_array_equal(S[2:, 2:], np.diag([0.04 * 0.25, 0.09 * 0.25]))
+    np.testing.assert_array_equal(S[:2, 2:], 0.0)
+    assert not S.flags.writeable
+    x = np.array([1.0, 2.0, 0.3, 0.5, -0.2])
+    W = aug.F_w(x, np.array([0.4, 0.1]))
+    np.testing.assert_array_equal(W[3:, 2:], np.eye(2))
+    np.testing.assert_array_equal(W[3:, :2], 0.0)
+    nxt = aug.f(x, np.array([0.4, 0.1]), np.array([0.0, 0.0, 0.01, -0.02]))
+    np.testing.assert_allclose(nxt[3:], [0.51, -0.22], rtol=0, atol=1e-15)
+    with pytest.raises(ModelError) as info:
+        Augmented(base=base, extra=("b",), walk=(0.1, 0.2))
+    assert str(info.value) == "Augmented.walk: expected one variance per extra state"
+    assert aug.standing(np.array([0.0, 0.0])) is False  # odometry has no standing rule
+    turn = TurnBiased(base=Odometry(dt=0.1, distance_noise=0.1), walk=1e-6, still_below=0.05)
+    both = Augmented(base=turn, extra=("r",), walk=(0.01,))
+    assert both.standing(np.array([0.001, 0.0])) is True
+    assert both.standing(np.array([0.1, 0.0])) is False
+
+
+def test_stack_moments_is_f_p_ft_plus_q_for_each_run() -> None:
+    """The EKF prior of a model without closed-form entries (stack_moments), per run,
+    against F P F^T + Q formed here from the model's own F_x and Q."""
+    from beliefsim.models.odometry import Odometry, stack_moments
+
+    m = Odometry(dt=0.1, distance_noise=0.1, turn_noise=0.05, floor=(0.01, 0.02))
+    g = np.random.default_rng(2)
+    X = g.normal(size=(4, 3))
+    A = g.normal(size=(4, 3, 3)) * 0.1
+    P = A @ A.swapaxes(1, 2) + 0.01 * np.eye(3)
+    u = np.array([0.5, 0.2])
+    out = stack_moments(m, [X[:, i] for i in range(3)], [[P[:, i, j] for j in range(3)]
+                                                          for i in range(3)], u)  # fmt: skip
+    for k in range(4):
+        F, Q = m.F_x(X[k], u), m.Q(X[k], u)
+        ref = F @ P[k] @ F.T + Q
+        got = np.array([[np.broadcast_to(out[i][j], (4,))[k] for j in range(3)] for i in range(3)])
+        np.testing.assert_allclose(got, ref, rtol=1e-13, atol=1e-15)
+
+
+def test_a_landmark_sensors_singularity_names_the_range() -> None:
+    from beliefsim.models import BearingOnly, RangeOnly
+
+    s = RangeBearing(np.array([3.0, -2.0]), np.eye(2))
+    x = np.array([3.0000003, -2.0000004, 0.0])
+    assert s.singular_reason(x) == ("estimate within 1e-06 m of the landmark (range 5e-07 m):"
+                                    " bearing undefined")  # fmt: skip
+    r = RangeOnly(np.array([3.0, -2.0]), np.eye(1))
+    assert r.singular_reason(x).endswith("(range 5e-07 m): range gradient undefined")
+    b = BearingOnly(np.array([3.0, -2.0]), np.eye(1))
+    assert b.singular_reason(x).endswith("bearing undefined")
+
+
+@pytest.mark.parametrize("kind", ["range_bearing", "range", "bearing"])
+def test_a_landmark_sensors_H_on_one_state_and_a_stack_is_the_spec(kind: str) -> None:
+    """H (the sensor's own landmark) for a state (n,), a stack of one (1, n) and a stack
+    (N, n): the SPEC's formula at each; at the landmark it is not finite, without a
+    warning."""
+    from beliefsim.models import BearingOnly, RangeOnly
+
+    lm = np.array([2.0, -1.0])
+    sensor = {
+        "range_bearing": lambda: RangeBearing(lm, np.eye(2)),
+        "range": lambda: RangeOnly(lm, np.eye(1), bias=0.4, bias_state=3, scale_state=4),
+        "bearing": lambda: BearingOnly(lm, np.eye(1)),
+    }[kind]()
+    g = np.random.default_rng(9)
+    X = np.column_stack([g.normal(0, 5, (6, 3)), g.normal(0, 0.1, (6, 2))])
+    H = sensor.H(X)
+    m = 2 if kind == "range_bearing" else 1
+    assert H.shape == (6, m, 5) and sensor.H(X[:1]).shape == (1, m, 5)
+    for k in range(6):
+        h_ref, H_ref = _landmark_oracle(kind, X[k], lm)
+        np.testing.assert_allclose(H[k], H_ref, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(sensor.H(X[k]), H_ref, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(sensor.H(X[k : k + 1])[0], H_ref, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(sensor.h(X[k]), h_ref, rtol=1e-13, atol=1e-13)
+    on = X.copy()
+    on[:, :2] = lm
+    assert not np.isfinite(sensor.H(on)[:, :, :2]).all()
+    assert not np.isfinite(sensor.H(on[0])[:, :2]).all()

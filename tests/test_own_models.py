@@ -207,3 +207,224 @@ def test_a_wrong_output_shape_names_the_model_the_method_and_both_shapes() -> No
     with pytest.raises(ModelError, match=r"WideH\.H: expected an array of shape \(2, 3\) "
                        r"\(for one state\), got shape \(3, 2\)"):  # fmt: skip
         build(WideH(list(s.landmark), [list(r) for r in s.noise_cov]))
+
+
+class _Unicycle:
+    """A motion written here: x' = x + v cos(theta) dt + w0, y' = y + v sin(theta) dt + w1,
+    theta' = theta + omega dt + w2 (its F_w given wrong in one entry when asked)."""
+
+    state_names = ("x", "y", "theta")
+    input_names = ("v", "omega")
+    angular = (False, False, True)
+    noise_cov = np.eye(3) * 0.01
+
+    def __init__(self, bad_w: bool = False) -> None:
+        self.bad_w = bad_w
+
+    def f(self, x, u, w=None):  # type: ignore[no-untyped-def]
+        out = np.stack([x[..., 0] + u[0] * np.cos(x[..., 2]) * 0.1,
+                        x[..., 1] + u[0] * np.sin(x[..., 2]) * 0.1,
+                        x[..., 2] + u[1] * 0.1], axis=-1)  # fmt: skip
+        return out if w is None else out + w
+
+    def F_x(self, x, u):  # type: ignore[no-untyped-def]
+        return np.array([[1.0, 0.0, -u[0] * math.sin(x[2]) * 0.1],
+                         [0.0, 1.0, u[0] * math.cos(x[2]) * 0.1], [0.0, 0.0, 1.0]])  # fmt: skip
+
+    def F_w(self, x, u):  # type: ignore[no-untyped-def]
+        W = np.eye(3)
+        if self.bad_w:
+            W[2, 1] = 0.5  # noise on y said to turn the robot
+        return W
+
+
+class _Bearing:
+    """A sensor written here: the bearing to (3, 4) from (x, y), H given with the sign of
+    its first entry slipped when asked; singular within 0.5 m of the landmark."""
+
+    names = ("b",)
+    angular = (True,)
+    noise_cov = np.eye(1) * 0.01
+
+    def __init__(self, bad: bool = False) -> None:
+        self.bad = bad
+
+    def h(self, x):  # type: ignore[no-untyped-def]
+        return np.arctan2(4.0 - x[..., 1], 3.0 - x[..., 0])[..., None] - x[..., 2:3]
+
+    def H(self, x):  # type: ignore[no-untyped-def]
+        dx, dy = 3.0 - x[0], 4.0 - x[1]
+        q = dx * dx + dy * dy
+        return np.array([[(-1.0 if self.bad else 1.0) * dy / q, -dx / q, -1.0]])
+
+    def singularity(self, x):  # type: ignore[no-untyped-def]
+        return "on the landmark" if math.hypot(3.0 - x[0], 4.0 - x[1]) < 0.5 else None
+
+
+def test_the_jacobian_checks_words_name_model_method_entry_and_where() -> None:
+    """check_motion and check_sensor's messages in full, their numbers computed here from
+    the analytic derivatives: the model's class, the method, the entry, yours against the
+    numerical, and the state (and input) rounded to 4 decimals; a singular state is
+    skipped, not the end of the check."""
+    from beliefsim.models.python import check_motion, check_sensor, python_motion, python_sensor
+
+    x, u = np.array([1.234567, -0.5, 0.765432]), np.array([2.345678, 0.3])
+    where = f"x = {np.round(x, 4).tolist()}, u = {np.round(u, 4).tolist()}"
+    assert "1.2346" in where and "2.3457" in where
+    check_motion(python_motion(_Unicycle(), 0.1), [x], u)  # a right one passes
+    with pytest.raises(ModelError) as info:
+        check_motion(python_motion(_Unicycle(bad_w=True), 0.1), [x], u)
+    assert str(info.value) == (f"_Unicycle.F_w: differs from finite differences by 0.5 at "
+                               f"entry [2, 1] (yours 0.5, numerical 0; {where})")  # fmt: skip
+
+    sensor = python_sensor(_Bearing(bad=True))
+    on, off = np.array([3.1, 4.1, 0.0]), np.array([0.5, 1.25, 0.2])
+    dx, dy = 3.0 - off[0], 4.0 - off[1]
+    right = dy / (dx * dx + dy * dy)
+    check_sensor(python_sensor(_Bearing()), [on, off])
+    with pytest.raises(ModelError) as info:
+        check_sensor(sensor, [on, off])  # the singular state first: skipped, then the bad one
+    assert str(info.value) == (
+        f"_Bearing.H: differs from finite differences by {2 * right:.3g} at entry [0, 0] "
+        f"(yours {-right:.6g}, numerical {right:.6g}; x = {off.tolist()})"
+    )
+
+
+@pytest.mark.parametrize(
+    ("drop", "says"),
+    [("f", "f(x, u, w)"), ("F_x", "F_x(x, u)"), ("F_w", "F_w(x, u)"), ("h", "h(x)"), ("H", "H(x)")],
+)
+def test_a_missing_method_is_named_with_its_call(drop: str, says: str) -> None:
+    from beliefsim.models.python import check_motion, check_sensor, python_motion, python_sensor
+
+    base = _Unicycle if drop in ("f", "F_x", "F_w") else _Bearing
+    Lacking = type("Lacking", (base,), {drop: None})
+    x = np.array([0.5, 1.25, 0.2])
+    if base is _Unicycle:
+        with pytest.raises(ModelError) as info:
+            check_motion(python_motion(Lacking(), 0.1), [x], np.array([1.0, 0.1]))
+    else:
+        with pytest.raises(ModelError) as info:
+            check_sensor(python_sensor(Lacking()), [x])
+    assert str(info.value) == f"Lacking: expected a method {says}, got none"
+
+
+def test_a_python_sensors_singularity_masks_a_stack_state_by_state() -> None:
+    """The batch form of a user's singularity: one bool per state of a stack, a bool for
+    one state, and never singular without a singularity method."""
+    from beliefsim.models.python import python_sensor
+
+    sensor = python_sensor(_Bearing())
+    X = [np.array([3.1, 0.5, 2.9]), np.array([4.1, 1.0, 4.2]), np.zeros(3)]
+    np.testing.assert_array_equal(sensor.singular_entries(X), [True, False, True])
+    assert sensor.singular_entries([3.1, 4.1, 0.0]) is True
+    assert sensor.singular_entries([0.0, 0.0, 0.0]) is False
+    assert sensor.singularity(np.array([3.1, 4.1, 0.0])) == "on the landmark"
+    plain = python_sensor(type("Plain", (_Bearing,), {"singularity": None})())
+    assert plain.singular_entries(X) is False and plain.singularity(np.zeros(3)) is None
+
+
+class _WithDt(_Unicycle):
+    """The unicycle taking each step's dt as a keyword: it records what it was given."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen: list[tuple[str, float]] = []
+
+    def f(self, x, u, w=None, dt=None):  # type: ignore[no-untyped-def]
+        self.seen.append(("f", dt))
+        return super().f(x, u, w)
+
+    def F_x(self, x, u, *, dt):  # type: ignore[no-untyped-def]
+        self.seen.append(("F_x", dt))
+        return super().F_x(x, u)
+
+    def F_w(self, x, u, **kw):  # type: ignore[no-untyped-def]
+        self.seen.append(("F_w", kw["dt"]))
+        return super().F_w(x, u)
+
+
+def test_a_python_motion_gets_its_dt_stacks_and_its_words() -> None:
+    """The adapter: a method that takes dt (by name, keyword-only or **kwargs) gets the
+    step's; f takes a stack of states with one noise, the Jacobians a stack of any depth;
+    a wrong shape names the model and method; a model read back without its code says
+    how to run it; an angle the model returns as an integer is wrapped, not truncated."""
+    from beliefsim.models.python import PyMotion, PySensor, python_motion, python_sensor
+
+    user = _WithDt()
+    m = python_motion(user, 0.25)
+    x, u = np.array([1.0, 2.0, 0.5]), np.array([1.0, 0.2])
+    m.f(x, u), m.F_x(x, u), m.F_w(x, u)
+    assert user.seen == [("f", 0.25), ("F_x", 0.25), ("F_w", 0.25)]
+    X = np.stack([x, x + 1.0, x - 1.0, 2 * x]).reshape(2, 2, 3)
+    assert m.f(X.reshape(4, 3), u, np.array([0.1, 0.0, 0.0])).shape == (4, 3)
+    F = m.F_x(X, u)
+    assert F.shape == (2, 2, 3, 3)
+    np.testing.assert_array_equal(F[1, 0], _Unicycle().F_x(X[1, 0], u))
+    assert m.F_w(X, u).shape == (2, 2, 3, 3) and m.Q(X, u).shape == (2, 2, 3, 3)
+
+    class Short(_Unicycle):
+        def F_x(self, x, u):  # type: ignore[no-untyped-def]
+            return np.eye(2)
+
+        def F_w(self, x, u):  # type: ignore[no-untyped-def]
+            return np.eye(3)[:, :2]
+
+    for method, got in (("F_x", "(2, 2)"), ("F_w", "(3, 2)")):
+        with pytest.raises(ModelError) as info:
+            getattr(python_motion(Short(), 0.1), method)(x, u)
+        want = "(3, 3)"
+        label = "test_a_python_motion_gets_its_dt_stacks_and_its_words.<locals>.Short"
+        assert str(info.value) == (f"{label}.{method}: expected an array of shape {want} (for one "
+                                   f"state), got shape {got}")  # fmt: skip
+    gone = PyMotion(None, 0.1, np.eye(3), ("x", "y", "theta"), (False, False, True), "Mine")
+    with pytest.raises(ModelError) as info:
+        gone.f(x, u)
+    assert str(info.value) == (
+        "Mine: a model written in Python is not stored in a record's scenario.toml; build "
+        "the scenario again with beliefsim.build_scenario to run it"
+    )
+    with pytest.raises(ModelError, match=r"^Yours: a model written in Python"):
+        PySensor(None, np.eye(1), ("b",), (True,), "Yours").h(x)
+
+    class IntAngle:
+        names, angular, noise_cov = ("b",), (True,), np.eye(1)
+
+        def h(self, x):  # type: ignore[no-untyped-def]
+            return np.full((*np.shape(x)[:-1], 1), 4, dtype=np.int64)
+
+        def H(self, x):  # type: ignore[no-untyped-def]
+            return np.zeros((1, 3))
+
+    np.testing.assert_allclose(python_sensor(IntAngle()).h(x), [4.0 - 2 * math.pi], rtol=1e-15)
+
+
+def test_the_jacobian_check_refuses_at_its_tolerance_and_names_a_nan() -> None:
+    """The check's rule: refused when an entry differs by more than 1e-4 (1 + |numerical|)
+    (1.5e-4 off where the derivative is 0; not 1e-4 of a large entry's size, 0.5 of
+    1e5), and a NaN entry is the one named."""
+    from beliefsim.models.python import check_motion, python_motion
+
+    x, u = np.array([0.5, 1.25, 0.2]), np.array([1.0, 0.1])
+
+    def off_by(delta: float, entry: tuple[int, int] = (0, 1), scale: float = 1.0):  # type: ignore[no-untyped-def]
+        class Off(_Unicycle):
+            def f(self, x, u, w=None):  # type: ignore[no-untyped-def]
+                out = super().f(x, u, w)
+                out[..., 0] = out[..., 0] + (scale - 1.0) * x[..., 1]
+                return out
+
+            def F_x(self, x, u):  # type: ignore[no-untyped-def]
+                F = super().F_x(x, u)
+                F[0, 1] += scale - 1.0
+                F[entry] += delta
+                return F
+
+        return python_motion(Off(), 0.1)
+
+    with pytest.raises(ModelError, match=r"at entry \[0, 1\]"):
+        check_motion(off_by(1.5e-4), [x], u)
+    check_motion(off_by(5e-5), [x], u)  # within the tolerance
+    check_motion(off_by(0.5, scale=1e5 + 1.0), [x], u)  # 0.5 of 1e5: 5e-6 relative
+    with pytest.raises(ModelError, match=r"at entry \[2, 0\] \(yours nan, numerical 0;"):
+        check_motion(off_by(math.nan, entry=(2, 0)), [x], u)

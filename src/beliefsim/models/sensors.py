@@ -132,13 +132,11 @@ class _LandmarkSensor(FromEntries):
         """dh/dx (..., m, n) at robot states x (..., n) and landmarks M (..., 2); the
         measurement depends on M - p only, so dh/dM = -dh/dx[..., :2]."""
         n = np.shape(x)[-1]
-        one = one_state(x, M)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            if one is not None:
-                mx, my = scalars(M)
-                return matrix(self.H_of(scalars(x), mx, my), (), n).reshape(*one, -1, n)
-            rows = self.H_of(split(x), M[..., 0], M[..., 1])
-        return matrix(rows, lead_of(x, M), n)
+        one = one_state(x, M)  # (H_of silences its own division's warnings)
+        if one is not None:
+            mx, my = scalars(M)
+            return matrix(self.H_of(scalars(x), mx, my), (), n).reshape(*one, -1, n)
+        return matrix(self.H_of(split(x), M[..., 0], M[..., 1]), lead_of(x, M), n)
 
 
 @dataclass(frozen=True, eq=False)

@@ -91,10 +91,8 @@ class FromEntries:
         """dh/dx, (..., m, n)."""
         n = np.shape(x)[-1]
         lead = one_state(x)
-        if lead is not None:
-            with np.errstate(divide="ignore", invalid="ignore"):
-                rows = self.H_entries(scalars(x))
-            return matrix(rows, (), n).reshape(*lead, -1, n)
+        if lead is not None:  # (a division in H_entries silences its own warnings)
+            return matrix(self.H_entries(scalars(x)), (), n).reshape(*lead, -1, n)
         return matrix(self.H_entries(split(x)), np.shape(x)[:-1], n)
 
     def measure(self, x: Array, noise: Array) -> Array:
