@@ -560,3 +560,32 @@ def test_a_landmark_sensors_H_on_one_state_and_a_stack_is_the_spec(kind: str) ->
     on[:, :2] = lm
     assert not np.isfinite(sensor.H(on)[:, :, :2]).all()
     assert not np.isfinite(sensor.H(on[0])[:, :2]).all()
+
+
+def test_range_bearings_inverse_observation_is_the_spec_with_its_jacobians() -> None:
+    """RangeBearing.place: M = p + r (cos(theta + b), sin(theta + b)) for a state (n,) and
+    a stack (N, n) with a fourth state it does not read; G_x and G_z against central
+    differences of that formula written here, to 1e-8."""
+
+    def M_of(x: np.ndarray, z: np.ndarray) -> np.ndarray:
+        a = x[2] + z[1]
+        return np.array([x[0] + z[0] * math.cos(a), x[1] + z[0] * math.sin(a)])
+
+    s = RangeBearing(np.zeros(2), np.eye(2))
+    g = np.random.default_rng(12)
+    X = np.column_stack([g.normal(0, 4, (5, 2)), g.uniform(-3, 3, 5), g.normal(0, 1, 5)])
+    Z = np.column_stack([g.uniform(0.5, 9, 5), g.uniform(-3, 3, 5)])
+    M, Gx, Gz = s.place(X, Z)
+    assert M.shape == (5, 2) and Gx.shape == (5, 2, 4) and Gz.shape == (5, 2, 2)
+    h = 1e-6
+    for k in range(5):
+        np.testing.assert_allclose(M[k], M_of(X[k], Z[k]), rtol=0, atol=1e-13)
+        num_x = np.column_stack([(M_of(X[k] + e, Z[k]) - M_of(X[k] - e, Z[k])) / (2 * h)
+                                 for e in h * np.eye(4)])  # fmt: skip
+        num_z = np.column_stack([(M_of(X[k], Z[k] + e) - M_of(X[k], Z[k] - e)) / (2 * h)
+                                 for e in h * np.eye(2)])  # fmt: skip
+        np.testing.assert_allclose(Gx[k], num_x, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(Gz[k], num_z, rtol=0, atol=1e-8)
+        one = s.place(X[k], Z[k])
+        np.testing.assert_allclose(one[0], M[k], rtol=0, atol=0)
+        np.testing.assert_allclose(one[1], Gx[k], rtol=0, atol=0)
