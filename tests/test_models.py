@@ -433,6 +433,17 @@ def test_landmark_sensors_h_at_and_H_at_on_stacks_equal_the_spec(kind: str) -> N
         np.testing.assert_allclose(one_h, hi, rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(one_H, Hi, rtol=1e-13, atol=1e-13)
         assert sensor.H_at(X[i : i + 1], M[i : i + 1]).shape == (1, m, 5)
+    for i in (0, 5):  # a stack of one keeps its axis
+        assert sensor.h_at(X[i : i + 1], M[i : i + 1]).shape == (1, m)
+    # one robot and many landmarks (an associator's question), many robots and one landmark
+    many_lm_h, many_lm_H = sensor.h_at(X[3], M), sensor.H_at(X[3], M)
+    many_x_h, many_x_H = sensor.h_at(X, M[3]), sensor.H_at(X, M[3])
+    assert many_lm_H.shape == many_x_H.shape == (12, m, 5)
+    for i in range(12):
+        np.testing.assert_allclose(many_lm_h[i], _landmark_oracle(kind, X[3], M[i])[0], atol=1e-13)
+        np.testing.assert_allclose(many_lm_H[i], _landmark_oracle(kind, X[3], M[i])[1], atol=1e-13)
+        np.testing.assert_allclose(many_x_h[i], _landmark_oracle(kind, X[i], M[3])[0], atol=1e-13)
+        np.testing.assert_allclose(many_x_H[i], _landmark_oracle(kind, X[i], M[3])[1], atol=1e-13)
     on = X.copy()
     on[:, :2] = M  # the robot on its landmark (filterwarnings = error: a warning fails)
     assert not np.isfinite(sensor.H_at(on, M)[:, :, :2]).all(axis=(1, 2)).any()
@@ -556,6 +567,9 @@ def test_a_landmark_sensors_H_on_one_state_and_a_stack_is_the_spec(kind: str) ->
         np.testing.assert_allclose(sensor.H(X[k]), H_ref, rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(sensor.H(X[k : k + 1])[0], H_ref, rtol=1e-13, atol=1e-13)
         np.testing.assert_allclose(sensor.h(X[k]), h_ref, rtol=1e-13, atol=1e-13)
+    H3 = sensor.H(X.reshape(2, 3, 5))  # a stack of any depth
+    assert H3.shape == (2, 3, m, 5)
+    np.testing.assert_array_equal(H3.reshape(6, m, 5), H)
     on = X.copy()
     on[:, :2] = lm
     assert not np.isfinite(sensor.H(on)[:, :, :2]).all()
@@ -589,3 +603,26 @@ def test_range_bearings_inverse_observation_is_the_spec_with_its_jacobians() -> 
         one = s.place(X[k], Z[k])
         np.testing.assert_allclose(one[0], M[k], rtol=0, atol=0)
         np.testing.assert_allclose(one[1], Gx[k], rtol=0, atol=0)
+
+
+def test_motion_jacobians_and_noise_follow_a_stack_of_inputs() -> None:
+    """F_w for a stack of one state keeps its axis; one state with a stack of inputs gives
+    a stack (the shapes broadcast); the odometry's noise sigmas on a stack of inputs are
+    each row's."""
+    from beliefsim.models.odometry import Odometry
+
+    dd = DiffDrive(wheel_radius=0.1, wheelbase=0.5, dt=0.1, noise_cov=np.diag([0.1, 0.01]))
+    x = np.array([1.0, 2.0, 0.3])
+    U = np.array([[1.0, 2.0], [3.0, 1.0], [0.5, 0.5], [2.0, 0.0]])
+    assert dd.F_w(x[None], U[0]).shape == (1, 3, 2)
+    W = dd.F_w(x, U)
+    assert W.shape == (4, 3, 2)
+    for k in range(4):
+        np.testing.assert_array_equal(W[k], dd.F_w(x, U[k]))
+    odo = Odometry(dt=0.1, distance_noise=0.1, turn_noise=0.05, turn_per_metre=0.02,
+                   floor=(0.01, 0.02))  # fmt: skip
+    sd, st = odo.sigmas(U)
+    for k in range(4):
+        one = odo.sigmas(U[k])
+        assert sd[k] == one[0] and st[k] == one[1]
+    assert sd[1] == math.sqrt(0.01**2 + (0.1 * 3.0) ** 2)

@@ -278,7 +278,7 @@ def test_the_jacobian_checks_words_name_model_method_entry_and_where() -> None:
                                f"entry [2, 1] (yours 0.5, numerical 0; {where})")  # fmt: skip
 
     sensor = python_sensor(_Bearing(bad=True))
-    on, off = np.array([3.1, 4.1, 0.0]), np.array([0.5, 1.25, 0.2])
+    on, off = np.array([3.1, 4.1, 0.0]), np.array([0.512345, 1.25, 0.2])
     dx, dy = 3.0 - off[0], 4.0 - off[1]
     right = dy / (dx * dx + dy * dy)
     check_sensor(python_sensor(_Bearing()), [on, off])
@@ -286,7 +286,7 @@ def test_the_jacobian_checks_words_name_model_method_entry_and_where() -> None:
         check_sensor(sensor, [on, off])  # the singular state first: skipped, then the bad one
     assert str(info.value) == (
         f"_Bearing.H: differs from finite differences by {2 * right:.3g} at entry [0, 0] "
-        f"(yours {-right:.6g}, numerical {right:.6g}; x = {off.tolist()})"
+        f"(yours {-right:.6g}, numerical {right:.6g}; x = [0.5123, 1.25, 0.2])"
     )
 
 
@@ -298,7 +298,9 @@ def test_a_missing_method_is_named_with_its_call(drop: str, says: str) -> None:
     from beliefsim.models.python import check_motion, check_sensor, python_motion, python_sensor
 
     base = _Unicycle if drop in ("f", "F_x", "F_w") else _Bearing
-    Lacking = type("Lacking", (base,), {drop: None})
+    # a class without the method at all (not one that sets it to None)
+    methods = {k: v for k, v in vars(base).items() if k != drop and not k.startswith("__")}
+    Lacking = type("Lacking", (), methods)
     x = np.array([0.5, 1.25, 0.2])
     if base is _Unicycle:
         with pytest.raises(ModelError) as info:
@@ -428,3 +430,59 @@ def test_the_jacobian_check_refuses_at_its_tolerance_and_names_a_nan() -> None:
     check_motion(off_by(0.5, scale=1e5 + 1.0), [x], u)  # 0.5 of 1e5: 5e-6 relative
     with pytest.raises(ModelError, match=r"at entry \[2, 0\] \(yours nan, numerical 0;"):
         check_motion(off_by(math.nan, entry=(2, 0)), [x], u)
+
+
+class _SpeedNoise(_Unicycle):
+    """Noise that scales with the speed: x' = f(x, u) + u_0 w, so F_w = u_0 I."""
+
+    def f(self, x, u, w=None):  # type: ignore[no-untyped-def]
+        return super().f(x, u) + (0.0 if w is None else u[0] * w)
+
+    def F_w(self, x, u):  # type: ignore[no-untyped-def]
+        return u[0] * np.eye(3)
+
+
+def test_a_python_models_angles_noise_and_input_dependent_noise_are_its_own() -> None:
+    """What the adapters read from a user's class: its angular flags (none when it has
+    none), its noise covariance as float64, and F_w at the step's own input (so Q =
+    u_0^2 Sigma); the check passes at a state with an entry of exactly 1 (where a step
+    scaled by 1 - |x| would vanish)."""
+    from beliefsim.models.python import check_motion, python_motion, python_sensor
+
+    m = python_motion(_SpeedNoise(), 0.1)
+    assert m.angular == (False, False, True)
+    x, u = np.array([1.0, 2.0, 3.1]), np.array([2.0, 0.5])
+    np.testing.assert_allclose(m.f(x, u)[2], 3.15 - 2 * math.pi, rtol=1e-14)  # wrapped
+    np.testing.assert_array_equal(m.Q(x, u), 4.0 * 0.01 * np.eye(3))
+    check_motion(m, [x], u)
+
+    class Plain:
+        state_names, input_names, noise_cov = ("a", "b"), (), [[1, 0], [0, 2]]
+
+        def f(self, x, u, w=None):  # type: ignore[no-untyped-def]
+            return x + 10.0
+
+        def F_x(self, x, u):  # type: ignore[no-untyped-def]
+            return np.eye(2)
+
+        def F_w(self, x, u):  # type: ignore[no-untyped-def]
+            return np.eye(2)
+
+    p = python_motion(Plain(), 0.1)
+    assert p.angular == (False, False)
+    np.testing.assert_array_equal(p.f(np.array([0.0, 0.0]), np.zeros(0)), [10.0, 10.0])
+    assert p.noise_cov.dtype == np.float64
+
+    class PlainSensor:
+        names, noise_cov = ("r",), [[4]]
+
+        def h(self, x):  # type: ignore[no-untyped-def]
+            return x[..., :1] + 10.0
+
+        def H(self, x):  # type: ignore[no-untyped-def]
+            return np.array([[1.0, 0.0]])
+
+    s = python_sensor(PlainSensor())
+    assert s.angular == (False,) and s.noise_cov.dtype == np.float64
+    np.testing.assert_array_equal(s.noise_cov, [[4.0]])
+    np.testing.assert_array_equal(s.h(np.array([0.0, 0.0])), [10.0])

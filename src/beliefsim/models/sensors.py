@@ -172,7 +172,7 @@ class RangeBearing(_LandmarkSensor):
         dy = my - x[1]
         q = dx * dx + dy * dy
         pad = [0.0] * (len(x) - 3)  # states after the pose (a bias) do not enter h
-        with np.errstate(divide="ignore", invalid="ignore"):  # masked by singular_entries
+        with np.errstate(invalid="ignore"):  # 0/0 on the landmark, masked by singular_entries
             r = np.sqrt(q)
             return [[-dx / r, -dy / r, 0.0, *pad], [dy / q, -dx / q, -1.0, *pad]]
 
@@ -239,7 +239,7 @@ class RangeOnly(_LandmarkSensor):
         dx = mx - x[0]
         dy = my - x[1]
         k: en.Entry = 1.0 if self.scale_state is None else 1.0 + x[self.scale_state]
-        with np.errstate(divide="ignore", invalid="ignore"):  # masked by singular_entries
+        with np.errstate(invalid="ignore"):  # 0/0 on the landmark, masked by singular_entries
             r = np.hypot(dx, dy)
             row: en.Vec = [-k * dx / r, -k * dy / r, *([0.0] * (len(x) - 2))]
         if self.bias_state is not None:
@@ -270,5 +270,5 @@ class BearingOnly(_LandmarkSensor):
         dx = mx - x[0]
         dy = my - x[1]
         q = dx * dx + dy * dy
-        with np.errstate(divide="ignore", invalid="ignore"):  # masked by singular_entries
+        with np.errstate(invalid="ignore"):  # 0/0 on the landmark, masked by singular_entries
             return [[dy / q, -dx / q, -1.0, *([0.0] * (len(x) - 3))]]
