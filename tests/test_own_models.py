@@ -486,3 +486,22 @@ def test_a_python_models_angles_noise_and_input_dependent_noise_are_its_own() ->
     assert s.angular == (False,) and s.noise_cov.dtype == np.float64
     np.testing.assert_array_equal(s.noise_cov, [[4.0]])
     np.testing.assert_array_equal(s.h(np.array([0.0, 0.0])), [10.0])
+
+
+def test_a_python_motions_batch_forms_are_its_jacobians_state_by_state() -> None:
+    """The numpy engine's forms of a user's motion (entries: one array per state over the
+    runs): F_entries and W_entries are F_x and F_w of each run's state, f_entries is f."""
+    from beliefsim.models.python import python_motion
+
+    m = python_motion(_SpeedNoise(), 0.1)
+    g = np.random.default_rng(3)
+    X = g.normal(size=(5, 3))
+    u = np.array([1.5, 0.2])
+    cols = [X[:, i] for i in range(3)]
+    F, W, f = m.F_entries(cols, list(u)), m.W_entries(cols, list(u)), m.f_entries(cols, u, None)
+    for k in range(5):
+        Fk = _SpeedNoise().F_x(X[k], u)
+        np.testing.assert_array_equal([[F[i][j][k] for j in range(3)] for i in range(3)], Fk)
+        np.testing.assert_array_equal([[W[i][j][k] for j in range(3)] for i in range(3)],
+                                      1.5 * np.eye(3))  # fmt: skip
+        np.testing.assert_allclose([f[i][k] for i in range(3)], m.f(X[k], u), rtol=1e-15)
