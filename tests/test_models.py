@@ -476,7 +476,8 @@ def test_linear_motions_checks_say_which_field_and_its_noise_gain_and_q_shape() 
     assert vel.Q(x, np.zeros(1)).shape == (3, 2, 2)
     assert vel.Q(x.reshape(3, 1, 2), np.zeros(1)).shape == (3, 1, 2, 2)
     np.testing.assert_array_equal(vel.Q(x, np.zeros(1))[1], 0.25 * I2)
-    huge = LinearMotion(A=I2, B=np.zeros((2, 1)), dt=1e200, noise_cov=I2)
+    # dt^2 = 1e308 is a float; times 10 it overflows in numpy's product
+    huge = LinearMotion(A=I2, B=np.zeros((2, 1)), dt=1e154, noise_cov=10.0 * I2)
     assert np.isinf(huge.Q(x[0], np.zeros(1))[0, 0])
 
 
@@ -615,10 +616,11 @@ def test_motion_jacobians_and_noise_follow_a_stack_of_inputs() -> None:
     x = np.array([1.0, 2.0, 0.3])
     U = np.array([[1.0, 2.0], [3.0, 1.0], [0.5, 0.5], [2.0, 0.0]])
     assert dd.F_w(x[None], U[0]).shape == (1, 3, 2)
-    W = dd.F_w(x, U)
-    assert W.shape == (4, 3, 2)
+    W, F = dd.F_w(x, U), dd.F_x(x, U)
+    assert W.shape == (4, 3, 2) and F.shape == (4, 3, 3)
     for k in range(4):
         np.testing.assert_array_equal(W[k], dd.F_w(x, U[k]))
+        np.testing.assert_array_equal(F[k], dd.F_x(x, U[k]))
     odo = Odometry(dt=0.1, distance_noise=0.1, turn_noise=0.05, turn_per_metre=0.02,
                    floor=(0.01, 0.02))  # fmt: skip
     sd, st = odo.sigmas(U)
