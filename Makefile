@@ -114,11 +114,14 @@ docs: $(VENV)/.installed-dev
 	@echo "documentation: build/site/index.html"
 
 # Mutation testing (mutmut; [tool.mutmut] in pyproject.toml says what and with which
-# tests), outside `make test`: an hour or more on two cores. The survivors are listed
-# at the end (`.venv/bin/mutmut show NAME` shows one).
+# tests), outside `make test`: hours on two cores for everything (models/ alone, 2,560
+# mutants, took about two hours), so MUTANTS picks a part: `make mutate
+# MUTANTS='beliefsim.filters*'`. The survivors are listed at the end (`.venv/bin/mutmut
+# show NAME` shows one).
+MUTANTS ?=
 mutate: $(VENV)/.installed-dev
 	$(BIN)/python -m pip install --quiet -e '.[dev,mutate]'
-	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg $(BIN)/mutmut run --max-children 2 || true
+	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg $(BIN)/mutmut run --max-children 2 $(foreach m,$(MUTANTS),'$(m)') || true
 	$(BIN)/mutmut results
 
 bench: $(VENV)/.installed-bench
